@@ -1,0 +1,204 @@
+"""The paper's distributed controllers (eqs. 10, 16, 17, 24) as observation -> action policies.
+
+Per agent i, from its own observation only (MODEL-NOTES §3)::
+
+    s_i    = k1 [ (deg_i + b_i) e1_i - sum_j a_ij e1_j ] + e1dot_i
+    tau'_i = -k1 e1dot_i + etaddot^d - beta0 * { sat(s_i / phi) | x_i }
+    tau_i  = M_i J_i^-1 (tau'_i - Jdot_i v_i) + C_i(v_i) v_i + D_i(v_i) v_i
+
+(the computed-torque form of ``[J B]^-1 (-A v + tau')``), using the
+*nominal* vehicle model (``scenario.nominal``), which equals the plant unless a
+model-uncertainty study sets it apart. The disturbance is not known to the
+controller. Everything is per component of the 6-vector.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from auv_formation_env.dynamics import jacobian_dot, jacobian_inverse, state_derivative
+from auv_formation_env.task import split_observation
+
+
+def shunting_update(x: np.ndarray, s: np.ndarray, h: float, a: float, b: float, d: float) -> np.ndarray:
+    """Exact solution over ``h`` of ``x' = -a x + (b - x) s+ - (d + x) s-`` for ``s`` held.
+
+    The ODE is linear in x for fixed s with rate ``a + |s|``; forward Euler
+    would need ``h < 2 / (a + |s|)`` (4.5 ms in the paper scenario) and leaves
+    [-d, b] otherwise. This update is unconditionally stable and keeps x in
+    [-d, b] (MODEL-NOTES §4).
+    """
+    sp = np.maximum(s, 0.0)
+    sm = np.maximum(-s, 0.0)
+    lam = a + sp + sm
+    x_inf = (b * sp - d * sm) / lam
+    return x_inf + (x - x_inf) * np.exp(-lam * h)
+
+
+class _ConsensusSMCBase:
+    """Shared structure: sliding variable, computed torque, dict/array interfaces."""
+
+    def __init__(self, env: Any, k1: float, beta0: float) -> None:
+        base = getattr(env, "unwrapped", env)
+        scenario = base.scenario
+        if k1 <= 0 or beta0 < 0:
+            raise ValueError(f"need k1 > 0 and beta0 >= 0, got k1={k1}, beta0={beta0}")
+        self.k1 = float(k1)
+        self.beta0 = float(beta0)
+        self.dt = float(scenario.dt)
+        self.tau_max = float(scenario.tau_max)
+        self.max_degree = max(scenario.graph.max_degree, 1)
+        self.agents = list(getattr(base, "possible_agents", [f"auv_{i}" for i in range(scenario.n_agents)]))
+        self._index = {a: i for i, a in enumerate(self.agents)}
+        nominal = scenario.nominal
+        self._mass = np.stack([v.mass_diag for v in nominal])  # [N, 6]
+        packed = np.stack([v.packed() for v in nominal])
+        self._packed = packed
+        self.reset()
+
+    # --- interface ----------------------------------------------------------
+    def reset(self, env_ids: np.ndarray | None = None) -> None:
+        """Clear internal state (none for the memoryless laws)."""
+
+    def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Map the ParallelEnv's observation dict to an action dict (float32, in [-1, 1])."""
+        names = list(observations)
+        try:
+            ids = np.array([self._index[a] for a in names], dtype=np.int64)
+        except KeyError as exc:
+            raise ValueError(f"unknown agent {exc.args[0]!r}; this policy controls {self.agents}") from None
+        obs = np.stack([np.asarray(observations[a], dtype=float) for a in names])
+        act = self.act(obs, ids)
+        return {a: act[k].astype(np.float32) for k, a in enumerate(names)}
+
+    def act(self, obs: np.ndarray, agent_ids: np.ndarray | None = None) -> np.ndarray:
+        """Batched form: ``obs`` [..., N, D] (or [M, D] with ``agent_ids`` [M]) -> actions [..., 6].
+
+        Row k's action depends on row k of ``obs`` (and its own internal state) only.
+        """
+        obs = np.asarray(obs, dtype=float)
+        if agent_ids is None:
+            if obs.ndim < 2 or obs.shape[-2] != len(self.agents):
+                raise ValueError(f"obs must be [..., {len(self.agents)}, D] without agent_ids, got {obs.shape}")
+            agent_ids = np.broadcast_to(np.arange(len(self.agents)), obs.shape[:-1])
+        agent_ids = np.asarray(agent_ids)
+        p = split_observation(obs, self.max_degree)
+        nb = p["neighbours"]
+        w = nb["weight"] * nb["mask"]
+        deg = w.sum(axis=-1)
+        sum_e1j = np.einsum("...k,...kj->...j", w, nb["e1"])
+        e1, e1dot = p["e1"], p["e1_dot"]
+        s = self.k1 * ((deg + p["pinning"])[..., None] * e1 - sum_e1j) + e1dot
+        robust = self._robust(s, agent_ids)
+        tau_prime = -self.k1 * e1dot + p["ref_acc"] - self.beta0 * robust
+        tau = self._computed_torque(p["eta"], p["nu"], tau_prime, agent_ids)
+        self.last_s = s
+        return np.clip(tau / self.tau_max, -1.0, 1.0)
+
+    # --- pieces ---------------------------------------------------------------
+    def _computed_torque(self, eta: np.ndarray, nu: np.ndarray, tau_prime: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        """tau = M (J^-1 (tau' - Jdot v) - v_dot_free), v_dot_free = -M^-1 (C(v) v + D(v) v)."""
+        jinv = jacobian_inverse(eta)
+        jdot_v = np.einsum("...ij,...j->...i", jacobian_dot(eta, nu), nu)
+        nudot_cmd = np.einsum("...ij,...j->...i", jinv, tau_prime - jdot_v)
+        free = state_derivative(eta, nu, np.zeros_like(nu), self._packed[ids])[..., 6:]
+        return self._mass[ids] * (nudot_cmd - free)
+
+    def _robust(self, s: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class ConventionalSMC(_ConsensusSMCBase):
+    """Conventional distributed SMC (paper eqs. 16-17).
+
+    ``sat(s / phi)`` replaces ``sign(s)`` as in the paper's simulations
+    (boundary layer ``phi``); ``phi=0`` (or ``switching="sign"``) gives the pure
+    sign law. Defaults are the paper's gains ``k1 = 10, beta0 = 100``; the paper
+    does not give phi (the reproduction uses ``phi = 1.0`` at ``h = 0.01 s``;
+    see the README's chattering map for other values).
+    """
+
+    def __init__(
+        self, env: Any, k1: float = 10.0, beta0: float = 100.0, phi: float = 1.0, switching: str = "sat"
+    ) -> None:
+        if switching not in ("sat", "sign"):
+            raise ValueError(f"switching must be 'sat' or 'sign', got {switching!r}")
+        if phi < 0:
+            raise ValueError(f"phi must be >= 0, got {phi}")
+        self.phi = float(phi)
+        self.switching = "sign" if phi == 0 else switching
+        super().__init__(env, k1, beta0)
+
+    def _robust(self, s: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        if self.switching == "sign":
+            return np.sign(s)
+        return np.clip(s / self.phi, -1.0, 1.0)
+
+
+class BioinspiredSMC(_ConsensusSMCBase):
+    """Bioinspired SMC (paper eq. 24): a shunting neuron x_i per DOF replaces sign(s_i).
+
+    ``x' = -A x + (B - x) s+ - (D + x) s-`` is advanced with the exact update of
+    :func:`shunting_update` over the control period; the neuron starts at 0
+    (``x0``). Defaults are the paper's ``k1 = 10, beta0 = 10, A = 100, B = D = 30``.
+    The neuron is advanced with the newest ``s`` before it is used, so the
+    robust term reacts without a period of delay.
+    """
+
+    def __init__(
+        self,
+        env: Any,
+        k1: float = 10.0,
+        beta0: float = 10.0,
+        A: float = 100.0,
+        B: float = 30.0,
+        D: float = 30.0,
+        x0: float = 0.0,
+    ) -> None:
+        if A <= 0 or B < 0 or D < 0:
+            raise ValueError(f"need A > 0 and B, D >= 0, got A={A}, B={B}, D={D}")
+        self.A, self.B, self.D, self.x0 = float(A), float(B), float(D), float(x0)
+        super().__init__(env, k1, beta0)
+
+    def reset(self, env_ids: np.ndarray | None = None) -> None:
+        """Neurons back to ``x0``: all of them, or (batched use) those of ``env_ids``."""
+        if env_ids is None or getattr(self, "_x_batch", None) is None:
+            self._x_agents: np.ndarray | None = None
+            self._x_batch: np.ndarray | None = None
+        else:
+            self._x_batch[np.asarray(env_ids)] = self.x0
+
+    def _robust(self, s: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        if ids.ndim == 1:  # one fleet (dict interface): one neuron vector per agent id
+            if self._x_agents is None:
+                self._x_agents = np.full((len(self.agents), 6), self.x0)
+            x = shunting_update(self._x_agents[ids], s, self.dt, self.A, self.B, self.D)
+            self._x_agents[ids] = x
+        else:  # batched fleets [..., N, 6]
+            prev = self._x_batch
+            if prev is None or prev.shape != s.shape:
+                prev = np.full(s.shape, self.x0)
+            x = shunting_update(prev, s, self.dt, self.A, self.B, self.D)
+            self._x_batch = x
+        return x
+
+    @property
+    def neurons(self) -> np.ndarray | None:
+        """Shunting state per agent [N, 6] (dict interface), or None before the first call."""
+        return self._x_agents
+
+
+class ZeroPolicy:
+    """Applies no force: the baseline every controller must beat."""
+
+    def __init__(self, env: Any) -> None:
+        base = getattr(env, "unwrapped", env)
+        self.agents = list(base.possible_agents)
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {a: np.zeros(6, dtype=np.float32) for a in observations}

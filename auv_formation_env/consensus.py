@@ -1,0 +1,56 @@
+"""The paper's consensus quantities (eq. 2, 10), as compiled kernels.
+
+With the formation error ``xi_i = eta_i - c_i - eta^d`` (the vehicle's
+deviation from its own place in the formation), eq. 2 reads
+``e1_i = sum_j a_ij (xi_i - xi_j) + b_i xi_i``, i.e. ``e1 = H xi`` with
+``H = L + B``; likewise ``e1dot = H (etadot - etadot^d)``. The sliding variable
+(eq. 10) is ``s_i = k1 [(deg_i + b_i) e1_i - sum_j a_ij e1_j] + e1dot_i``.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from .dynamics import _kinematics
+
+_jit = nb.njit(cache=True, nogil=True)
+
+
+@_jit
+def consensus_errors(
+    eta: np.ndarray,
+    nu: np.ndarray,
+    ref_pose: np.ndarray,
+    ref_vel: np.ndarray,
+    offsets: np.ndarray,
+    nbr_idx: np.ndarray,
+    nbr_w: np.ndarray,
+    pin: np.ndarray,
+    env_mask: np.ndarray,
+    etadot: np.ndarray,
+    xi: np.ndarray,
+    e1: np.ndarray,
+    e1dot: np.ndarray,
+) -> None:
+    """Fill etadot, xi (formation error), e1 and e1dot, all [B, N, 6], for envs in ``env_mask``."""
+    nb_, na, kmax = eta.shape[0], eta.shape[1], nbr_idx.shape[1]
+    for b in range(nb_):
+        if not env_mask[b]:
+            continue
+        for i in range(na):
+            _kinematics(eta[b, i], nu[b, i], etadot[b, i])
+            for k in range(6):
+                xi[b, i, k] = eta[b, i, k] - offsets[i, k] - ref_pose[b, k]
+        for i in range(na):
+            for k in range(6):
+                e = pin[i] * xi[b, i, k]
+                ed = pin[i] * (etadot[b, i, k] - ref_vel[b, k])
+                for s in range(kmax):
+                    j = nbr_idx[i, s]
+                    if j < 0:
+                        break
+                    e += nbr_w[i, s] * (xi[b, i, k] - xi[b, j, k])
+                    ed += nbr_w[i, s] * (etadot[b, i, k] - etadot[b, j, k])
+                e1[b, i, k] = e
+                e1dot[b, i, k] = ed

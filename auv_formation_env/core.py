@@ -1,0 +1,61 @@
+"""Batched multi-AUV simulator: state arrays and a physics step, no RL concepts.
+
+``FormationSim`` holds ``B`` independent copies of one scenario's fleet
+(``eta, nu: [B, N, 6]``, ``t: [B]``) and advances them with the compiled RK4
+kernel of :mod:`auv_formation_env.dynamics`. Every environment in this
+package (PettingZoo, Gymnasium, vector, SB3) runs on it; the single env is
+simply ``B = 1``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .dynamics import PARAM_SIZE, rk4_step
+from .scenario import Scenario
+
+
+class FormationSim:
+    """B copies of a scenario's fleet, stepped together.
+
+    Args:
+        scenario: the task definition.
+        num_envs: batch size B.
+    """
+
+    def __init__(self, scenario: Scenario, num_envs: int = 1) -> None:
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        self.scenario = scenario
+        self.num_envs = B = int(num_envs)
+        self.n_agents = N = scenario.n_agents
+        self.eta = np.zeros((B, N, 6))
+        self.nu = np.zeros((B, N, 6))
+        self.t = np.zeros(B)
+        packed = np.stack([v.packed() for v in scenario.vehicles])
+        # homogeneous over the batch: a stride-0 view, no copy (per-env plants use set_params)
+        self.params = np.broadcast_to(packed, (B, N, PARAM_SIZE))
+        self.dist = scenario.disturbance.table(N)
+        self.d_extra = np.zeros((B, N, 6))
+        self.dt = float(scenario.dt)
+        self.substeps = int(scenario.substeps)
+
+    def set_params(self, env_id: int, packed: np.ndarray) -> None:
+        """Give environment ``env_id`` its own plant parameters ([N, P] packed)."""
+        if not self.params.flags.writeable:
+            self.params = self.params.copy()
+        self.params[env_id] = packed
+
+    def set_state(self, env_id: int, eta: np.ndarray, nu: np.ndarray, t: float = 0.0) -> None:
+        self.eta[env_id] = eta
+        self.nu[env_id] = nu
+        self.t[env_id] = t
+
+    def step(self, tau: np.ndarray) -> None:
+        """Hold ``tau`` [B, N, 6] (already saturated) for one control period."""
+        rk4_step(self.eta, self.nu, self.t, tau, self.params, self.dist, self.d_extra, self.dt, self.substeps)
+        self.t += self.dt
+
+    def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Formation-centre reference (pose, velocity, acceleration), each [B, 6], at ``t``."""
+        return self.scenario.trajectory(self.t)

@@ -1,0 +1,339 @@
+"""Fossen 6-DOF rigid-body + hydrodynamic model, compiled with numba.
+
+This module is the **single implementation** of the vehicle physics. The
+per-vehicle kernels (``_deriv``) are scalar code compiled by numba because the
+model is a few dozen flops per vehicle: numpy's per-call overhead (~1 us per
+array operation) would dominate, both for one environment (B = 1) and for
+thousands of batched ones. Batched loops over ``[batch, agent]`` call the same
+kernel. The public helpers (:func:`rotation_matrix`, :func:`jacobian`, ...)
+return the matrices of the paper for analysis, controllers and tests.
+
+Model (paper eq. 1, corrected as in MODEL-NOTES §1)::
+
+    eta_dot = J(eta) v
+    M v_dot + C(v) v + D(v) v = tau + d
+
+with ``J = blockdiag(Rzyx, Tzyx)``, ``C = C_RB + C_A`` in Fossen's signs,
+``D(v) = D_lin + D_quad |v|`` (diagonal).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .vehicle import PARAM_SIZE, VehicleParams
+
+__all__ = [
+    "PARAM_SIZE",
+    "coriolis_matrix",
+    "coriolis_vector",
+    "damping_matrix",
+    "jacobian",
+    "jacobian_dot",
+    "jacobian_inverse",
+    "kinetic_energy",
+    "mass_matrix",
+    "rk4_step",
+    "rotation_matrix",
+    "state_derivative",
+    "transform_matrix",
+]
+
+_jit = nb.njit(cache=True, fastmath=False, nogil=True)
+
+
+# --------------------------------------------------------------------------
+# scalar kernels (the physics)
+# --------------------------------------------------------------------------
+@_jit
+def _kinematics(eta: np.ndarray, nu: np.ndarray, out: np.ndarray) -> None:
+    """out = J(eta) nu (Earth-frame pose rates) for one vehicle."""
+    phi, th, psi = eta[3], eta[4], eta[5]
+    u, v, w, p, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(th), math.sin(th)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    # eta1_dot = Rzyx v1 (Fossen; entry (2,3) corrected vs. the paper)
+    out[0] = cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * v + (spsi * sphi + cpsi * cphi * sth) * w
+    out[1] = spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * v + (-cpsi * sphi + sth * spsi * cphi) * w
+    out[2] = -sth * u + cth * sphi * v + cth * cphi * w
+    # eta2_dot = Tzyx w
+    tth = sth / cth
+    out[3] = p + sphi * tth * q + cphi * tth * r
+    out[4] = cphi * q - sphi * r
+    out[5] = (sphi * q + cphi * r) / cth
+
+
+@_jit
+def _deriv(x: np.ndarray, f: np.ndarray, prm: np.ndarray, dx: np.ndarray) -> None:
+    """dx = d/dt [eta, v] for one vehicle; f = tau + d (body frame, 6)."""
+    _kinematics(x[:6], x[6:], dx)
+    u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
+    # (C_RB + C_A) v, expanded: force = w x ((m+Ma) v1); moment = v1 x (Ma v1) + w x ((I+Ia) w)
+    a0, a1, a2 = prm[18] * u, prm[19] * v, prm[20] * w
+    b0, b1, b2 = prm[21] * u, prm[22] * v, prm[23] * w
+    c0, c1, c2 = prm[24] * p, prm[25] * q, prm[26] * r
+    cf0 = q * a2 - r * a1
+    cf1 = r * a0 - p * a2
+    cf2 = p * a1 - q * a0
+    cm0 = (v * b2 - w * b1) + (q * c2 - r * c1)
+    cm1 = (w * b0 - u * b2) + (r * c0 - p * c2)
+    cm2 = (u * b1 - v * b0) + (p * c1 - q * c0)
+    dx[6] = prm[0] * (f[0] - cf0 - (prm[6] + prm[12] * abs(u)) * u)
+    dx[7] = prm[1] * (f[1] - cf1 - (prm[7] + prm[13] * abs(v)) * v)
+    dx[8] = prm[2] * (f[2] - cf2 - (prm[8] + prm[14] * abs(w)) * w)
+    dx[9] = prm[3] * (f[3] - cm0 - (prm[9] + prm[15] * abs(p)) * p)
+    dx[10] = prm[4] * (f[4] - cm1 - (prm[10] + prm[16] * abs(q)) * q)
+    dx[11] = prm[5] * (f[5] - cm2 - (prm[11] + prm[17] * abs(r)) * r)
+
+
+@_jit
+def _disturbance(dist: np.ndarray, t: float, out: np.ndarray) -> None:
+    """out = bias + amp * sin(omega t + phase), per DOF; dist is (4, 6)."""
+    for k in range(6):
+        out[k] = dist[3, k] + dist[0, k] * math.sin(dist[1, k] * t + dist[2, k])
+
+
+@_jit
+def rk4_step(
+    eta: np.ndarray,
+    nu: np.ndarray,
+    t: np.ndarray,
+    tau: np.ndarray,
+    prm: np.ndarray,
+    dist: np.ndarray,
+    d_extra: np.ndarray,
+    dt: float,
+    substeps: int,
+) -> None:
+    """Advance every vehicle of every environment by ``dt`` in place (classic RK4).
+
+    Shapes: ``eta, nu, tau, d_extra: [B, N, 6]``; ``t: [B]``; ``prm: [B, N, P]``;
+    ``dist: [N, 4, 6]``. ``tau`` (and ``d_extra``) are held over the step
+    (zero-order hold, as a sampled controller would apply them); the sinusoidal
+    disturbance is evaluated at each RK4 stage time. ``t`` is not advanced here.
+    """
+    nb_, na = eta.shape[0], eta.shape[1]
+    h = dt / substeps
+    x = np.empty(12)
+    xs = np.empty(12)
+    k1 = np.empty(12)
+    k2 = np.empty(12)
+    k3 = np.empty(12)
+    k4 = np.empty(12)
+    f0 = np.empty(6)
+    fh = np.empty(6)
+    f1 = np.empty(6)
+    for b in range(nb_):
+        for i in range(na):
+            p = prm[b, i]
+            for k in range(6):
+                x[k] = eta[b, i, k]
+                x[6 + k] = nu[b, i, k]
+            tb = t[b]
+            for s in range(substeps):
+                ts = tb + s * h
+                _disturbance(dist[i], ts, f0)
+                _disturbance(dist[i], ts + 0.5 * h, fh)
+                _disturbance(dist[i], ts + h, f1)
+                for k in range(6):
+                    base = tau[b, i, k] + d_extra[b, i, k]
+                    f0[k] += base
+                    fh[k] += base
+                    f1[k] += base
+                _deriv(x, f0, p, k1)
+                for k in range(12):
+                    xs[k] = x[k] + 0.5 * h * k1[k]
+                _deriv(xs, fh, p, k2)
+                for k in range(12):
+                    xs[k] = x[k] + 0.5 * h * k2[k]
+                _deriv(xs, fh, p, k3)
+                for k in range(12):
+                    xs[k] = x[k] + h * k3[k]
+                _deriv(xs, f1, p, k4)
+                for k in range(12):
+                    x[k] += h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
+            for k in range(6):
+                eta[b, i, k] = x[k]
+                nu[b, i, k] = x[6 + k]
+
+
+# --------------------------------------------------------------------------
+# matrices of the paper (numpy; for analysis, controllers and tests)
+# --------------------------------------------------------------------------
+def skew(a: np.ndarray) -> np.ndarray:
+    """S(a) with S(a) b = a x b; works on [..., 3]."""
+    a = np.asarray(a, dtype=float)
+    z = np.zeros(a.shape[:-1])
+    return np.stack(
+        [
+            np.stack([z, -a[..., 2], a[..., 1]], -1),
+            np.stack([a[..., 2], z, -a[..., 0]], -1),
+            np.stack([-a[..., 1], a[..., 0], z], -1),
+        ],
+        -2,
+    )
+
+
+def rotation_matrix(eta2: np.ndarray) -> np.ndarray:
+    """J1 = Rzyx(phi, theta, psi), body -> Earth; [..., 3] -> [..., 3, 3]."""
+    eta2 = np.asarray(eta2, dtype=float)
+    phi, th, psi = eta2[..., 0], eta2[..., 1], eta2[..., 2]
+    cphi, sphi, cth, sth = np.cos(phi), np.sin(phi), np.cos(th), np.sin(th)
+    cpsi, spsi = np.cos(psi), np.sin(psi)
+    return np.stack(
+        [
+            np.stack([cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth], -1),
+            np.stack([spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi], -1),
+            np.stack([-sth, cth * sphi, cth * cphi], -1),
+        ],
+        -2,
+    )
+
+
+def transform_matrix(eta2: np.ndarray) -> np.ndarray:
+    """J2 = Tzyx, body rates -> Euler-angle rates; singular at |theta| = pi/2."""
+    eta2 = np.asarray(eta2, dtype=float)
+    phi, th = eta2[..., 0], eta2[..., 1]
+    cphi, sphi, cth, tth = np.cos(phi), np.sin(phi), np.cos(th), np.tan(th)
+    one, zero = np.ones_like(phi), np.zeros_like(phi)
+    return np.stack(
+        [
+            np.stack([one, sphi * tth, cphi * tth], -1),
+            np.stack([zero, cphi, -sphi], -1),
+            np.stack([zero, sphi / cth, cphi / cth], -1),
+        ],
+        -2,
+    )
+
+
+def jacobian(eta: np.ndarray) -> np.ndarray:
+    """J(eta) = blockdiag(J1, J2); [..., 6] -> [..., 6, 6]."""
+    eta = np.asarray(eta, dtype=float)
+    out = np.zeros(eta.shape[:-1] + (6, 6))
+    out[..., :3, :3] = rotation_matrix(eta[..., 3:])
+    out[..., 3:, 3:] = transform_matrix(eta[..., 3:])
+    return out
+
+
+def jacobian_inverse(eta: np.ndarray) -> np.ndarray:
+    """J^-1 in closed form: blockdiag(R^T, T^-1)."""
+    eta = np.asarray(eta, dtype=float)
+    phi, th = eta[..., 3], eta[..., 4]
+    cphi, sphi, cth, sth = np.cos(phi), np.sin(phi), np.cos(th), np.sin(th)
+    out = np.zeros(eta.shape[:-1] + (6, 6))
+    out[..., :3, :3] = np.swapaxes(rotation_matrix(eta[..., 3:]), -1, -2)
+    one, zero = np.ones_like(phi), np.zeros_like(phi)
+    out[..., 3:, 3:] = np.stack(
+        [
+            np.stack([one, zero, -sth], -1),
+            np.stack([zero, cphi, cth * sphi], -1),
+            np.stack([zero, -sphi, cth * cphi], -1),
+        ],
+        -2,
+    )
+    return out
+
+
+def jacobian_dot(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """dJ/dt along the motion: blockdiag(R S(w), T_dot) (MODEL-NOTES §1)."""
+    eta = np.asarray(eta, dtype=float)
+    nu = np.asarray(nu, dtype=float)
+    w = nu[..., 3:]
+    R = rotation_matrix(eta[..., 3:])
+    T = transform_matrix(eta[..., 3:])
+    rates = np.einsum("...ij,...j->...i", T, w)
+    phid, thd = rates[..., 0], rates[..., 1]
+    phi, th = eta[..., 3], eta[..., 4]
+    cphi, sphi, cth, sth, tth = np.cos(phi), np.sin(phi), np.cos(th), np.sin(th), np.tan(th)
+    zero = np.zeros_like(phi)
+    c2 = cth**2
+    Td = np.stack(
+        [
+            np.stack([zero, cphi * tth * phid + sphi * thd / c2, -sphi * tth * phid + cphi * thd / c2], -1),
+            np.stack([zero, -sphi * phid, -cphi * phid], -1),
+            np.stack(
+                [zero, (cphi * cth * phid + sphi * sth * thd) / c2, (-sphi * cth * phid + cphi * sth * thd) / c2],
+                -1,
+            ),
+        ],
+        -2,
+    )
+    out = np.zeros(eta.shape[:-1] + (6, 6))
+    out[..., :3, :3] = R @ skew(w)
+    out[..., 3:, 3:] = Td
+    return out
+
+
+def mass_matrix(params: VehicleParams) -> np.ndarray:
+    """M (6x6, diagonal) under the vehicle's inertia reading."""
+    return np.diag(params.mass_diag)
+
+
+def damping_matrix(params: VehicleParams, nu: np.ndarray | None = None) -> np.ndarray:
+    """D(v) = D_lin + D_quad |v| (diagonal); ``nu=None`` gives D_lin."""
+    d = params.damping_diag.copy()
+    if nu is not None:
+        d = d + np.asarray(params.quad_damping) * np.abs(np.asarray(nu, dtype=float))
+    return np.diag(d) if d.ndim == 1 else d[..., None] * np.eye(6)
+
+
+def coriolis_matrix(params: VehicleParams, nu: np.ndarray) -> np.ndarray:
+    """C(v) = C_RB(v) + C_A(v) in the paper's block form with Fossen's signs.
+
+    ``C_RB = [[0, -S(m v1)], [-S(m v1), -S(I w)]]``,
+    ``C_A = [[0, -S(Ma v1)], [-S(Ma v1), -S(Ia w)]]`` (the paper prints
+    C_A1 with the wrong sign and a ``v_y`` for ``omega_y`` in C_A2).
+    Skew-symmetric, so ``v^T C(v) v = 0``.
+    """
+    nu = np.asarray(nu, dtype=float)
+    v1, w = nu[..., :3], nu[..., 3:]
+    ma = -np.asarray(params.added_mass_lin)
+    ia = -np.asarray(params.added_mass_rot)
+    c1 = -skew((params.mass + ma) * v1)
+    c2 = -skew((np.asarray(params.inertia) + ia) * w)
+    out = np.zeros(nu.shape[:-1] + (6, 6))
+    out[..., :3, 3:] = c1
+    out[..., 3:, :3] = c1
+    out[..., 3:, 3:] = c2
+    return out
+
+
+def coriolis_vector(params: VehicleParams, nu: np.ndarray) -> np.ndarray:
+    """C(v) v, the product the kernels compute (via :func:`state_derivative`)."""
+    nu = np.asarray(nu, dtype=float)
+    zero = np.zeros(nu.shape[:-1] + (6,))
+    # dynamics with tau = d = 0, D = 0: M v_dot = -C(v) v
+    p = params.packed()
+    p[6:18] = 0.0
+    xdot = state_derivative(zero, nu, zero, p)
+    return -xdot[..., 6:] / p[:6]
+
+
+def state_derivative(eta: np.ndarray, nu: np.ndarray, force: np.ndarray, packed: np.ndarray) -> np.ndarray:
+    """[eta_dot, v_dot] from the compiled kernel; arrays [..., 6], packed [P] or [..., P]."""
+    eta = np.asarray(eta, dtype=float)
+    nu = np.asarray(nu, dtype=float)
+    shape = np.broadcast_shapes(eta.shape, nu.shape, np.shape(force))
+    x = np.concatenate([np.broadcast_to(eta, shape), np.broadcast_to(nu, shape)], axis=-1).reshape(-1, 12)
+    f = np.ascontiguousarray(np.broadcast_to(force, shape), dtype=float).reshape(-1, 6)
+    p = np.ascontiguousarray(np.broadcast_to(packed, shape[:-1] + (PARAM_SIZE,)), dtype=float)
+    p = p.reshape(-1, PARAM_SIZE)
+    out = np.empty_like(x)
+    _deriv_many(x, f, p, out)
+    return out.reshape(shape[:-1] + (12,))
+
+
+@_jit
+def _deriv_many(x: np.ndarray, f: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
+    for n in range(x.shape[0]):
+        _deriv(x[n], f[n], p[n], out[n])
+
+
+def kinetic_energy(params: VehicleParams, nu: np.ndarray) -> np.ndarray:
+    """T = 1/2 v^T M v (conserved when D = 0, tau = 0, d = 0)."""
+    nu = np.asarray(nu, dtype=float)
+    return 0.5 * np.sum(params.mass_diag * nu**2, axis=-1)

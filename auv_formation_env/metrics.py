@@ -1,0 +1,97 @@
+"""Tracking, effort and chattering metrics on recorded episodes (MODEL-NOTES §6).
+
+All functions take an :class:`~auv_formation_env.rollout.Episode` (or arrays)
+and a steady window ``[t0, T]``. Conventions (per agent, then averaged over
+agents unless noted; ``||.||`` is the Euclidean norm over the 3 components of a
+position or attitude error, ``u`` the applied force/moment 6-vector):
+
+* ``rms``     = sqrt(mean_{t >= t0} ||e||^2)                  (steady-state RMS)
+* ``iae``     = int_0^T ||e|| dt,  ``ise`` = int_0^T ||e||^2 dt,  ``itae`` = int_0^T t ||e|| dt
+* ``final``   = max over agents of ||e|| at the last sample
+* ``settling``= first time after which max_agents ||e|| stays <= ``band`` (NaN if never)
+* ``effort``  = int_0^T ||u||^2 dt,  ``peak`` = max |u_k|,  ``sat_frac`` = share of
+  samples with |u_k| >= 0.999 tau_max (over the steady window)
+* ``tv``      = sum_{t >= t0} ||u_{k+1} - u_k||_1 / (T - t0)     (total variation per second)
+* ``hf``      = spectral energy of u above ``f_cut`` / total (steady window, mean removed)
+* ``reversals`` = sign changes of du per component per second (steady window)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+PARTS = {"pos": slice(0, 3), "att": slice(3, 6)}
+
+
+def _window(t: np.ndarray, t0: float) -> np.ndarray:
+    m = t >= t0 - 1e-9
+    if m.sum() < 3:
+        raise ValueError(f"steady window t >= {t0} holds fewer than 3 samples (episode ends at {t[-1]:.3f} s)")
+    return m
+
+
+def error_metrics(t: np.ndarray, e: np.ndarray, dt: float, t0: float, band: float) -> dict[str, float]:
+    """Metrics of one error signal ``e`` [T, N, 3] sampled at ``t`` [T]."""
+    n = np.linalg.norm(e, axis=-1)  # [T, N]
+    m = _window(t, t0)
+    worst = n.max(axis=1)
+    outside = np.flatnonzero(worst > band)
+    if len(outside) == 0:
+        settling = float(t[0] - dt)
+    elif outside[-1] == len(t) - 1:
+        settling = float("nan")
+    else:
+        settling = float(t[outside[-1] + 1])
+    return {
+        "rms": float(np.sqrt(np.mean(n[m] ** 2))),
+        "iae": float(np.mean(n.sum(axis=0) * dt)),
+        "ise": float(np.mean((n**2).sum(axis=0) * dt)),
+        "itae": float(np.mean((t[:, None] * n).sum(axis=0) * dt)),
+        "final": float(worst[-1]),
+        "settling": settling,
+    }
+
+
+def control_metrics(
+    t: np.ndarray, u: np.ndarray, dt: float, tau_max: float, t0: float, f_cut: float = 5.0
+) -> dict[str, float]:
+    """Effort and chattering metrics of the applied control ``u`` [T, N, 6]."""
+    m = _window(t, t0)
+    us = u[m]
+    du = np.diff(us, axis=0)
+    span = float(t[m][-1] - t[m][0]) or dt
+    spec = np.abs(np.fft.rfft(us - us.mean(axis=0), axis=0)) ** 2
+    freqs = np.fft.rfftfreq(us.shape[0], dt)
+    total = spec.sum()
+    signs = np.sign(du)
+    rev = ((signs[1:] * signs[:-1]) < 0).sum(axis=0)  # [N, 6]
+    return {
+        "effort": float(np.mean((np.linalg.norm(u, axis=-1) ** 2).sum(axis=0) * dt)),
+        "peak": float(np.abs(u).max()),
+        "sat_frac": float(np.mean(np.abs(us) >= 0.999 * tau_max)),
+        "tv": float(np.mean(np.abs(du).sum(axis=(0, 2)) / span)),
+        "hf": float(spec[freqs > f_cut].sum() / total) if total > 0 else 0.0,
+        "reversals": float(np.mean(rev / span)),
+    }
+
+
+def episode_metrics(
+    ep: Any, t0: float | None = None, band_pos: float = 0.1, band_att: float = 0.01, f_cut: float = 5.0
+) -> dict[str, float]:
+    """Flat dict of all metrics of an episode; ``t0`` defaults to half the episode."""
+    t = ep.t
+    t0 = float(t[-1] / 2) if t0 is None else float(t0)
+    out: dict[str, float] = {}
+    for sig, arr in (("consensus", ep.e1), ("formation", ep.formation_error)):
+        for part, sl in PARTS.items():
+            band = band_pos if part == "pos" else band_att
+            for k, v in error_metrics(t, arr[..., sl], ep.dt, t0, band).items():
+                out[f"{sig}_{part}_{k}"] = v
+    for part, sl in (("force", slice(0, 3)), ("moment", slice(3, 6))):
+        for k, v in control_metrics(t, ep.tau[..., sl], ep.dt, ep.tau_max, t0, f_cut).items():
+            out[f"{part}_{k}"] = v
+    out["return"] = ep.episode_return
+    out["t0"] = t0
+    return out

@@ -1,0 +1,159 @@
+"""Vehicle parameters (Fossen's diagonal 6-DOF model) and presets.
+
+The paper (Yan, Xu, Yang 2022, Section IV) gives the hydrodynamic coefficients
+in Fossen's sign convention: ``beta_vd = (X_udot, Y_vdot, Z_wdot)`` etc., all
+negative. Added mass is therefore ``Ma = -beta_vd`` and linear damping
+``D = -diag(beta_v, beta_w)``.
+
+Inertia reading (see MODEL-NOTES §1): the paper prints
+``M = diag(m - beta_vd, Ix, Iy, Iz)`` and leaves the added rotational inertia
+``-beta_wd`` out of M while still using it in the added-mass Coriolis matrix.
+The physically consistent Fossen choice is ``M = M_RB + M_A``. Both are
+available through ``inertia=``; **the default is "fossen"** because only it
+makes C(v) the Coriolis matrix *of* M (Kirchhoff's equations).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+InertiaReading = Literal["fossen", "paper"]
+INERTIA_READINGS: tuple[str, ...] = ("fossen", "paper")
+
+#: Length of the packed parameter vector used by the simulator kernels.
+PARAM_SIZE = 27
+
+
+def _vec3(name: str, value: Any) -> tuple[float, float, float]:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,):
+        raise ValueError(f"VehicleParams.{name} must have 3 values, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"VehicleParams.{name} must be finite, got {arr.tolist()}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Rigid-body and hydrodynamic parameters of one AUV (SI units).
+
+    Coefficients follow Fossen's sign convention (damping and added-mass
+    derivatives are negative). CG = CB at the body origin, neutral buoyancy,
+    so there are no restoring forces.
+
+    Attributes:
+        mass: rigid-body mass m [kg].
+        inertia: principal moments (Ix, Iy, Iz) [kg m^2].
+        added_mass_lin: (X_udot, Y_vdot, Z_wdot) = paper's beta_vd (<= 0).
+        added_mass_rot: (K_pdot, M_qdot, N_rdot) = paper's beta_wd (<= 0).
+        damping_lin: (X_u, Y_v, Z_w) = paper's beta_v (<= 0).
+        damping_rot: (K_p, M_q, N_r) = paper's beta_w (<= 0).
+        quad_damping: optional quadratic damping |X_u|u| ...| for the 6 DOF,
+            as non-negative magnitudes (the paper has none: zeros).
+        inertia_reading: "fossen" (M = M_RB + M_A) or "paper" (as printed).
+    """
+
+    mass: float = 20.0
+    inertia: tuple[float, float, float] = (20.0, 30.0, 35.0)
+    added_mass_lin: tuple[float, float, float] = (-7.0, -8.0, -6.0)
+    added_mass_rot: tuple[float, float, float] = (-20.0, -30.0, -35.0)
+    damping_lin: tuple[float, float, float] = (-8.0, -10.0, -9.0)
+    damping_rot: tuple[float, float, float] = (-0.2, -0.25, -0.15)
+    quad_damping: tuple[float, ...] = field(default=(0.0,) * 6)
+    inertia_reading: InertiaReading = "fossen"
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.mass) or self.mass <= 0:
+            raise ValueError(f"VehicleParams.mass must be positive and finite, got {self.mass}")
+        for name in ("inertia", "added_mass_lin", "added_mass_rot", "damping_lin", "damping_rot"):
+            object.__setattr__(self, name, _vec3(name, getattr(self, name)))
+        if any(i <= 0 for i in self.inertia):
+            raise ValueError(f"VehicleParams.inertia must be positive, got {self.inertia}")
+        for name in ("added_mass_lin", "added_mass_rot", "damping_lin", "damping_rot"):
+            if any(c > 0 for c in getattr(self, name)):
+                raise ValueError(
+                    f"VehicleParams.{name} must be <= 0 (Fossen's sign convention), got {getattr(self, name)}"
+                )
+        qd = np.asarray(self.quad_damping, dtype=float)
+        if qd.shape != (6,) or not np.all(np.isfinite(qd)) or np.any(qd < 0):
+            raise ValueError(f"VehicleParams.quad_damping must be 6 finite values >= 0, got {self.quad_damping}")
+        object.__setattr__(self, "quad_damping", tuple(float(x) for x in qd))
+        if self.inertia_reading not in INERTIA_READINGS:
+            raise ValueError(
+                f"VehicleParams.inertia_reading must be one of {INERTIA_READINGS}, got {self.inertia_reading!r}"
+            )
+
+    @classmethod
+    def paper(cls, inertia_reading: InertiaReading = "fossen") -> VehicleParams:
+        """The vehicle of the paper's Section IV (all four AUVs identical)."""
+        return cls(inertia_reading=inertia_reading)
+
+    # --- derived model matrices (diagonal, returned as 6-vectors) ---------
+    @property
+    def mass_diag(self) -> np.ndarray:
+        """Diagonal of the inertia matrix M used by the dynamics."""
+        ma = -np.asarray(self.added_mass_lin)
+        rot = np.asarray(self.inertia, dtype=float)
+        if self.inertia_reading == "fossen":
+            rot = rot - np.asarray(self.added_mass_rot)
+        return np.concatenate([self.mass + ma, rot])
+
+    @property
+    def damping_diag(self) -> np.ndarray:
+        """Diagonal of the linear damping matrix D (positive entries)."""
+        return -np.concatenate([self.damping_lin, self.damping_rot])
+
+    def packed(self) -> np.ndarray:
+        """Parameters in the flat layout the simulator kernels read.
+
+        Layout (27): 1/M (6) | D linear (6) | D quadratic (6) |
+        m + Ma (3) | Ma (3) | I + Ia (3). The Coriolis terms are
+        ``w x ((m+Ma) v1)`` (force) and ``v1 x (Ma v1) + w x ((I+Ia) w)`` (moment),
+        the expansion of ``(C_RB + C_A)(v) v`` with Fossen's signs.
+        """
+        ma = -np.asarray(self.added_mass_lin)
+        ia = -np.asarray(self.added_mass_rot)
+        out = np.concatenate(
+            [
+                1.0 / self.mass_diag,
+                self.damping_diag,
+                np.asarray(self.quad_damping),
+                self.mass + ma,
+                ma,
+                np.asarray(self.inertia) + ia,
+            ]
+        )
+        assert out.shape == (PARAM_SIZE,)
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> VehicleParams:
+        known = set(cls.__dataclass_fields__)
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"VehicleParams: unknown key(s) {sorted(unknown)}; known keys are {sorted(known)}")
+        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
+
+    def scaled(self, factor: float | np.ndarray) -> VehicleParams:
+        """A copy with mass, inertia, added mass and damping multiplied by ``factor``.
+
+        ``factor`` is a scalar or 5 values (mass, inertia, added mass lin, added
+        mass rot, damping). Used for parametric-uncertainty studies.
+        """
+        f = np.broadcast_to(np.asarray(factor, dtype=float), (5,))
+        return VehicleParams(
+            mass=self.mass * f[0],
+            inertia=tuple(np.asarray(self.inertia) * f[1]),
+            added_mass_lin=tuple(np.asarray(self.added_mass_lin) * f[2]),
+            added_mass_rot=tuple(np.asarray(self.added_mass_rot) * f[3]),
+            damping_lin=tuple(np.asarray(self.damping_lin) * f[4]),
+            damping_rot=tuple(np.asarray(self.damping_rot) * f[4]),
+            quad_damping=self.quad_damping,
+            inertia_reading=self.inertia_reading,
+        )

@@ -1,0 +1,144 @@
+"""Physics properties of the 6-DOF model (MODEL-NOTES §1)."""
+
+import numpy as np
+import pytest
+
+from auv_formation_env import FormationSim, Scenario, SinusoidalDisturbance, VehicleParams
+from auv_formation_env.dynamics import (
+    coriolis_matrix,
+    coriolis_vector,
+    jacobian,
+    jacobian_dot,
+    jacobian_inverse,
+    kinetic_energy,
+    rotation_matrix,
+    state_derivative,
+)
+
+PAPER = VehicleParams.paper()
+
+
+def random_poses(rng, n=200):
+    eta = rng.uniform(-3, 3, (n, 6))
+    eta[:, 4] = rng.uniform(-1.3, 1.3, n)
+    return eta
+
+
+def test_rotation_orthonormal_det_one(rng):
+    R = rotation_matrix(random_poses(rng)[:, 3:])
+    np.testing.assert_allclose(R @ np.swapaxes(R, -1, -2), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
+
+
+def test_paper_typo_is_corrected():
+    """The paper's printed entry (2,3) would make J1 non-orthogonal; ours is Fossen's."""
+    phi, th, psi = 0.3, 0.4, 0.5
+    R = rotation_matrix(np.array([phi, th, psi]))
+    fossen = np.cos(phi) * np.sin(th) * np.sin(psi) - np.sin(phi) * np.cos(psi)
+    assert R[1, 2] == pytest.approx(fossen)
+    printed = np.cos(phi) * np.sin(th) * np.sin(psi) + np.cos(phi) * np.sin(psi)
+    assert abs(R[1, 2] - printed) > 0.1
+
+
+def test_jacobian_inverse(rng):
+    eta = random_poses(rng)
+    np.testing.assert_allclose(
+        jacobian_inverse(eta) @ jacobian(eta), np.broadcast_to(np.eye(6), (len(eta), 6, 6)), atol=1e-9
+    )
+
+
+def test_jacobian_dot_matches_finite_differences(rng):
+    for _ in range(20):
+        eta = random_poses(rng, 1)[0]
+        nu = rng.normal(size=6)
+        h = 1e-6
+        etadot = jacobian(eta) @ nu
+        fd = (jacobian(eta + h * etadot) - jacobian(eta - h * etadot)) / (2 * h)
+        np.testing.assert_allclose(jacobian_dot(eta, nu), fd, atol=1e-7)
+
+
+def test_kernel_kinematics_equal_jacobian(rng):
+    eta = random_poses(rng)
+    nu = rng.normal(size=eta.shape)
+    xdot = state_derivative(eta, nu, np.zeros(6), PAPER.packed())
+    np.testing.assert_allclose(xdot[:, :6], np.einsum("nij,nj->ni", jacobian(eta), nu), atol=1e-12)
+
+
+@pytest.mark.parametrize("reading", ["fossen", "paper"])
+def test_coriolis_skew_and_energy_neutral(rng, reading):
+    p = VehicleParams.paper(reading)
+    nu = rng.normal(size=(100, 6)) * 3
+    C = coriolis_matrix(p, nu)
+    np.testing.assert_allclose(C, -np.swapaxes(C, -1, -2), atol=1e-12)
+    np.testing.assert_allclose(np.einsum("ni,nij,nj->n", nu, C, nu), 0.0, atol=1e-9)
+    # the kernel's expanded C(v) v is the matrix product
+    np.testing.assert_allclose(coriolis_vector(p, nu), np.einsum("nij,nj->ni", C, nu), atol=1e-9)
+
+
+def test_inertia_readings():
+    np.testing.assert_allclose(VehicleParams.paper("fossen").mass_diag, [27, 28, 26, 40, 60, 70])
+    np.testing.assert_allclose(VehicleParams.paper("paper").mass_diag, [27, 28, 26, 20, 30, 35])
+    np.testing.assert_allclose(PAPER.damping_diag, [8, 10, 9, 0.2, 0.25, 0.15])
+
+
+def _free_scenario(**kw):
+    undamped = VehicleParams(damping_lin=(0, 0, 0), damping_rot=(0, 0, 0))
+    return Scenario.paper(vehicles=(undamped,) * 4, disturbance=SinusoidalDisturbance.none(), **kw)
+
+
+def test_kinetic_energy_conserved_without_damping_and_forcing(rng):
+    sc = _free_scenario(dt=0.01)
+    sim = FormationSim(sc, num_envs=3)
+    sim.eta[:] = 0.1
+    sim.nu[:] = rng.normal(size=sim.nu.shape) * 0.5
+    p = sc.vehicles[0]
+    e0 = kinetic_energy(p, sim.nu)
+    for _ in range(1000):
+        sim.step(np.zeros_like(sim.nu))
+    np.testing.assert_allclose(kinetic_energy(p, sim.nu), e0, rtol=1e-6)
+    assert np.abs(sim.nu).max() > 0.1  # it really moved
+
+
+def test_rk4_fourth_order():
+    """Halving the step reduces the global error by ~2^4 (against a fine reference)."""
+    sc = Scenario.paper()
+
+    def run(dt, substeps=1):
+        sim = FormationSim(sc.replace(dt=dt, substeps=substeps))
+        sim.eta[0] = sc.initial_eta
+        sim.nu[0] = np.array([1.0, -0.5, 0.3, 0.4, -0.3, 0.5])
+        tau = np.full((1, 4, 6), 40.0)
+        for _ in range(int(round(2.0 / dt))):
+            sim.step(tau)
+        return np.concatenate([sim.eta[0], sim.nu[0]])
+
+    ref = run(0.2 / 64, substeps=8)
+    errs = [np.abs(run(dt) - ref).max() for dt in (0.2, 0.1, 0.05)]
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > 3.7) and np.all(orders < 4.5), orders
+
+
+def test_disturbance_enters_at_stage_times():
+    """Undamped, v0 = 0, tau = 0: after one step v_x = (1/M) int_0^h 2.5 sin t dt (to RK4 accuracy)."""
+    sc = _free_scenario(dt=0.1).replace(disturbance=SinusoidalDisturbance.paper())
+    sim = FormationSim(sc)
+    sim.eta[0] = 0.0
+    sim.step(np.zeros((1, 4, 6)))
+    expect = 2.5 * (1 - np.cos(0.1)) / 27.0
+    assert sim.nu[0, 0, 0] == pytest.approx(expect, rel=2e-5)  # a hold at the midpoint would be off by 4e-4
+
+
+def test_batched_equals_single(rng):
+    sc = Scenario.paper()
+    big = FormationSim(sc, num_envs=5)
+    eta0 = rng.normal(size=(5, 4, 6)) * 0.3
+    big.eta[:] = eta0
+    taus = rng.uniform(-300, 300, (50, 5, 4, 6))
+    for k in range(50):
+        big.step(taus[k])
+    for b in range(5):
+        one = FormationSim(sc)
+        one.eta[0] = eta0[b]
+        for k in range(50):
+            one.step(taus[k, b : b + 1])
+        np.testing.assert_array_equal(one.eta[0], big.eta[b])

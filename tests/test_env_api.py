@@ -1,0 +1,160 @@
+"""API conformance: PettingZoo, Gymnasium, SB3 checkers, seeding, pickling, rendering."""
+
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import data_equivalence
+from pettingzoo.test import api_test, parallel_api_test
+from pettingzoo.utils.conversions import parallel_to_aec
+
+import auv_formation_env
+from auv_formation_env import parallel_env
+
+
+def test_parallel_api():
+    parallel_api_test(parallel_env(), num_cycles=300)
+
+
+def test_aec_api():
+    api_test(parallel_to_aec(parallel_env()), num_cycles=100)
+
+
+def test_agents_and_spaces():
+    env = parallel_env()
+    assert env.possible_agents == ["auv_0", "auv_1", "auv_2", "auv_3"]
+    assert env.observation_space("auv_0") is env.observation_space("auv_0")
+    assert env.observation_space("auv_0").shape == (83,)
+    assert env.action_space("auv_1") == gym.spaces.Box(-1, 1, (6,), np.float32)
+    assert env.unwrapped.scenario.name == "paper"
+    with pytest.raises(ValueError, match="unknown agent"):
+        env.observation_space("auv_9")
+
+
+def _rollout(env, seed, steps=400):
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(0)
+    out = [obs]
+    for _ in range(steps):
+        acts = {a: rng.uniform(-0.3, 0.3, 6).astype(np.float32) for a in env.agents}
+        step = env.step(acts)
+        out.append(step)
+        if not env.agents:
+            break
+    return out
+
+
+def test_seeding_over_many_steps():
+    kw = dict(init_pos_noise=2.0, init_att_noise=0.1)
+    a = _rollout(parallel_env(**kw), seed=7)
+    b = _rollout(parallel_env(**kw), seed=7)
+    c = _rollout(parallel_env(**kw), seed=8)
+    assert len(a) == len(b) > 300
+    assert data_equivalence(a, b)
+    assert not data_equivalence(a[0], c[0])
+
+
+def test_state_layout():
+    env = parallel_env()
+    env.reset(seed=0)
+    s = env.state()
+    assert env.state_space.contains(s)
+    sim = env.unwrapped.task.sim
+    np.testing.assert_allclose(s[:48].reshape(4, 12), np.concatenate([sim.eta[0], sim.nu[0]], 1).astype(np.float32))
+
+
+def test_infos_and_truncation():
+    env = parallel_env(duration=0.5)
+    env.reset(seed=0)
+    steps = 0
+    while env.agents:
+        _, rew, term, trunc, infos = env.step({a: np.zeros(6) for a in env.agents})
+        steps += 1
+        assert all(type(r) is float for r in rew.values())
+        for a in infos:
+            for k in ("e1", "e1_dot", "formation_error", "tau"):
+                assert infos[a][k].shape == (6,)
+    assert steps == 50 and all(trunc.values()) and not any(term.values())
+
+
+def test_tau_is_saturated_action():
+    env = parallel_env()
+    env.reset(seed=0)
+    _, _, _, _, infos = env.step({a: np.full(6, 2.0) for a in env.agents})
+    np.testing.assert_allclose(infos["auv_0"]["tau"], 300.0)
+
+
+def test_pitch_singularity_terminates_with_reason():
+    env = parallel_env()
+    env.reset(seed=0)
+    act = {a: np.array([0, 0, 0, 0, 1.0, 0]) for a in env.agents}
+    for _ in range(2000):
+        _, rew, term, _, infos = env.step(act)
+        if any(term.values()):
+            break
+    assert all(term.values())
+    assert infos["auv_0"]["termination_reason"] == "pitch_singularity"
+    assert not env.agents
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(act)
+
+
+def test_pickle_roundtrip():
+    env = parallel_env()
+    env.reset(seed=3)
+    env.step({a: np.full(6, 0.1) for a in env.agents})
+    clone = pickle.loads(pickle.dumps(env))
+    act = {a: np.full(6, -0.2) for a in env.agents}
+    assert data_equivalence(env.step(act), clone.step(act))
+
+
+def test_rgb_array_frame():
+    env = parallel_env(render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step({a: np.zeros(6) for a in env.agents})
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.std() > 0  # something was drawn
+    env.close()
+
+
+def test_gymnasium_check_env():
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("AUVFormation-v0")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    assert env.observation_space.shape == (4 * 83,)
+    assert env.action_space.shape == (24,)
+
+
+def test_sb3_check_env():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gym.make("AUVFormation-v0").unwrapped, warn=True)
+
+
+def test_gym_matches_parallel():
+    genv = gym.make("AUVFormation-v0", init_pos_noise=1.0)
+    penv = parallel_env(init_pos_noise=1.0)
+    go, _ = genv.reset(seed=5)
+    penv.reset(seed=0)
+    # the gym env derives the task seed from its np_random: same noise as that seed in the task
+    po = penv.unwrapped.task.reset(seeds=[int(gym.utils.seeding.np_random(5)[0].integers(2**63 - 1))])[0]
+    np.testing.assert_array_equal(go, po.reshape(-1))
+    a = np.linspace(-1, 1, 24).astype(np.float32)
+    go, gr, *_ = genv.step(a)
+    ps = penv.step({f"auv_{i}": a[6 * i : 6 * i + 6] for i in range(4)})
+    np.testing.assert_array_equal(go, np.concatenate([ps[0][f"auv_{i}"] for i in range(4)]))
+    assert gr == pytest.approx(np.mean(list(ps[1].values())))
+
+
+def test_registered_id():
+    assert "AUVFormation-v0" in gym.registry
+    assert auv_formation_env.__version__

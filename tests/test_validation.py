@@ -1,0 +1,120 @@
+"""Bad input gets a clear error at the boundary."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from auv_formation_env import CommGraph, Formation, Scenario, VehicleParams, parallel_env
+
+
+def live_env():
+    env = parallel_env()
+    env.reset(seed=0)
+    return env
+
+
+def zeros(env):
+    return {a: np.zeros(6) for a in env.agents}
+
+
+@pytest.mark.parametrize(
+    "adjacency, pinning, match",
+    [
+        (np.array([[0, 1, 0], [1, 0, 0], [0, 0, 0]]), [1, 0, 0], "disconnected"),
+        (np.array([[0, 1], [1, 0]]), [0, 0], "no agent is pinned"),
+        (np.array([[0, -1], [-1, 0]]), [1, 0], "negative weight"),
+        (np.array([[0, 1], [0, 0]]), [1, 0], "symmetric"),
+        (np.array([[1, 1], [1, 0]]), [1, 0], "self-loop"),
+        (np.array([[0, 1, 1], [1, 0, 1]]), [1, 0], "square"),
+        (np.array([[0, 1], [1, 0]]), [1, 0, 0], "one gain per agent"),
+        (np.array([[0, np.nan], [np.nan, 0]]), [1, 0], "non-finite"),
+        (np.array([[0, 1], [1, 0]]), [-1, 1], ">= 0"),
+    ],
+)
+def test_bad_graph(adjacency, pinning, match):
+    with pytest.raises(ValueError, match=match):
+        CommGraph(adjacency, pinning)
+
+
+def test_formation_graph_mismatch():
+    with pytest.raises(ValueError, match="formation has 3 offsets but the graph has 4"):
+        Scenario.paper(formation=Formation.polygon(3))
+
+
+def test_bad_formation_shape():
+    with pytest.raises(ValueError, match="offsets must be"):
+        Formation(np.zeros((4, 2)))
+
+
+def test_inconsistent_deltas():
+    with pytest.raises(ValueError, match="contradicts"):
+        Formation.from_deltas(3, {(0, 1): [1, 0, 0], (1, 2): [1, 0, 0], (0, 2): [5, 0, 0]})
+
+
+def test_bad_vehicle():
+    with pytest.raises(ValueError, match="mass"):
+        VehicleParams(mass=-1)
+    with pytest.raises(ValueError, match="Fossen's sign convention"):
+        VehicleParams(damping_lin=(8, 10, 9))
+    with pytest.raises(ValueError, match="inertia_reading"):
+        VehicleParams(inertia_reading="other")
+
+
+def test_bad_scenario_fields():
+    with pytest.raises(ValueError, match="dt"):
+        Scenario.paper(dt=-0.01)
+    with pytest.raises(ValueError, match="initial_eta"):
+        Scenario.paper(initial_eta=np.zeros((3, 6)))
+    with pytest.raises(ValueError, match="pitch"):
+        Scenario.paper(initial_eta=np.full((4, 6), 1.6))
+    with pytest.raises(ValueError, match="unknown scenario preset 'nope'; known presets are"):
+        parallel_env("nope")
+    with pytest.raises(TypeError, match="unknown scenario option"):
+        parallel_env(not_a_field=1)
+
+
+def test_wrong_action_shape():
+    env = live_env()
+    acts = zeros(env)
+    acts["auv_2"] = np.zeros(5)
+    with pytest.raises(ValueError, match="auv_2"):
+        env.step(acts)
+
+
+def test_missing_and_unknown_agent():
+    env = live_env()
+    acts = zeros(env)
+    del acts["auv_1"]
+    with pytest.raises(ValueError, match=r"missing \['auv_1'\]"):
+        env.step(acts)
+    acts = zeros(env)
+    acts["auv_9"] = np.zeros(6)
+    with pytest.raises(ValueError, match=r"unknown \['auv_9'\]"):
+        env.step(acts)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_action(bad):
+    env = live_env()
+    acts = zeros(env)
+    acts["auv_3"] = np.array([0, 0, bad, 0, 0, 0])
+    with pytest.raises(ValueError, match="auv_3.*non-finite"):
+        env.step(acts)
+
+
+def test_gym_bad_actions():
+    env = gym.make("AUVFormation-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(23))
+    a = np.zeros(24)
+    a[4] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        env.step(a)
+
+
+def test_bad_reward_weights_and_render_mode():
+    with pytest.raises(ValueError, match="unknown key"):
+        parallel_env(reward_weights={"nope": 1.0})
+    with pytest.raises(ValueError, match="render_mode"):
+        parallel_env(render_mode="video")
