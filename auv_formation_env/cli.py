@@ -1,0 +1,163 @@
+"""Command line: ``auv-formation`` (the paper reproduction) and ``auv-formation sweep``.
+
+``auv-formation`` with no options runs the paper scenario with both reference
+controllers and writes Figs. 3-12 and a metrics table into ``results/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .metrics import episode_metrics
+from .parallel_env import parallel_env
+from .rollout import rollout
+
+TABLE_COLUMNS = [
+    ("formation_pos_final", "final formation error, worst AUV [m]"),
+    ("formation_pos_rms", "RMS formation error [m]"),
+    ("consensus_pos_rms", "RMS consensus pos. error [m]"),
+    ("consensus_att_rms", "RMS consensus att. error [rad]"),
+    ("consensus_pos_settling", "settling (e1 pos < 0.1 m) [s]"),
+    ("force_effort", "force effort ∫‖u‖² dt [N² s]"),
+    ("force_peak", "peak force component [N]"),
+    ("force_sat_frac", "force saturated (steady)"),
+    ("force_tv", "force TV/s [N/s]"),
+    ("moment_tv", "moment TV/s [N m/s]"),
+    ("force_hf", "force HF energy (> 5 Hz)"),
+    ("force_reversals", "force reversals/s"),
+    ("return", "episode return"),
+]
+
+
+class Progress:
+    """Minimal progress line on stderr (no dependency)."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.last = -1
+
+    def __call__(self, k: int, n: int) -> None:
+        pct = int(100 * k / n)
+        if pct != self.last and (pct % 10 == 0 or k == n):
+            self.last = pct
+            print(f"\r  {self.label}: {pct:3d}%", end="" if k < n else "\n", file=sys.stderr, flush=True)
+
+
+def _fmt(v: float) -> str:
+    if v != v:  # NaN
+        return "not settled"
+    if abs(v) >= 1000:
+        return f"{v:,.0f}"
+    if abs(v) >= 1:
+        return f"{v:.2f}"
+    return f"{v:.3g}"
+
+
+def metrics_markdown(rows: dict[str, dict[str, float]], note: str = "") -> str:
+    names = list(rows)
+    lines = ["| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for key, label in TABLE_COLUMNS:
+        if all(key in rows[n] for n in names):
+            lines.append(f"| {label} | " + " | ".join(_fmt(rows[n][key]) for n in names) + " |")
+    return "\n".join(lines) + ("\n\n" + note if note else "") + "\n"
+
+
+def reproduce(out: Path, phi: float = 1.0, dt: float = 0.01, t0: float = 10.0, quiet: bool = False) -> dict[str, dict[str, float]]:
+    """Paper scenario, both controllers: Figs. 3-12 and metrics (Markdown + JSON) in ``out``."""
+    from agents import BioinspiredSMC, ConventionalSMC
+
+    from .plots import signal_figure, trajectory_figure
+
+    out.mkdir(parents=True, exist_ok=True)
+    env = parallel_env("paper", dt=dt)
+    sc = env.unwrapped.scenario
+    controllers = {
+        "bioinspired": (BioinspiredSMC(env), 3, "bioinspired SMC"),
+        "smc": (ConventionalSMC(env, phi=phi), 8, f"conventional SMC (phi = {phi:g})"),
+    }
+    rows: dict[str, dict[str, float]] = {}
+    for name, (policy, fig0, label) in controllers.items():
+        start = time.perf_counter()
+        ep = rollout(env, policy, seed=0, progress=None if quiet else Progress(label))
+        rows[name] = episode_metrics(ep, t0=t0)
+        rows[name]["wall_s"] = time.perf_counter() - start
+        trajectory_figure(ep, sc, f"Fig. {fig0}: trajectories and formation, {label}", out / f"fig{fig0:02d}_{name}_trajectories.png")
+        for k, kind in enumerate(("consensus_position", "consensus_attitude", "control_translational", "control_rotational")):
+            title = f"Fig. {fig0 + 1 + k}: {kind.replace('_', ' ')}, {label}"
+            signal_figure(ep, kind, title, out / f"fig{fig0 + 1 + k:02d}_{name}_{kind}.png")
+        ep.save(str(out / f"episode_{name}.npz"))
+    note = f"Paper scenario, h = {dt:g} s, SMC phi = {phi:g}, steady window t >= {t0:g} s, inertia reading '{sc.vehicles[0].inertia_reading}'."
+    (out / "metrics.md").write_text(metrics_markdown(rows, note))
+    (out / "metrics.json").write_text(json.dumps({"settings": {"dt": dt, "phi": phi, "t0": t0}, "metrics": rows}, indent=2))
+    return rows
+
+
+def sweep(out: Path, phis: list[float], hs: list[float], t0: float = 10.0, quiet: bool = False) -> dict[str, Any]:
+    """Chattering map: SMC over phi x h, the bioinspired controller over h (force TV/s in the steady window)."""
+    from agents import BioinspiredSMC, ConventionalSMC
+
+    from .plots import chattering_map
+
+    out.mkdir(parents=True, exist_ok=True)
+    smc = np.zeros((len(hs), len(phis)))
+    bio = np.zeros(len(hs))
+    err_smc = np.zeros_like(smc)
+    err_bio = np.zeros_like(bio)
+    for r, h in enumerate(hs):
+        env = parallel_env("paper", dt=h)
+        for c, phi in enumerate(phis):
+            m = episode_metrics(rollout(env, ConventionalSMC(env, phi=phi)), t0=t0)
+            smc[r, c], err_smc[r, c] = m["force_tv"], m["formation_pos_rms"]
+            if not quiet:
+                print(f"  SMC h={h:g} phi={phi:g}: TV/s={m['force_tv']:.0f} rms={m['formation_pos_rms']:.3f}", file=sys.stderr)
+        m = episode_metrics(rollout(env, BioinspiredSMC(env)), t0=t0)
+        bio[r], err_bio[r] = m["force_tv"], m["formation_pos_rms"]
+        if not quiet:
+            print(f"  bio h={h:g}: TV/s={m['force_tv']:.0f} rms={m['formation_pos_rms']:.3f}", file=sys.stderr)
+    lam = float(np.linalg.eigvalsh(env.unwrapped.scenario.graph.H).max())
+    chattering_map(phis, hs, smc, bio, lam, 100.0, out / "chattering_map.png")
+    res = {"phis": phis, "hs": hs, "smc_force_tv": smc.tolist(), "bio_force_tv": bio.tolist(),
+           "smc_formation_rms": err_smc.tolist(), "bio_formation_rms": err_bio.tolist(), "lambda_max_H": lam}
+    (out / "chattering.json").write_text(json.dumps(res, indent=2))
+    lines = ["| h [ms] | " + " | ".join(f"SMC phi={p:g}" for p in phis) + " | bioinspired |", "|---|" + "---|" * (len(phis) + 1)]
+    for r, h in enumerate(hs):
+        lines.append(f"| {h * 1000:g} | " + " | ".join(f"{smc[r, c]:,.0f}" for c in range(len(phis))) + f" | {bio[r]:,.0f} |")
+    (out / "chattering.md").write_text("Force total variation per second [N/s], t in [10, 20] s, paper scenario.\n\n" + "\n".join(lines) + "\n")
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="auv-formation", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd")
+    rp = sub.add_parser("reproduce", help="paper scenario with both controllers (the default)")
+    sw = sub.add_parser("sweep", help="chattering map over SMC phi and control period h")
+    for p in (ap, rp, sw):
+        p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
+        p.add_argument("--quiet", action="store_true")
+    for p in (ap, rp):
+        p.add_argument("--phi", type=float, default=1.0, help="SMC boundary layer (default 1.0)")
+        p.add_argument("--dt", type=float, default=0.01, help="control period h [s] (default 0.01)")
+    sw.add_argument("--phis", type=float, nargs="+", default=[0.03, 0.1, 0.3, 1.0, 3.0, 10.0])
+    sw.add_argument("--hs", type=float, nargs="+", default=[0.001, 0.002, 0.005, 0.01])
+    args = ap.parse_args(argv)
+    start = time.perf_counter()
+    if args.cmd == "sweep":
+        sweep(args.out, args.phis, args.hs, quiet=args.quiet)
+        print(f"chattering map written to {args.out / 'chattering_map.png'} ({time.perf_counter() - start:.1f} s)")
+    else:
+        rows = reproduce(args.out, phi=args.phi, dt=args.dt, quiet=args.quiet)
+        print((args.out / "metrics.md").read_text())
+        print(f"figures and metrics written to {args.out}/ ({time.perf_counter() - start:.1f} s)")
+        del rows
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

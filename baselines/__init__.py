@@ -1,0 +1,5 @@
+"""RL baselines (stable-baselines3) for the formation task, behind the reference-policy interface."""
+
+from .policy import ALGOS, CHECKPOINTS, LearnedPolicy, load_policy
+
+__all__ = ["ALGOS", "CHECKPOINTS", "LearnedPolicy", "load_policy"]
