@@ -69,7 +69,9 @@ def metrics_markdown(rows: dict[str, dict[str, float]], note: str = "") -> str:
     return "\n".join(lines) + ("\n\n" + note if note else "") + "\n"
 
 
-def reproduce(out: Path, phi: float = 1.0, dt: float = 0.01, t0: float = 10.0, quiet: bool = False) -> dict[str, dict[str, float]]:
+def reproduce(
+    out: Path, phi: float = 1.0, dt: float = 0.01, t0: float = 10.0, quiet: bool = False
+) -> dict[str, dict[str, float]]:
     """Paper scenario, both controllers: Figs. 3-12 and metrics (Markdown + JSON) in ``out``."""
     from agents import BioinspiredSMC, ConventionalSMC
 
@@ -88,14 +90,20 @@ def reproduce(out: Path, phi: float = 1.0, dt: float = 0.01, t0: float = 10.0, q
         ep = rollout(env, policy, seed=0, progress=None if quiet else Progress(label))
         rows[name] = episode_metrics(ep, t0=t0)
         rows[name]["wall_s"] = time.perf_counter() - start
-        trajectory_figure(ep, sc, f"Fig. {fig0}: trajectories and formation, {label}", out / f"fig{fig0:02d}_{name}_trajectories.png")
-        for k, kind in enumerate(("consensus_position", "consensus_attitude", "control_translational", "control_rotational")):
+        trajectory_figure(
+            ep, sc, f"Fig. {fig0}: trajectories and formation, {label}", out / f"fig{fig0:02d}_{name}_trajectories.png"
+        )
+        for k, kind in enumerate(
+            ("consensus_position", "consensus_attitude", "control_translational", "control_rotational")
+        ):
             title = f"Fig. {fig0 + 1 + k}: {kind.replace('_', ' ')}, {label}"
             signal_figure(ep, kind, title, out / f"fig{fig0 + 1 + k:02d}_{name}_{kind}.png")
         ep.save(str(out / f"episode_{name}.npz"))
     note = f"Paper scenario, h = {dt:g} s, SMC phi = {phi:g}, steady window t >= {t0:g} s, inertia reading '{sc.vehicles[0].inertia_reading}'."
     (out / "metrics.md").write_text(metrics_markdown(rows, note))
-    (out / "metrics.json").write_text(json.dumps({"settings": {"dt": dt, "phi": phi, "t0": t0}, "metrics": rows}, indent=2))
+    (out / "metrics.json").write_text(
+        json.dumps({"settings": {"dt": dt, "phi": phi, "t0": t0}, "metrics": rows}, indent=2)
+    )
     return rows
 
 
@@ -116,25 +124,44 @@ def sweep(out: Path, phis: list[float], hs: list[float], t0: float = 10.0, quiet
             m = episode_metrics(rollout(env, ConventionalSMC(env, phi=phi)), t0=t0)
             smc[r, c], err_smc[r, c] = m["force_tv"], m["formation_pos_rms"]
             if not quiet:
-                print(f"  SMC h={h:g} phi={phi:g}: TV/s={m['force_tv']:.0f} rms={m['formation_pos_rms']:.3f}", file=sys.stderr)
+                print(
+                    f"  SMC h={h:g} phi={phi:g}: TV/s={m['force_tv']:.0f} rms={m['formation_pos_rms']:.3f}",
+                    file=sys.stderr,
+                )
         m = episode_metrics(rollout(env, BioinspiredSMC(env)), t0=t0)
         bio[r], err_bio[r] = m["force_tv"], m["formation_pos_rms"]
         if not quiet:
             print(f"  bio h={h:g}: TV/s={m['force_tv']:.0f} rms={m['formation_pos_rms']:.3f}", file=sys.stderr)
     lam = float(np.linalg.eigvalsh(env.unwrapped.scenario.graph.H).max())
     chattering_map(phis, hs, smc, bio, lam, 100.0, out / "chattering_map.png")
-    res = {"phis": phis, "hs": hs, "smc_force_tv": smc.tolist(), "bio_force_tv": bio.tolist(),
-           "smc_formation_rms": err_smc.tolist(), "bio_formation_rms": err_bio.tolist(), "lambda_max_H": lam}
+    res = {
+        "phis": phis,
+        "hs": hs,
+        "smc_force_tv": smc.tolist(),
+        "bio_force_tv": bio.tolist(),
+        "smc_formation_rms": err_smc.tolist(),
+        "bio_formation_rms": err_bio.tolist(),
+        "lambda_max_H": lam,
+    }
     (out / "chattering.json").write_text(json.dumps(res, indent=2))
-    lines = ["| h [ms] | " + " | ".join(f"SMC phi={p:g}" for p in phis) + " | bioinspired |", "|---|" + "---|" * (len(phis) + 1)]
+    lines = [
+        "| h [ms] | " + " | ".join(f"SMC phi={p:g}" for p in phis) + " | bioinspired |",
+        "|---|" + "---|" * (len(phis) + 1),
+    ]
     for r, h in enumerate(hs):
-        lines.append(f"| {h * 1000:g} | " + " | ".join(f"{smc[r, c]:,.0f}" for c in range(len(phis))) + f" | {bio[r]:,.0f} |")
-    (out / "chattering.md").write_text("Force total variation per second [N/s], t in [10, 20] s, paper scenario.\n\n" + "\n".join(lines) + "\n")
+        lines.append(
+            f"| {h * 1000:g} | " + " | ".join(f"{smc[r, c]:,.0f}" for c in range(len(phis))) + f" | {bio[r]:,.0f} |"
+        )
+    (out / "chattering.md").write_text(
+        "Force total variation per second [N/s], t in [10, 20] s, paper scenario.\n\n" + "\n".join(lines) + "\n"
+    )
     return res
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="auv-formation", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="auv-formation", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = ap.add_subparsers(dest="cmd")
     rp = sub.add_parser("reproduce", help="paper scenario with both controllers (the default)")
     sw = sub.add_parser("sweep", help="chattering map over SMC phi and control period h")

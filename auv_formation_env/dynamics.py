@@ -127,6 +127,15 @@ def rk4_step(
     f0 = np.empty(6)
     fh = np.empty(6)
     f1 = np.empty(6)
+    d0 = np.empty(6)
+    dh = np.empty(6)
+    d1 = np.empty(6)
+    shared_dist = True
+    for i in range(1, na):
+        for r in range(4):
+            for k in range(6):
+                if dist[i, r, k] != dist[0, r, k]:
+                    shared_dist = False
     for b in range(nb_):
         for i in range(na):
             p = prm[b, i]
@@ -136,9 +145,15 @@ def rk4_step(
             tb = t[b]
             for s in range(substeps):
                 ts = tb + s * h
-                _disturbance(dist[i], ts, f0)
-                _disturbance(dist[i], ts + 0.5 * h, fh)
-                _disturbance(dist[i], ts + h, f1)
+                # agents with the same disturbance row share its evaluation (the paper: all four)
+                if i == 0 or not shared_dist or substeps > 1:
+                    _disturbance(dist[i], ts, d0)
+                    _disturbance(dist[i], ts + 0.5 * h, dh)
+                    _disturbance(dist[i], ts + h, d1)
+                for k in range(6):
+                    f0[k] = d0[k]
+                    fh[k] = dh[k]
+                    f1[k] = d1[k]
                 for k in range(6):
                     base = tau[b, i, k] + d_extra[b, i, k]
                     f0[k] += base

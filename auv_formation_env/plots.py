@@ -17,7 +17,9 @@ AXES = {
 }
 
 
-def trajectory_figure(ep: Any, scenario: Any, title: str, path: Path, instants: tuple[float, ...] = (0, 4, 8, 12, 16, 20)) -> None:
+def trajectory_figure(
+    ep: Any, scenario: Any, title: str, path: Path, instants: tuple[float, ...] = (0, 4, 8, 12, 16, 20)
+) -> None:
     """3-D paths of the vehicles and the reference centre, with the formation drawn at several instants."""
     plt = _mpl()
     fig = plt.figure(figsize=(7, 6))
@@ -63,7 +65,9 @@ def signal_figure(ep: Any, kind: str, title: str, path: Path) -> None:
     plt.close(fig)
 
 
-def chattering_map(phis: list[float], hs: list[float], smc_tv: np.ndarray, bio_tv: np.ndarray, lam_max: float, beta0: float, path: Path) -> None:
+def chattering_map(
+    phis: list[float], hs: list[float], smc_tv: np.ndarray, bio_tv: np.ndarray, lam_max: float, beta0: float, path: Path
+) -> None:
     """Heat map of log10 total variation per second of the force (SMC over phi x h; bioinspired over h)."""
     plt = _mpl()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4.2), gridspec_kw={"width_ratios": [len(phis), 1.6]})
@@ -78,7 +82,15 @@ def chattering_map(phis: list[float], hs: list[float], smc_tv: np.ndarray, bio_t
     for r in range(len(hs)):
         for c in range(len(phis)):
             chatter = hs[r] * beta0 * lam_max / phis[c] > 2
-            ax.text(c, r, f"{smc_tv[r, c]:.0f}" + ("*" if chatter else ""), ha="center", va="center", color="w" if np.log10(smc_tv[r, c]) < (vmin + vmax) / 2 else "k", fontsize=8)
+            ax.text(
+                c,
+                r,
+                f"{smc_tv[r, c]:.0f}" + ("*" if chatter else ""),
+                ha="center",
+                va="center",
+                color="w" if np.log10(smc_tv[r, c]) < (vmin + vmax) / 2 else "k",
+                fontsize=8,
+            )
     bx.imshow(np.log10(bio_tv)[:, None], origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="magma")
     bx.set_xticks([0], ["shunting"])
     bx.set_yticks(range(len(hs)), [f"{h * 1000:g}" for h in hs])

@@ -15,7 +15,8 @@ Optional hooks:
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -43,13 +44,18 @@ class FormationVecEnv(VecEnv):
     ) -> None:
         self.scenario = make_scenario(scenario, **scenario_fields)
         self.task = FormationTask(
-            self.scenario, num_envs=num_fleets, reward_weights=_reward_weights(reward_weights),
-            pitch_limit=pitch_limit, start_time_range=start_time_range, autoreset=True,
+            self.scenario,
+            num_envs=num_fleets,
+            reward_weights=_reward_weights(reward_weights),
+            pitch_limit=pitch_limit,
+            start_time_range=start_time_range,
+            autoreset=True,
         )
         self.num_fleets, self.n_agents = num_fleets, self.scenario.n_agents
         if (obs_transform is None) != (observation_space is None):
             raise ValueError("obs_transform and observation_space go together")
         self.obs_transform = obs_transform
+        self.render_mode = None
         obs_space = observation_space or spaces.Box(-OBS_BOUND, OBS_BOUND, (self.task.obs_dim,), np.float32)
         super().__init__(num_fleets * self.n_agents, obs_space, spaces.Box(-1.0, 1.0, (6,), np.float32))
         self.prior = prior

@@ -73,4 +73,6 @@ def load_policy(name: str, env: Any, device: str = "cpu") -> LearnedPolicy:
         from agents import BioinspiredSMC
 
         prior = BioinspiredSMC(env)
-    return LearnedPolicy(model, env, prior=prior, residual_scale=meta.get("residual_scale", 0.0), name=meta.get("name", name))
+    return LearnedPolicy(
+        model, env, prior=prior, residual_scale=meta.get("residual_scale", 0.0), name=meta.get("name", name)
+    )

@@ -14,11 +14,11 @@ import csv
 import json
 import sys
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomllib
 import torch as th
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import BaseCallback
@@ -42,11 +42,18 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv:
     residual = cfg.get("residual", {})
     prior = None
     if residual.get("enabled"):
-        probe = parallel_env("paper", **{k: v for k, v in env_cfg.items() if k not in ("reward_weights", "start_time_range")})
+        probe = parallel_env(
+            "paper", **{k: v for k, v in env_cfg.items() if k not in ("reward_weights", "start_time_range")}
+        )
         prior = BioinspiredSMC(probe)
     return FormationVecEnv(
-        num_fleets=fleets, obs_transform=body_features, observation_space=FEATURE_SPACE, prior=prior,
-        residual_scale=residual.get("scale", 0.3), seed=seed, **env_cfg,
+        num_fleets=fleets,
+        obs_transform=body_features,
+        observation_space=FEATURE_SPACE,
+        prior=prior,
+        residual_scale=residual.get("scale", 0.3),
+        seed=seed,
+        **env_cfg,
     )
 
 
@@ -57,6 +64,9 @@ def evaluate(model: Any, cfg: dict[str, Any], seed: int = 0) -> dict[str, float]
     prior = BioinspiredSMC(env) if residual.get("enabled") else None
     pol = LearnedPolicy(model, env, prior=prior, residual_scale=residual.get("scale", 0.0))
     ep = rollout(env, pol, seed=seed)
+    if ep.termination_reason is not None:  # it lost a vehicle: no steady window to measure
+        keys = ("formation_pos_rms", "formation_pos_final", "force_tv")
+        return {**dict.fromkeys(keys, float("inf")), "return": ep.episode_return, "steps_survived": len(ep.t)}
     m = episode_metrics(ep, t0=15.0)  # steady window: the last 5 s
     m["steps_survived"] = len(ep.t)
     return m
@@ -118,7 +128,9 @@ class EvalCallback(BaseCallback):
     def _on_training_start(self) -> None:
         self.next = self.num_timesteps
         if not self.curve.exists():
-            self.curve.write_text("agent_steps,wall_s,formation_pos_rms,formation_pos_final,force_tv,return,steps_survived\n")
+            self.curve.write_text(
+                "agent_steps,wall_s,formation_pos_rms,formation_pos_final,force_tv,return,steps_survived\n"
+            )
         self.t0 = time.perf_counter()
 
     def _on_step(self) -> bool:
@@ -128,13 +140,26 @@ class EvalCallback(BaseCallback):
             for k in ("formation_pos_rms", "formation_pos_final", "force_tv", "return"):
                 self.logger.record(f"eval/{k}", m[k])
             with self.curve.open("a") as f:
-                csv.writer(f).writerow([self.num_timesteps, round(time.perf_counter() - self.t0, 1), m["formation_pos_rms"], m["formation_pos_final"], m["force_tv"], m["return"], m["steps_survived"]])
+                csv.writer(f).writerow(
+                    [
+                        self.num_timesteps,
+                        round(time.perf_counter() - self.t0, 1),
+                        m["formation_pos_rms"],
+                        m["formation_pos_final"],
+                        m["force_tv"],
+                        m["return"],
+                        m["steps_survived"],
+                    ]
+                )
             score = m["formation_pos_rms"] if m["steps_survived"] >= 2000 else np.inf
             if score < self.best:
                 self.best = score
                 self.model.save(self.out / "best_model.zip")
             self.model.save(self.out / "last_model.zip")
-            print(f"\n  eval @ {self.num_timesteps}: formation rms {m['formation_pos_rms']:.3f} m, final {m['formation_pos_final']:.3f} m, TV {m['force_tv']:.0f}", file=sys.stderr)
+            print(
+                f"\n  eval @ {self.num_timesteps}: formation rms {m['formation_pos_rms']:.3f} m, final {m['formation_pos_final']:.3f} m, TV {m['force_tv']:.0f}",
+                file=sys.stderr,
+            )
         return True
 
 
@@ -167,22 +192,47 @@ def main(argv: list[str] | None = None) -> int:
     if args.resume:
         model = cls.load(str(args.resume), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
     else:
-        model = cls("MlpPolicy", venv, seed=seed, device="cpu", tensorboard_log=str(out / "tb"), policy_kwargs=pk, verbose=0, **hp)
+        model = cls(
+            "MlpPolicy",
+            venv,
+            seed=seed,
+            device="cpu",
+            tensorboard_log=str(out / "tb"),
+            policy_kwargs=pk,
+            verbose=0,
+            **hp,
+        )
         if cfg.get("bc", {}).get("enabled"):
             info.update(behaviour_cloning(model, cfg, seed))
             m = evaluate(model, cfg)
             info["after_bc_formation_pos_rms"] = m["formation_pos_rms"]
-            print(f"  after BC: formation rms {m['formation_pos_rms']:.3f} m (survived {m['steps_survived']} steps)", file=sys.stderr)
+            print(
+                f"  after BC: formation rms {m['formation_pos_rms']:.3f} m (survived {m['steps_survived']} steps)",
+                file=sys.stderr,
+            )
     cb = EvalCallback(cfg, out, cfg.get("eval_freq", 100_000))
-    model.learn(total_timesteps=steps, callback=cb, progress_bar=not args.no_progress, reset_num_timesteps=args.resume is None, tb_log_name=name)
+    model.learn(
+        total_timesteps=steps,
+        callback=cb,
+        progress_bar=not args.no_progress,
+        reset_num_timesteps=args.resume is None,
+        tb_log_name=name,
+    )
     wall = time.perf_counter() - start
     if not (out / "best_model.zip").exists():
         model.save(out / "best_model.zip")
     meta = {
-        "name": name, "algo": algo, "residual": bool(cfg.get("residual", {}).get("enabled")),
-        "residual_scale": cfg.get("residual", {}).get("scale", 0.0), "seed": seed, "agent_steps": int(model.num_timesteps),
-        "wall_s": round(wall, 1), "agent_steps_per_s": round(model.num_timesteps / wall, 1), "best_eval_formation_pos_rms": cb.best,
-        "command": "python -m baselines.train " + " ".join(sys.argv[1:] if argv is None else argv), **info,
+        "name": name,
+        "algo": algo,
+        "residual": bool(cfg.get("residual", {}).get("enabled")),
+        "residual_scale": cfg.get("residual", {}).get("scale", 0.0),
+        "seed": seed,
+        "agent_steps": int(model.num_timesteps),
+        "wall_s": round(wall, 1),
+        "agent_steps_per_s": round(model.num_timesteps / wall, 1),
+        "best_eval_formation_pos_rms": cb.best,
+        "command": "python -m baselines.train " + " ".join(sys.argv[1:] if argv is None else argv),
+        **info,
     }
     (out / "meta.json").write_text(json.dumps(meta, indent=2))
     (out / "last_model.zip").unlink(missing_ok=True)

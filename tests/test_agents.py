@@ -16,8 +16,13 @@ def random_scenario(seed=3, n=5):
     vehicles = tuple(VehicleParams.paper().scaled(rng.uniform(0.7, 1.3)) for _ in range(n))
     graph = CommGraph.random_connected(n, 0.3, seed=seed, pinned=(1, 3))
     return Scenario(
-        graph=graph, formation=Formation.wedge(n, 6.0), trajectory=Helix(radius=25, speed=2, climb=0.3),
-        vehicles=vehicles, initial_eta=eta0, initial_nu=rng.normal(size=(n, 6)) * 0.2, name="random",
+        graph=graph,
+        formation=Formation.wedge(n, 6.0),
+        trajectory=Helix(radius=25, speed=2, climb=0.3),
+        vehicles=vehicles,
+        initial_eta=eta0,
+        initial_nu=rng.normal(size=(n, 6)) * 0.2,
+        name="random",
     )
 
 
@@ -54,7 +59,9 @@ def test_actions_from_observations_equal_global_formulas(kind):
         expect, s = global_oracle(env, 4.0, lambda s: 50.0 * np.clip(s / 0.5, -1, 1))
     else:
         pol = BioinspiredSMC(env, k1=4.0, beta0=10.0)
-        expect, s = global_oracle(env, 4.0, lambda s: 10.0 * shunting_update(0.0, s, env.unwrapped.scenario.dt, 100, 30, 30))
+        expect, s = global_oracle(
+            env, 4.0, lambda s: 10.0 * shunting_update(0.0, s, env.unwrapped.scenario.dt, 100, 30, 30)
+        )
     got = pol(obs)
     acts = np.array([got[a] for a in env.agents])
     assert np.abs(expect).max() > 0.05  # not a trivial comparison
@@ -122,10 +129,12 @@ def test_bioinspired_longer_horizon_reaches_10cm():
 def test_converges_on_other_scenario(policy):
     n = 6
     sc = Scenario(
-        graph=CommGraph.ring(n, pinned=(0, 3)), formation=Formation.polygon(n, 8.0),
+        graph=CommGraph.ring(n, pinned=(0, 3)),
+        formation=Formation.polygon(n, 8.0),
         trajectory=Helix(radius=30, speed=2.0, climb=0.2),
         initial_eta=np.concatenate([np.random.default_rng(0).uniform(-5, 5, (n, 3)) + [30, 0, 0], np.zeros((n, 3))], 1),
-        duration=20.0, name="ring6",
+        duration=20.0,
+        name="ring6",
     )
     env = parallel_env(sc)
     pol = BioinspiredSMC(env) if policy == "bio" else ConventionalSMC(env, phi=3.0)

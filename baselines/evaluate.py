@@ -1,0 +1,139 @@
+"""Compare reference controllers and RL checkpoints: ``python -m baselines.evaluate [--out DIR]``.
+
+Every policy runs on the same scenarios and seeds: the paper scenario exactly
+(seed 0) and the paper scenario with randomised initial poses (+-3 m, +-0.1 rad;
+seeds 1..K). Writes ``comparison.md`` / ``comparison.json`` (the metrics of
+``auv_formation_env.metrics`` plus the episode return, steady window t >= 15 s)
+and overlay figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents import BioinspiredSMC, ConventionalSMC, ZeroPolicy
+from auv_formation_env import parallel_env
+from auv_formation_env.metrics import episode_metrics
+from auv_formation_env.rollout import Episode, rollout
+
+from .policy import ALGOS, CHECKPOINTS, load_policy
+
+COLUMNS = [
+    ("formation_pos_rms", "steady formation RMS [m]"),
+    ("formation_pos_final", "final formation error, worst AUV [m]"),
+    ("consensus_pos_rms", "steady consensus RMS [m]"),
+    ("force_tv", "force TV/s [N/s]"),
+    ("force_effort", "force effort [N² s]"),
+    ("force_sat_frac", "force saturated (steady)"),
+    ("return", "episode return"),
+]
+
+
+def policies(env: Any, names: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "zero": ZeroPolicy(env),
+        "smc (phi=1)": ConventionalSMC(env, phi=1.0),
+        "smc (phi=3)": ConventionalSMC(env, phi=3.0),
+        "bioinspired": BioinspiredSMC(env),
+    }
+    for n in names:
+        out[n] = load_policy(n, env)
+    return out
+
+
+def run(out: Path, names: list[str], n_random: int = 4, t0: float = 15.0) -> dict[str, Any]:
+    out.mkdir(parents=True, exist_ok=True)
+    cases = [("paper", {}, 0)] + [
+        (f"random init #{s}", {"init_pos_noise": 3.0, "init_att_noise": 0.1}, s) for s in range(1, n_random + 1)
+    ]
+    results: dict[str, dict[str, list[float]]] = {}
+    paper_eps: dict[str, Episode] = {}
+    for case, kw, seed in cases:
+        env = parallel_env("paper", **kw)
+        for name, pol in policies(env, names).items():
+            ep = rollout(env, pol, seed=seed)
+            if ep.termination_reason is not None:  # ended early: no steady window
+                m = {k: float("nan") for k, _ in COLUMNS} | {"return": ep.episode_return}
+            else:
+                m = episode_metrics(ep, t0=t0)
+            for k, v in m.items():
+                results.setdefault(name, {}).setdefault(k, []).append(v)
+            if case == "paper":
+                paper_eps[name] = ep
+            print(
+                f"  {case:16s} {name:14s} formation rms {m['formation_pos_rms']:.3f} m, TV {m['force_tv']:.0f}",
+                file=sys.stderr,
+            )
+    summary = {n: {k: (float(np.nanmean(v)), float(np.nanstd(v))) for k, v in r.items()} for n, r in results.items()}
+    paper = {n: {k: v[0] for k, v in r.items()} for n, r in results.items()}
+    lines = [
+        f"Paper scenario (seed 0); in brackets mean ± std over it and {n_random} randomised initial poses. Steady window t >= {t0:g} s.",
+        "",
+        "| policy | " + " | ".join(lab for _, lab in COLUMNS) + " |",
+        "|---|" + "---|" * len(COLUMNS),
+    ]
+    for n in results:
+        cells = []
+        for k, _ in COLUMNS:
+            mu, sd = summary[n][k]
+            cells.append(f"{_fmt(paper[n][k])} ({_fmt(mu)} ± {_fmt(sd)})")
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    (out / "comparison.md").write_text("\n".join(lines) + "\n")
+    (out / "comparison.json").write_text(
+        json.dumps({"paper": paper, "summary": summary, "t0": t0, "cases": [c[0] for c in cases]}, indent=2)
+    )
+    overlay(paper_eps, out)
+    return {"paper": paper, "summary": summary}
+
+
+def _fmt(v: float) -> str:
+    if v != v:
+        return "—"
+    return f"{v:,.0f}" if abs(v) >= 100 else f"{v:.3g}"
+
+
+def overlay(eps: dict[str, Episode], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
+    for name, ep in eps.items():
+        worst = np.linalg.norm(ep.formation_error[..., :3], axis=-1).max(axis=1)
+        ax.semilogy(ep.t, worst, label=name, lw=1)
+        bx.plot(ep.t, ep.tau[:, 3, 1], label=name, lw=0.8)
+    ax.set_ylabel("worst formation error [m]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    bx.set_ylabel("AUV 4 sway force Y [N]")
+    bx.set_xlabel("t [s]")
+    bx.set_ylim(-320, 320)
+    bx.grid(alpha=0.3)
+    fig.suptitle("Paper scenario: reference controllers vs RL baselines")
+    fig.tight_layout()
+    fig.savefig(out / "comparison_overlay.png", dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m baselines.evaluate", description=__doc__)
+    ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
+    ap.add_argument(
+        "--checkpoints", nargs="*", default=[a for a in ALGOS if (CHECKPOINTS / a / "best_model.zip").exists()]
+    )
+    ap.add_argument("--random", type=int, default=4, help="number of randomised-initial-pose seeds")
+    args = ap.parse_args(argv)
+    run(args.out, args.checkpoints, args.random)
+    print((args.out / "comparison.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

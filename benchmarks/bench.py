@@ -1,0 +1,180 @@
+"""Throughput benchmark: ``python benchmarks/bench.py [--quick] [--plot PATH]``.
+
+Prints env-steps/s and agent-steps/s (median of repeats, after a warm-up) for
+the PettingZoo ParallelEnv (paper scenario, random actions), the batched task
+(the core of the vector and SB3 envs) at B = 1, 64, 1024, 4096, and, when
+installed, VMAS ``navigation`` (4 agents, CPU, one torch thread) and MPE2
+``simple_spread`` (N = 4), with ratios measured in the same run; then the
+scaling with N (ring graphs) and B, optionally plotted. Single-threaded:
+numba kernels run on one core; torch is limited to one thread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from auv_formation_env import CommGraph, Formation, FormationTask, Scenario, parallel_env  # noqa: E402
+
+
+def timed(fn: Callable[[], int], repeats: int) -> float:
+    """Median of ``repeats`` runs of fn (which returns the number of steps it made), in steps/s."""
+    fn()  # warm-up (compilation, caches)
+    rates = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        n = fn()
+        rates.append(n / (time.perf_counter() - t))
+    return statistics.median(rates)
+
+
+def bench_parallel_env(steps: int, repeats: int) -> float:
+    env = parallel_env("paper")
+    rng = np.random.default_rng(0)
+    acts = [{a: rng.uniform(-1, 1, 6).astype(np.float32) for a in env.possible_agents} for _ in range(256)]
+
+    def run() -> int:
+        env.reset(seed=0)
+        for k in range(steps):
+            env.step(acts[k % 256])
+            if not env.agents:
+                env.reset()
+        return steps
+
+    return timed(run, repeats)
+
+
+def bench_task(sc: Scenario, B: int, steps: int, repeats: int) -> float:
+    task = FormationTask(sc, num_envs=B, autoreset=True)
+    task.reset(seeds=list(range(B)))
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-0.2, 0.2, (4, B, sc.n_agents, 6))
+
+    def run() -> int:
+        for k in range(steps):
+            task.step(acts[k % 4])
+        return steps
+
+    return timed(run, repeats)
+
+
+def bench_vmas(B: int, steps: int, repeats: int) -> float | None:
+    try:
+        import torch
+        import vmas
+    except ImportError:
+        return None
+    torch.set_num_threads(1)
+    env = vmas.make_env("navigation", num_envs=B, device="cpu", continuous_actions=True, n_agents=4, seed=0)
+    env.reset()
+
+    def run() -> int:
+        for _ in range(steps):
+            env.step([env.get_random_action(a) for a in env.agents])
+        return steps
+
+    return timed(run, repeats)
+
+
+def bench_mpe2(steps: int, repeats: int) -> float | None:
+    try:
+        from mpe2 import simple_spread_v3
+    except ImportError:
+        return None
+    env = simple_spread_v3.parallel_env(N=4, continuous_actions=True, max_cycles=10**9)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    acts = [{a: rng.uniform(0, 1, 5).astype(np.float32) for a in env.possible_agents} for _ in range(256)]
+
+    def run() -> int:
+        for k in range(steps):
+            env.step(acts[k % 256])
+            if not env.agents:
+                env.reset()
+        return steps
+
+    return timed(run, repeats)
+
+
+def ring_scenario(n: int) -> Scenario:
+    return Scenario(graph=CommGraph.ring(n), formation=Formation.polygon(n, 8.0), name=f"ring{n}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="fewer steps and repeats")
+    ap.add_argument("--plot", default=None, help="write the scaling plot here")
+    ap.add_argument("--no-peers", action="store_true")
+    args = ap.parse_args()
+    rep = 3 if args.quick else 5
+    scale = 0.25 if args.quick else 1.0
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}, one thread"
+    )
+    print(f"{'simulator':42s} {'B':>5s} {'env-steps/s':>14s} {'agent-steps/s':>15s}")
+    rows: dict[str, tuple[int, float, float]] = {}
+
+    def row(name: str, B: int, sps: float | None, n_agents: int = 4) -> None:
+        if sps is None:
+            print(f"{name:42s} {B:5d} {'not installed':>14s}")
+            return
+        rows[f"{name}@{B}"] = (B, sps * B, sps * B * n_agents)
+        print(f"{name:42s} {B:5d} {sps * B:14,.0f} {sps * B * n_agents:15,.0f}")
+
+    row("auv ParallelEnv (PettingZoo)", 1, bench_parallel_env(int(4000 * scale), rep))
+    paper = Scenario.paper()
+    for B, steps in ((1, 4000), (64, 2000), (1024, 300), (4096, 100)):
+        row("auv batched task", B, bench_task(paper, B, max(int(steps * scale), 20), rep))
+    if not args.no_peers:
+        row("mpe2 simple_spread N=4 (PettingZoo)", 1, bench_mpe2(int(4000 * scale), rep))
+        for B, steps in ((1, 1000), (1024, 100), (4096, 40)):
+            row("vmas navigation 4 agents (cpu, 1 thread)", B, bench_vmas(B, max(int(steps * scale), 10), rep))
+        print("\nratios (same run):")
+        for ours, peer in (
+            ("auv ParallelEnv (PettingZoo)@1", "mpe2 simple_spread N=4 (PettingZoo)@1"),
+            ("auv batched task@1", "vmas navigation 4 agents (cpu, 1 thread)@1"),
+            ("auv batched task@1024", "vmas navigation 4 agents (cpu, 1 thread)@1024"),
+            ("auv batched task@4096", "vmas navigation 4 agents (cpu, 1 thread)@4096"),
+        ):
+            if ours in rows and peer in rows:
+                print(f"  {ours} / {peer}: {rows[ours][2] / rows[peer][2]:.1f}x agent-steps/s")
+    print("\nscaling (ring graphs, batched task): agent-steps/s")
+    Ns, Bs = (4, 16, 64), (1, 64, 1024)
+    grid = np.zeros((len(Ns), len(Bs)))
+    for i, n in enumerate(Ns):
+        sc = ring_scenario(n)
+        for j, B in enumerate(Bs):
+            steps = max(int(scale * 200_000 / (n * B) + 10), 10)
+            grid[i, j] = bench_task(sc, B, steps, rep) * B * n
+            print(f"  N={n:3d} B={B:5d}: {grid[i, j]:14,.0f}")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for i, n in enumerate(Ns):
+            ax.loglog(Bs, grid[i], "o-", label=f"N = {n} (ring)")
+        ax.set_xlabel("batch size B (fleets)")
+        ax.set_ylabel("agent-steps / s (one core)")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend()
+        ax.set_title("Batched task throughput")
+        fig.tight_layout()
+        fig.savefig(args.plot, dpi=110)
+        print(f"plot written to {args.plot}")
+
+
+if __name__ == "__main__":
+    main()

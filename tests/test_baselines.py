@@ -1,0 +1,138 @@
+"""RL baselines: smoke training, resume, shipped checkpoints (issue 4). CI-sized: no real training here."""
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from agents import ZeroPolicy  # noqa: E402
+from auv_formation_env import parallel_env  # noqa: E402
+from auv_formation_env.rollout import rollout  # noqa: E402
+from baselines import CHECKPOINTS, load_policy  # noqa: E402
+from baselines.features import FEATURE_DIM, body_features  # noqa: E402
+from baselines.train import main as train_main  # noqa: E402
+
+TINY = """
+name = "{name}"
+algo = "{algo}"
+seed = 3
+total_steps = 256
+eval_freq = 1_000_000
+torch_threads = 1
+[env]
+num_fleets = 2
+duration = 0.5
+init_pos_noise = 1.0
+[residual]
+enabled = {residual}
+scale = 0.1
+[bc]
+enabled = {bc}
+fleets = 2
+rollout_steps = 20
+epochs = 1
+[hyperparameters]
+{hp}
+[hyperparameters.policy_kwargs]
+net_arch = [16, 16]
+"""
+HP = {
+    "ppo": "n_steps = 32\nbatch_size = 64\nn_epochs = 1",
+    "sac": "learning_starts = 64\nbatch_size = 32\nbuffer_size = 1000",
+}
+
+
+@pytest.mark.parametrize(
+    "name, algo, residual, bc",
+    [("ppo", "ppo", "false", "true"), ("sac", "sac", "false", "true"), ("residual", "ppo", "true", "false")],
+)
+def test_smoke_training_and_resume(tmp_path, name, algo, residual, bc):
+    cfg = tmp_path / f"{name}.toml"
+    cfg.write_text(TINY.format(name=name, algo=algo, residual=residual, bc=bc, hp=HP[algo]))
+    out = tmp_path / name
+    assert train_main(["--config", str(cfg), "--out", str(out), "--no-progress"]) == 0
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["algo"] == algo and meta["residual"] == (residual == "true") and meta["agent_steps"] >= 256
+    assert (out / "learning_curve.csv").read_text().count("\n") >= 2
+    # resume continues the step count
+    assert (
+        train_main(
+            [
+                "--config",
+                str(cfg),
+                "--out",
+                str(out),
+                "--no-progress",
+                "--resume",
+                str(out / "best_model.zip"),
+                "--steps",
+                "128",
+            ]
+        )
+        == 0
+    )
+    meta2 = json.loads((out / "meta.json").read_text())
+    assert meta2["agent_steps"] > meta["agent_steps"]
+    pol = load_policy(str(out), parallel_env())
+    obs, _ = parallel_env().reset(seed=0)
+    acts = pol(obs)
+    assert set(acts) == set(obs) and all(a.shape == (6,) and np.all(np.abs(a) <= 1) for a in acts.values())
+
+
+def test_features_are_local_and_bounded():
+    env = parallel_env()
+    obs, _ = env.reset(seed=0)
+    f = body_features(np.stack(list(obs.values())))
+    assert f.shape == (4, FEATURE_DIM) and np.all(np.abs(f) <= 10)
+    np.testing.assert_array_equal(body_features(obs["auv_2"]), f[2])
+
+
+def test_unknown_checkpoint():
+    with pytest.raises(FileNotFoundError, match="shipped checkpoints"):
+        load_policy("no_such_thing", parallel_env())
+
+
+SHIPPED = [n for n in ("ppo", "sac", "residual") if (CHECKPOINTS / n / "best_model.zip").exists()]
+
+
+@pytest.fixture(scope="module")
+def zero_final():
+    env = parallel_env()
+    ep = rollout(env, ZeroPolicy(env), seed=0)
+    return np.linalg.norm(ep.formation_error[-1, :, :3], axis=-1).max()
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_checkpoint_runs_an_episode(name, zero_final):
+    env = parallel_env()
+    pol = load_policy(name, env)
+    ep = rollout(env, pol, seed=0)
+    assert ep.termination_reason is None and len(ep.t) == 2000
+    meta = json.loads((CHECKPOINTS / name / "meta.json").read_text())
+    assert {"command", "seed", "agent_steps", "wall_s"} <= set(meta)
+
+
+def test_shipped_ppo_learned(zero_final):
+    if "ppo" not in SHIPPED:
+        pytest.fail("the PPO checkpoint is not shipped")
+    env = parallel_env()
+    ep = rollout(env, load_policy("ppo", env), seed=0)
+    final = np.linalg.norm(ep.formation_error[-1, :, :3], axis=-1).max()
+    # zero action ends ~113 m away (README); the learned policy must be far closer
+    assert zero_final > 100
+    assert final < 0.05 * zero_final, (final, zero_final)
+
+
+def test_shipped_residual_beats_bioinspired():
+    if "residual" not in SHIPPED:
+        pytest.fail("the residual checkpoint is not shipped")
+    from agents import BioinspiredSMC
+    from auv_formation_env.metrics import episode_metrics
+
+    env = parallel_env()
+    mr = episode_metrics(rollout(env, load_policy("residual", env), seed=0), t0=15)
+    mb = episode_metrics(rollout(env, BioinspiredSMC(env), seed=0), t0=15)
+    assert mr["formation_pos_rms"] < 0.95 * mb["formation_pos_rms"]
+    assert mr["force_tv"] < 1.05 * mb["force_tv"]

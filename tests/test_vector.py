@@ -1,0 +1,86 @@
+"""Batched adapters give the single env's trajectories (issue 5)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from auv_formation_env import parallel_env
+from auv_formation_env.gym_env import AUVFormationVectorEnv
+
+KW = dict(init_pos_noise=2.0, init_att_noise=0.1, duration=0.8)  # short: several auto-resets
+
+
+def test_make_vec_returns_batched_env():
+    venv = gym.make_vec("AUVFormation-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    assert isinstance(venv.unwrapped, AUVFormationVectorEnv)
+    assert venv.observation_space.shape == (3, 4 * 83)
+
+
+def test_vector_env_matches_single_envs_over_many_steps():
+    B, steps = 3, 250
+    venv = gym.make_vec("AUVFormation-v0", num_envs=B, vectorization_mode="vector_entry_point", **KW)
+    singles = [gym.make("AUVFormation-v0", **KW) for _ in range(B)]
+    rng = np.random.default_rng(1)
+    acts = rng.uniform(-0.5, 0.5, (steps, B, 24)).astype(np.float32)
+    vo, _ = venv.reset(seed=10)
+    so = [e.reset(seed=10 + b)[0] for b, e in enumerate(singles)]
+    np.testing.assert_array_equal(vo, np.stack(so))
+    resets = 0
+    for k in range(steps):
+        vo, vr, vt, vtr, vinfo = venv.step(acts[k])
+        for b, e in enumerate(singles):
+            o, r, t, tr, _ = e.step(acts[k, b])
+            assert vr[b] == pytest.approx(r, abs=1e-12) and vt[b] == t and vtr[b] == tr
+            if t or tr:
+                resets += 1
+                assert vinfo["_final_obs"][b]
+                np.testing.assert_array_equal(vinfo["final_obs"][b], o)
+                o, _ = e.reset()
+            np.testing.assert_array_equal(vo[b], o)
+    assert resets == 3 * B  # 0.8 s episodes over 2.5 s
+
+
+def test_sb3_vec_env_matches_parallel_env():
+    pytest.importorskip("stable_baselines3")
+    from auv_formation_env.sb3_vec_env import FormationVecEnv
+
+    B, N, steps = 2, 4, 200
+    venv = FormationVecEnv(num_fleets=B, seed=5, **KW)
+    envs = [parallel_env(**KW) for _ in range(B)]
+    obs = venv.reset()
+    assert obs.shape == (B * N, 83) and venv.num_envs == B * N
+    po = [e.reset(seed=5 + b)[0] for b, e in enumerate(envs)]
+    np.testing.assert_array_equal(obs.reshape(B, N, -1), np.stack([np.stack(list(p.values())) for p in po]))
+    rng = np.random.default_rng(2)
+    for k in range(steps):
+        a = rng.uniform(-0.5, 0.5, (B * N, 6)).astype(np.float32)
+        obs, rew, dones, infos = venv.step(a)
+        for b, e in enumerate(envs):
+            o, r, t, tr, _ = e.step({f"auv_{i}": a[b * N + i] for i in range(N)})
+            np.testing.assert_allclose(rew[b * N : (b + 1) * N], list(r.values()), rtol=1e-6)
+            done = any(t.values()) or any(tr.values())
+            assert all(dones[b * N : (b + 1) * N] == done)
+            if done:
+                for i in range(N):
+                    np.testing.assert_array_equal(infos[b * N + i]["terminal_observation"], o[f"auv_{i}"])
+                    assert infos[b * N + i]["TimeLimit.truncated"] == any(tr.values())
+                o, _ = e.reset()
+            np.testing.assert_array_equal(obs[b * N : (b + 1) * N], np.stack(list(o.values())))
+
+
+def test_batched_autoreset_resets_only_finished_envs():
+    from auv_formation_env import FormationTask, Scenario
+
+    task = FormationTask(Scenario.paper(duration=0.05), num_envs=2, autoreset=True)
+    task.reset(seeds=[0, 1])
+    task.steps[1] = -3  # env 1 ends 3 steps after env 0
+    ends = {}
+    for k in range(1, 9):
+        r = task.step(np.full((2, 4, 6), 0.1))
+        if r.final_ids is not None:
+            ends[k] = r.final_ids.tolist()
+            for b in r.final_ids:
+                assert task.sim.t[b] == 0 and task.steps[b] == 0
+                np.testing.assert_array_equal(task.sim.eta[b], task.scenario.initial_eta)
+    assert ends == {5: [0], 8: [1]}
+    assert r.truncated.tolist() == [False, True]
