@@ -66,8 +66,9 @@ class FormationVecEnv(VecEnv):
 
     # ------------------------------------------------------------------
     def _out(self, raw: np.ndarray) -> np.ndarray:
+        """[fleets, N, D] raw observations -> [fleets * N, F] (one row per agent sub-environment)."""
         x = raw if self.obs_transform is None else self.obs_transform(raw)
-        return np.asarray(x, dtype=np.float32).reshape(self.num_envs, -1)
+        return np.asarray(x, dtype=np.float32).reshape(raw.shape[0] * raw.shape[1], -1)
 
     def reset(self) -> np.ndarray:
         seeds = getattr(self, "_seeds", None) or []

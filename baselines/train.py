@@ -185,8 +185,6 @@ def main(argv: list[str] | None = None) -> int:
     cls = ALGOS[algo]
     hp = dict(cfg.get("hyperparameters", {}))
     pk = hp.pop("policy_kwargs", {})
-    if "log_std_init" in pk and algo == "sac":
-        pass
     start = time.perf_counter()
     info: dict[str, Any] = {}
     if args.resume:

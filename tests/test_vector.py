@@ -52,7 +52,7 @@ def test_sb3_vec_env_matches_parallel_env():
     po = [e.reset(seed=5 + b)[0] for b, e in enumerate(envs)]
     np.testing.assert_array_equal(obs.reshape(B, N, -1), np.stack([np.stack(list(p.values())) for p in po]))
     rng = np.random.default_rng(2)
-    for k in range(steps):
+    for _ in range(steps):
         a = rng.uniform(-0.5, 0.5, (B * N, 6)).astype(np.float32)
         obs, rew, dones, infos = venv.step(a)
         for b, e in enumerate(envs):
@@ -84,3 +84,23 @@ def test_batched_autoreset_resets_only_finished_envs():
                 np.testing.assert_array_equal(task.sim.eta[b], task.scenario.initial_eta)
     assert ends == {5: [0], 8: [1]}
     assert r.truncated.tolist() == [False, True]
+
+
+def test_sb3_vec_env_fleet_ending_alone():
+    """One fleet terminates (pitch) while the other runs on: only its agents are done and reset."""
+    pytest.importorskip("stable_baselines3")
+    from auv_formation_env.sb3_vec_env import FormationVecEnv
+    from baselines.features import FEATURE_SPACE, body_features
+
+    venv = FormationVecEnv(num_fleets=2, seed=0, obs_transform=body_features, observation_space=FEATURE_SPACE)
+    venv.reset()
+    a = np.zeros((8, 6), dtype=np.float32)
+    a[:4, 4] = 1.0  # fleet 0: full pitch moment
+    for _ in range(2000):
+        obs, _, dones, infos = venv.step(a)
+        if dones.any():
+            break
+    assert dones.tolist() == [True] * 4 + [False] * 4
+    assert all("terminal_observation" in infos[i] and not infos[i]["TimeLimit.truncated"] for i in range(4))
+    assert all(infos[i] == {} for i in range(4, 8))
+    assert infos[0]["terminal_observation"].shape == FEATURE_SPACE.shape and obs.shape == (8, FEATURE_SPACE.shape[0])
