@@ -122,6 +122,34 @@ def overlay(eps: dict[str, Episode], out: Path) -> None:
     plt.close(fig)
 
 
+def learning_curves(names: list[str], out: Path) -> None:
+    """Steady formation RMS of the periodic evaluations (paper scenario, seed 0) against agent-steps."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for n in names:
+        path = CHECKPOINTS / n / "learning_curve.csv"
+        if not path.exists():
+            continue
+        rows = list(csv.DictReader(path.open()))
+        steps = [int(r["agent_steps"]) for r in rows]
+        rms = [float(r["formation_pos_rms"]) for r in rows]
+        ax.semilogy(steps, rms, "o-", label=n)
+    ax.set_xlabel("agent-steps")
+    ax.set_ylabel("steady formation RMS [m] (t >= 15 s)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    ax.set_title("Learning curves (evaluation on the paper scenario)")
+    fig.tight_layout()
+    fig.savefig(out / "learning_curves.png", dpi=110)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m baselines.evaluate", description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
@@ -131,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--random", type=int, default=4, help="number of randomised-initial-pose seeds")
     args = ap.parse_args(argv)
     run(args.out, args.checkpoints, args.random)
+    learning_curves(args.checkpoints, args.out)
     print((args.out / "comparison.md").read_text())
     return 0
 

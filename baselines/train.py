@@ -110,7 +110,7 @@ def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, f
             opt.zero_grad()
             loss.backward()
             opt.step()
-            total += float(loss) * len(idx)
+            total += loss.item() * len(idx)
         print(f"  BC epoch {epoch + 1}: mse {total / n:.5f}", file=sys.stderr)
     return {"bc_samples": n, "bc_mse": total / n}
 
