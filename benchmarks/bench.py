@@ -38,10 +38,10 @@ def timed(fn: Callable[[], int], repeats: int) -> float:
     return statistics.median(rates)
 
 
-def bench_parallel_env(steps: int, repeats: int) -> float:
-    env = parallel_env("paper")
+def pettingzoo_rate(env, action_width: int, low: float, steps: int, repeats: int) -> float:  # noqa: ANN001
+    """env-steps/s of a PettingZoo ParallelEnv under pre-drawn uniform random actions (reset when it ends)."""
     rng = np.random.default_rng(0)
-    acts = [{a: rng.uniform(-1, 1, 6).astype(np.float32) for a in env.possible_agents} for _ in range(256)]
+    acts = [{a: rng.uniform(low, 1, action_width).astype(np.float32) for a in env.possible_agents} for _ in range(256)]
 
     def run() -> int:
         env.reset(seed=0)
@@ -52,6 +52,10 @@ def bench_parallel_env(steps: int, repeats: int) -> float:
         return steps
 
     return timed(run, repeats)
+
+
+def bench_parallel_env(steps: int, repeats: int) -> float:
+    return pettingzoo_rate(parallel_env("paper"), 6, -1.0, steps, repeats)
 
 
 def bench_task(sc: Scenario, B: int, steps: int, repeats: int) -> float:
@@ -92,18 +96,7 @@ def bench_mpe2(steps: int, repeats: int) -> float | None:
     except ImportError:
         return None
     env = simple_spread_v3.parallel_env(N=4, continuous_actions=True, max_cycles=10**9)
-    env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    acts = [{a: rng.uniform(0, 1, 5).astype(np.float32) for a in env.possible_agents} for _ in range(256)]
-
-    def run() -> int:
-        for k in range(steps):
-            env.step(acts[k % 256])
-            if not env.agents:
-                env.reset()
-        return steps
-
-    return timed(run, repeats)
+    return pettingzoo_rate(env, 5, 0.0, steps, repeats)
 
 
 def ring_scenario(n: int) -> Scenario:
