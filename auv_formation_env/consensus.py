@@ -12,8 +12,6 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .dynamics import _kinematics
-
 _jit = nb.njit(cache=True, nogil=True)
 
 
@@ -33,13 +31,15 @@ def consensus_errors(
     e1: np.ndarray,
     e1dot: np.ndarray,
 ) -> None:
-    """Fill etadot, xi (formation error), e1 and e1dot, all [B, N, 6], for envs in ``env_mask``."""
+    """Fill xi (formation error), e1 and e1dot, all [B, N, 6], for envs in ``env_mask``.
+
+    ``etadot`` = J(eta) nu [B, N, 6] is an input: the simulator keeps it with the state.
+    """
     nb_, na, kmax = eta.shape[0], eta.shape[1], nbr_idx.shape[1]
     for b in range(nb_):
         if not env_mask[b]:
             continue
         for i in range(na):
-            _kinematics(eta[b, i], nu[b, i], etadot[b, i])
             for k in range(6):
                 xi[b, i, k] = eta[b, i, k] - offsets[i, k] - ref_pose[b, k]
         for i in range(na):

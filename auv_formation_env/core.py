@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import PARAM_SIZE, rk4_step
+from .dynamics import PARAM_SIZE, pose_rates, rk4_step
 from .scenario import Scenario
 
 
@@ -31,6 +31,8 @@ class FormationSim:
         self.n_agents = N = scenario.n_agents
         self.eta = np.zeros((B, N, 6))
         self.nu = np.zeros((B, N, 6))
+        self.etadot = np.zeros((B, N, 6))  # J(eta) nu, kept consistent with (eta, nu)
+        self.current = np.zeros((B, 3))  # Earth-frame ocean current, held over each step
         self.t = np.zeros(B)
         packed = np.stack([v.packed() for v in scenario.vehicles])
         # homogeneous over the batch: a stride-0 view, no copy (per-env plants use set_params)
@@ -50,10 +52,23 @@ class FormationSim:
         self.eta[env_id] = eta
         self.nu[env_id] = nu
         self.t[env_id] = t
+        pose_rates(self.eta[env_id], self.nu[env_id], self.etadot[env_id])
 
     def step(self, tau: np.ndarray) -> None:
         """Hold ``tau`` [B, N, 6] (already saturated) for one control period."""
-        rk4_step(self.eta, self.nu, self.t, tau, self.params, self.dist, self.d_extra, self.dt, self.substeps)
+        rk4_step(
+            self.eta,
+            self.nu,
+            self.etadot,
+            self.t,
+            tau,
+            self.params,
+            self.dist,
+            self.d_extra,
+            self.current,
+            self.dt,
+            self.substeps,
+        )
         self.t += self.dt
 
     def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -43,34 +43,69 @@ __all__ = [
 ]
 
 _jit = nb.njit(cache=True, fastmath=False, nogil=True)
+# The per-vehicle kernels are inlined into their loops at numba-IR level: as
+# separate calls they cost ~40 % of the RK4 step at B = 4096 (argument arrays
+# rebuilt per call, no optimisation across the call). benchmarks/bench.py shows it.
+_inline = nb.njit(cache=True, nogil=True, inline="always")
 
 
 # --------------------------------------------------------------------------
 # scalar kernels (the physics)
 # --------------------------------------------------------------------------
-@_jit
-def _kinematics(eta: np.ndarray, nu: np.ndarray, out: np.ndarray) -> None:
-    """out = J(eta) nu (Earth-frame pose rates) for one vehicle."""
-    phi, th, psi = eta[3], eta[4], eta[5]
+@_inline
+def _kinematics_cs(
+    nu: np.ndarray, cphi: float, sphi: float, cth: float, sth: float, cpsi: float, spsi: float, out: np.ndarray
+) -> None:
+    """out = J(eta) nu from the cosines/sines of (phi, theta, psi)."""
     u, v, w, p, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(th), math.sin(th)
-    cpsi, spsi = math.cos(psi), math.sin(psi)
     # eta1_dot = Rzyx v1 (Fossen; entry (2,3) corrected vs. the paper)
     out[0] = cpsi * cth * u + (-spsi * cphi + cpsi * sth * sphi) * v + (spsi * sphi + cpsi * cphi * sth) * w
     out[1] = spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * v + (-cpsi * sphi + sth * spsi * cphi) * w
     out[2] = -sth * u + cth * sphi * v + cth * cphi * w
     # eta2_dot = Tzyx w
-    tth = sth / cth
+    ic = 1.0 / cth
+    tth = sth * ic
     out[3] = p + sphi * tth * q + cphi * tth * r
     out[4] = cphi * q - sphi * r
-    out[5] = (sphi * q + cphi * r) / cth
+    out[5] = (sphi * q + cphi * r) * ic
 
 
-@_jit
+@_inline
+def _kinematics(eta: np.ndarray, nu: np.ndarray, out: np.ndarray) -> None:
+    """out = J(eta) nu (Earth-frame pose rates) for one vehicle."""
+    phi, th, psi = eta[3], eta[4], eta[5]
+    _kinematics_cs(nu, math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi), out)
+
+
+@_inline
+def _cos_sin_shifted(c: float, s: float, d: float) -> tuple[float, float]:
+    """(cos(a + d), sin(a + d)) from c = cos a, s = sin a by the addition theorem.
+
+    The RK4 stages move the angles by d = O(h * rate), tiny for a sampled
+    controller; for |d| < 0.05 the Taylor series below (to d^8) is exact to
+    double precision (next terms < 3e-18), and four multiply-adds are several
+    times cheaper than the libm calls they replace. Larger d falls back to libm.
+    """
+    if abs(d) < 0.05:
+        d2 = d * d
+        sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    else:
+        sd = math.sin(d)
+        cd = math.cos(d)
+    return c * cd - s * sd, s * cd + c * sd
+
+
+@_inline
 def _deriv(x: np.ndarray, f: np.ndarray, prm: np.ndarray, dx: np.ndarray) -> None:
     """dx = d/dt [eta, v] for one vehicle; f = tau + d (body frame, 6)."""
     _kinematics(x[:6], x[6:], dx)
+    _dynamics(x, f, prm, dx)
+
+
+@_inline
+def _dynamics(x: np.ndarray, f: np.ndarray, prm: np.ndarray, dx: np.ndarray) -> None:
+    """dx[6:] = v_dot = M^-1 (f - C(v) v - D(v) v) for one vehicle (paper eq. 1)."""
     u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
     # (C_RB + C_A) v, expanded: force = w x ((m+Ma) v1); moment = v1 x (Ma v1) + w x ((I+Ia) w)
     a0, a1, a2 = prm[18] * u, prm[19] * v, prm[20] * w
@@ -90,31 +125,74 @@ def _deriv(x: np.ndarray, f: np.ndarray, prm: np.ndarray, dx: np.ndarray) -> Non
     dx[11] = prm[5] * (f[5] - cm2 - (prm[11] + prm[17] * abs(r)) * r)
 
 
-@_jit
+@_inline
 def _disturbance(dist: np.ndarray, t: float, out: np.ndarray) -> None:
     """out = bias + amp * sin(omega t + phase), per DOF; dist is (4, 6)."""
     for k in range(6):
         out[k] = dist[3, k] + dist[0, k] * math.sin(dist[1, k] * t + dist[2, k])
 
 
+@_inline
+def _stage(xs, cph, sph, cth, sth, cps, sps, f, prm, has_cur, cu0, cu1, cu2, xr, dx):  # noqa: ANN001, ANN202
+    """One RK4 stage: dx = d/dt [eta, v] at xs, given the cos/sin of its three angles.
+
+    With a current (cu0, cu1, cu2) [Earth frame, m/s], Fossen (2011, §10.3) for an
+    irrotational current: with v_r = v - v_c, ``M v_r_dot + C(v_r) v_r + D(v_r) v_r
+    = f`` and ``v_dot = v_r_dot + v_c_dot``, where a current fixed in the Earth
+    frame gives ``v_c_dot = -w x v_c`` in the body frame (``xr`` is scratch).
+    """
+    _kinematics_cs(xs[6:], cph, sph, cth, sth, cps, sps, dx)
+    if has_cur:
+        # v_c (body) = R^T v_c (Earth), R = Rzyx
+        vb0 = cps * cth * cu0 + sps * cth * cu1 - sth * cu2
+        vb1 = (-sps * cph + cps * sth * sph) * cu0 + (cps * cph + sph * sth * sps) * cu1 + cth * sph * cu2
+        vb2 = (sps * sph + cps * cph * sth) * cu0 + (-cps * sph + sth * sps * cph) * cu1 + cth * cph * cu2
+        for k in range(12):
+            xr[k] = xs[k]
+        xr[6] -= vb0
+        xr[7] -= vb1
+        xr[8] -= vb2
+        _dynamics(xr, f, prm, dx)
+        p, q, r = xs[9], xs[10], xs[11]
+        dx[6] -= q * vb2 - r * vb1
+        dx[7] -= r * vb0 - p * vb2
+        dx[8] -= p * vb1 - q * vb0
+    else:
+        _dynamics(xs, f, prm, dx)
+
+
+@_inline
+def _shifted_stage(xs, x, t0, t1, t2, t3, t4, t5, f, prm, has_cur, cu0, cu1, cu2, xr, dx):  # noqa: ANN001, ANN202
+    """:func:`_stage` at xs, whose angles are x's (cos/sin t0..t5) shifted by a small step."""
+    cph, sph = _cos_sin_shifted(t0, t1, xs[3] - x[3])
+    cth, sth = _cos_sin_shifted(t2, t3, xs[4] - x[4])
+    cps, sps = _cos_sin_shifted(t4, t5, xs[5] - x[5])
+    _stage(xs, cph, sph, cth, sth, cps, sps, f, prm, has_cur, cu0, cu1, cu2, xr, dx)
+
+
 @_jit
 def rk4_step(
     eta: np.ndarray,
     nu: np.ndarray,
+    etadot: np.ndarray,
     t: np.ndarray,
     tau: np.ndarray,
     prm: np.ndarray,
     dist: np.ndarray,
     d_extra: np.ndarray,
+    current: np.ndarray,
     dt: float,
     substeps: int,
 ) -> None:
     """Advance every vehicle of every environment by ``dt`` in place (classic RK4).
 
-    Shapes: ``eta, nu, tau, d_extra: [B, N, 6]``; ``t: [B]``; ``prm: [B, N, P]``;
-    ``dist: [N, 4, 6]``. ``tau`` (and ``d_extra``) are held over the step
-    (zero-order hold, as a sampled controller would apply them); the sinusoidal
-    disturbance is evaluated at each RK4 stage time. ``t`` is not advanced here.
+    Shapes: ``eta, nu, etadot, tau, d_extra: [B, N, 6]``; ``t: [B]``;
+    ``prm: [B, N, P]``; ``dist: [N, 4, 6]``; ``current: [B, 3]`` (Earth frame).
+    ``tau``, ``d_extra`` and ``current`` are held over the step (zero-order
+    hold, as a sampled controller would apply them); the sinusoidal disturbance
+    is evaluated at each RK4 stage time. On return ``etadot`` = J(eta) nu at the
+    new state (the consensus errors need it; computed here from the trig the
+    step already has). ``t`` is not advanced here.
     """
     nb_, na = eta.shape[0], eta.shape[1]
     h = dt / substeps
@@ -130,6 +208,8 @@ def rk4_step(
     d0 = np.empty(6)
     dh = np.empty(6)
     d1 = np.empty(6)
+    p = np.empty(prm.shape[2])
+    xr = np.empty(12)
     shared_dist = True
     for i in range(1, na):
         for r in range(4):
@@ -137,8 +217,11 @@ def rk4_step(
                 if dist[i, r, k] != dist[0, r, k]:
                     shared_dist = False
     for b in range(nb_):
+        cu0, cu1, cu2 = current[b, 0], current[b, 1], current[b, 2]
+        has_cur = cu0 != 0.0 or cu1 != 0.0 or cu2 != 0.0
         for i in range(na):
-            p = prm[b, i]
+            for k in range(prm.shape[2]):  # contiguous copy (prm may be a stride-0 view)
+                p[k] = prm[b, i, k]
             for k in range(6):
                 x[k] = eta[b, i, k]
                 x[6 + k] = nu[b, i, k]
@@ -151,29 +234,43 @@ def rk4_step(
                     _disturbance(dist[i], ts + 0.5 * h, dh)
                     _disturbance(dist[i], ts + h, d1)
                 for k in range(6):
-                    f0[k] = d0[k]
-                    fh[k] = dh[k]
-                    f1[k] = d1[k]
-                for k in range(6):
                     base = tau[b, i, k] + d_extra[b, i, k]
-                    f0[k] += base
-                    fh[k] += base
-                    f1[k] += base
-                _deriv(x, f0, p, k1)
+                    f0[k] = d0[k] + base
+                    fh[k] = dh[k] + base
+                    f1[k] = d1[k] + base
+                # libm trig once per substep; later stages shift the angles by the addition theorem
+                t0, t1 = math.cos(x[3]), math.sin(x[3])
+                t2, t3 = math.cos(x[4]), math.sin(x[4])
+                t4, t5 = math.cos(x[5]), math.sin(x[5])
+                _stage(x, t0, t1, t2, t3, t4, t5, f0, p, has_cur, cu0, cu1, cu2, xr, k1)
                 for k in range(12):
                     xs[k] = x[k] + 0.5 * h * k1[k]
-                _deriv(xs, fh, p, k2)
+                _shifted_stage(xs, x, t0, t1, t2, t3, t4, t5, fh, p, has_cur, cu0, cu1, cu2, xr, k2)
                 for k in range(12):
                     xs[k] = x[k] + 0.5 * h * k2[k]
-                _deriv(xs, fh, p, k3)
+                _shifted_stage(xs, x, t0, t1, t2, t3, t4, t5, fh, p, has_cur, cu0, cu1, cu2, xr, k3)
                 for k in range(12):
                     xs[k] = x[k] + h * k3[k]
-                _deriv(xs, f1, p, k4)
+                _shifted_stage(xs, x, t0, t1, t2, t3, t4, t5, f1, p, has_cur, cu0, cu1, cu2, xr, k4)
                 for k in range(12):
-                    x[k] += h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
+                    xs[k] = h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
+                for k in range(12):
+                    x[k] += xs[k]
+            # pose rates at the new state, by the same addition theorem (xs holds the last increment)
+            cph, sph = _cos_sin_shifted(t0, t1, xs[3])
+            cth, sth = _cos_sin_shifted(t2, t3, xs[4])
+            cps, sps = _cos_sin_shifted(t4, t5, xs[5])
+            _kinematics_cs(x[6:], cph, sph, cth, sth, cps, sps, etadot[b, i])
             for k in range(6):
                 eta[b, i, k] = x[k]
                 nu[b, i, k] = x[6 + k]
+
+
+@_jit
+def pose_rates(eta: np.ndarray, nu: np.ndarray, out: np.ndarray) -> None:
+    """out = J(eta) nu for arrays [..., N, 6] flattened to [M, 6] (after a reset)."""
+    for m in range(eta.shape[0]):
+        _kinematics(eta[m], nu[m], out[m])
 
 
 # --------------------------------------------------------------------------

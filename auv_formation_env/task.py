@@ -290,7 +290,6 @@ class FormationTask:
         self.prev_action = np.zeros((B, N, 6))
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(B)]
         self._all = np.ones(B, dtype=bool)
-        self._etadot = np.zeros((B, N, 6))
         self.obs = np.zeros((B, N, self.obs_dim), dtype=np.float32)
 
     # ------------------------------------------------------------------
@@ -306,8 +305,14 @@ class FormationTask:
         t0 = rng.uniform(0.0, self.start_time_range) if self.start_time_range > 0 else 0.0
         return eta, np.array(sc.initial_nu, dtype=float), t0
 
-    def reset(self, seeds: list[int | None] | None = None, env_ids: np.ndarray | None = None) -> np.ndarray:
-        """Reset the given environments (all by default); ``seeds[k]`` reseeds env ``env_ids[k]``."""
+    def reset(
+        self, seeds: list[int | None] | None = None, env_ids: np.ndarray | None = None, _in_place: bool = False
+    ) -> np.ndarray:
+        """Reset the given environments (all by default); ``seeds[k]`` reseeds env ``env_ids[k]``.
+
+        ``_in_place`` (internal, autoreset) writes the new first observations into
+        the current observation array, which the caller has not handed out yet.
+        """
         ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64)
         if seeds is not None:
             if len(seeds) != len(ids):
@@ -322,10 +327,10 @@ class FormationTask:
         self.prev_action[ids] = 0.0
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[ids] = True
-        res = self._evaluate(self.prev_action, mask)
+        res = self._evaluate(self.prev_action, mask, in_place=_in_place)
         return res.obs
 
-    def _evaluate(self, action: np.ndarray, mask: np.ndarray) -> StepResult:
+    def _evaluate(self, action: np.ndarray, mask: np.ndarray, in_place: bool = False) -> StepResult:
         B, N = self.num_envs, self.n_agents
         ref_pose, ref_vel, ref_acc = self.sim.reference()
         xi = np.empty((B, N, 6))
@@ -334,7 +339,10 @@ class FormationTask:
         reward = np.zeros((B, N))
         code = np.zeros(B, dtype=np.int64)
         # never write into an array already handed out: fresh for a full step, a copy for a partial reset
-        obs = np.empty_like(self.obs) if mask.all() else self.obs.copy()
+        if in_place:
+            obs = self.obs
+        else:
+            obs = np.empty_like(self.obs) if mask.all() else self.obs.copy()
         _evaluate(
             self.sim.eta,
             self.sim.nu,
@@ -350,7 +358,7 @@ class FormationTask:
             self._weights,
             self._limits,
             mask,
-            self._etadot,
+            self.sim.etadot,
             xi,
             e1,
             e1dot,
@@ -394,8 +402,8 @@ class FormationTask:
             done = np.flatnonzero(res.terminated | res.truncated)
             if len(done):
                 res.final_ids = done
-                res.final_obs = res.obs[done]
-                self.reset(env_ids=done)
+                res.final_obs = res.obs[done]  # a copy (fancy indexing)
+                self.reset(env_ids=done, _in_place=True)
                 res.obs = self.obs
         return res
 

@@ -142,3 +142,63 @@ def test_batched_equals_single(rng):
         for k in range(50):
             one.step(taus[k, b : b + 1])
         np.testing.assert_array_equal(one.eta[0], big.eta[b])
+
+
+def test_shifted_trig_matches_libm(rng):
+    """The RK4 stages get cos/sin of shifted angles by the addition theorem; both branches exact."""
+    from auv_formation_env.dynamics import _cos_sin_shifted
+
+    a = rng.uniform(-10, 10, 2000)
+    d = np.concatenate([rng.uniform(-0.05, 0.05, 1000), rng.uniform(-2, 2, 1000)])
+    got = np.array([_cos_sin_shifted(np.cos(x), np.sin(x), y) for x, y in zip(a, d, strict=True)])
+    np.testing.assert_allclose(got[:, 0], np.cos(a + d), rtol=0, atol=2e-15)
+    np.testing.assert_allclose(got[:, 1], np.sin(a + d), rtol=0, atol=2e-15)
+
+
+def test_pose_rates_kept_with_state(rng):
+    """sim.etadot = J(eta) nu after set_state and after every step (the consensus errors read it)."""
+    sc = Scenario.paper()
+    sim = FormationSim(sc, num_envs=2)
+    sim.set_state(0, random_poses(rng, 4), rng.normal(size=(4, 6)))
+    sim.set_state(1, random_poses(rng, 4) * 0.2, rng.normal(size=(4, 6)))
+    sim.current[1] = [0.3, -0.2, 0.05]
+
+    def check() -> None:
+        expect = np.einsum("bnij,bnj->bni", jacobian(sim.eta), sim.nu)
+        np.testing.assert_allclose(sim.etadot, expect, atol=1e-12)
+
+    check()
+    for _ in range(30):
+        sim.step(rng.uniform(-100, 100, (2, 4, 6)))
+    check()
+
+
+def test_vehicle_drifts_with_the_current(rng):
+    """Thrusters off, damping on: the water carries the vehicle, Earth velocity -> v_c."""
+    sc = Scenario.paper().replace(disturbance=SinusoidalDisturbance.none())
+    sim = FormationSim(sc)
+    vc = np.array([0.4, -0.3, 0.1])
+    sim.current[0] = vc
+    sim.set_state(0, random_poses(rng, 4) * 0.3, np.zeros((4, 6)))
+    for _ in range(6000):
+        sim.step(np.zeros((1, 4, 6)))
+    np.testing.assert_allclose(sim.etadot[0, :, :3], np.broadcast_to(vc, (4, 3)), atol=1e-3)
+    # the relative velocity, not the absolute one, is what decayed
+    v_rel = sim.nu[0, :, :3] - np.einsum("nji,j->ni", rotation_matrix(sim.eta[0, :, 3:]), vc)
+    assert np.abs(v_rel).max() < 1e-3
+
+
+def test_moving_with_the_current_is_an_equilibrium(rng):
+    """v = R^T v_c, w = 0, no forces: v_r = 0 so nothing acts, the vehicle keeps its Earth velocity."""
+    sc = Scenario.paper().replace(disturbance=SinusoidalDisturbance.none())
+    sim = FormationSim(sc)
+    vc = np.array([0.5, 0.2, -0.1])
+    eta = random_poses(rng, 4) * 0.3
+    nu = np.zeros((4, 6))
+    nu[:, :3] = np.einsum("nji,j->ni", rotation_matrix(eta[:, 3:]), vc)
+    sim.current[0] = vc
+    sim.set_state(0, eta, nu)
+    for _ in range(500):
+        sim.step(np.zeros((1, 4, 6)))
+    np.testing.assert_allclose(sim.nu[0], nu, atol=1e-12)
+    np.testing.assert_allclose(sim.eta[0, :, :3], eta[:, :3] + 5.0 * vc, atol=1e-9)
