@@ -32,7 +32,8 @@ class FormationSim:
         self.eta = np.zeros((B, N, 6))
         self.nu = np.zeros((B, N, 6))
         self.etadot = np.zeros((B, N, 6))  # J(eta) nu, kept consistent with (eta, nu)
-        self.current = np.zeros((B, 3))  # Earth-frame ocean current, held over each step
+        # Earth-frame ocean current, held over each step (the mean; ConditionState adds any variation)
+        self.current = np.tile(np.asarray(scenario.conditions.current, dtype=float), (B, 1))
         self.t = np.zeros(B)
         packed = np.stack([v.packed() for v in scenario.vehicles])
         # homogeneous over the batch: a stride-0 view, no copy (per-env plants use set_params)

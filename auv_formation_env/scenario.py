@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .conditions import Conditions
 from .disturbance import SinusoidalDisturbance
 from .formation import Formation
 from .graph import CommGraph
@@ -48,6 +49,9 @@ class Scenario:
         substeps: RK4 steps per control period.
         tau_max: actuator saturation per component [N or N m].
         nominal_vehicles: the model the controllers believe (None = ``vehicles``).
+        conditions: imperfect conditions (model uncertainty, current, random
+            loads, measurement noise, delay, packet loss, rate limits); all off
+            by default, see :mod:`auv_formation_env.conditions`.
         name: label for tables and figures.
     """
 
@@ -65,6 +69,7 @@ class Scenario:
     substeps: int = 1
     tau_max: float = 300.0
     nominal_vehicles: tuple[VehicleParams, ...] | None = None
+    conditions: Conditions = field(default_factory=Conditions)
     name: str = "custom"
 
     def __post_init__(self) -> None:

@@ -17,6 +17,7 @@ import numba as nb
 import numpy as np
 from gymnasium.utils import seeding
 
+from .conditions import ConditionState
 from .consensus import consensus_errors
 from .core import FormationSim
 from .scenario import Scenario
@@ -129,11 +130,27 @@ def _evaluate(
     xi,
     e1,
     e1dot,
+    seen_eta,
+    seen_nu,
+    seen_e1,
+    seen_e1dot,
+    recv,
+    use_recv,
     obs,
     reward,
     code,
 ):  # noqa: ANN001, ANN202 (numba kernel; shapes documented in FormationTask)
+    """Termination codes, rewards (true state) and observations (what each agent knows).
+
+    With ideal sensing and communication ``seen_*`` are the true arrays and the
+    neighbour slots read the neighbours' states directly; otherwise (``use_recv``)
+    they are the agents' measurements and ``recv`` [B, N, K, 18] holds the
+    received (eta_j, eta_dot_j, e1_j) per slot (see :mod:`.conditions`).
+    """
     consensus_errors(eta, nu, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pin, env_mask, etadot, xi, e1, e1dot)
+    if not use_recv:
+        seen_e1 = e1
+        seen_e1dot = e1dot
     nb_, na, kmax = eta.shape[0], eta.shape[1], nbr_idx.shape[1]
     own = 43
     for b in range(nb_):
@@ -160,10 +177,10 @@ def _evaluate(
                 continue
             pinned = pin[i] > 0
             for k in range(6):
-                o[k] = eta[b, i, k]
-                o[6 + k] = nu[b, i, k]
-                o[12 + k] = e1[b, i, k]
-                o[18 + k] = e1dot[b, i, k]
+                o[k] = seen_eta[b, i, k]
+                o[6 + k] = seen_nu[b, i, k]
+                o[12 + k] = seen_e1[b, i, k]
+                o[18 + k] = seen_e1dot[b, i, k]
                 o[24 + k] = ref_acc[b, k]
                 o[31 + k] = ref_pose[b, k] + offsets[i, k] if pinned else 0.0
                 o[37 + k] = ref_vel[b, k] if pinned else 0.0
@@ -177,10 +194,16 @@ def _evaluate(
                     continue
                 o[base] = 1.0
                 o[base + 1] = nbr_w[i, s]
-                for k in range(6):
-                    o[base + 2 + k] = eta[b, j, k] - eta[b, i, k]
-                    o[base + 8 + k] = etadot[b, j, k]
-                    o[base + 14 + k] = e1[b, j, k]
+                if use_recv:
+                    for k in range(6):
+                        o[base + 2 + k] = recv[b, i, s, k] - seen_eta[b, i, k]
+                        o[base + 8 + k] = recv[b, i, s, 6 + k]
+                        o[base + 14 + k] = recv[b, i, s, 12 + k]
+                else:
+                    for k in range(6):
+                        o[base + 2 + k] = eta[b, j, k] - eta[b, i, k]
+                        o[base + 8 + k] = etadot[b, j, k]
+                        o[base + 14 + k] = e1[b, j, k]
             # the observation space is bounded: a value beyond it means the state exploded
             for k in range(o.shape[0]):
                 if abs(o[k]) > limits[3]:
@@ -291,6 +314,9 @@ class FormationTask:
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(B)]
         self._all = np.ones(B, dtype=bool)
         self.obs = np.zeros((B, N, self.obs_dim), dtype=np.float32)
+        self.conditions = ConditionState(scenario.conditions, self.sim, self._nbr_idx, self._nbr_w)
+        self._imperfect_obs = scenario.conditions.affects_observations
+        self._no_recv = np.zeros((1, 1, 1, 18))
 
     # ------------------------------------------------------------------
     def _initial_state(self, b: int) -> tuple[np.ndarray, np.ndarray, float]:
@@ -323,6 +349,7 @@ class FormationTask:
         for b in ids:
             eta, nu, t0 = self._initial_state(int(b))
             self.sim.set_state(int(b), eta, nu, t0)
+            self.conditions.reset(int(b), self.rngs[b])
         self.steps[ids] = 0
         self.prev_action[ids] = 0.0
         mask = np.zeros(self.num_envs, dtype=bool)
@@ -343,6 +370,10 @@ class FormationTask:
             obs = self.obs
         else:
             obs = np.empty_like(self.obs) if mask.all() else self.obs.copy()
+        if self._imperfect_obs:
+            seen = self.conditions.observe(self.steps, ref_pose, ref_vel, self._offsets, self._pin, mask, self.rngs)
+        else:
+            seen = (self.sim.eta, self.sim.nu, e1, e1dot, self._no_recv)
         _evaluate(
             self.sim.eta,
             self.sim.nu,
@@ -362,6 +393,8 @@ class FormationTask:
             xi,
             e1,
             e1dot,
+            *seen,
+            self._imperfect_obs,
             obs,
             reward,
             code,
@@ -391,7 +424,7 @@ class FormationTask:
             bad = np.argwhere(~np.isfinite(a))[0]
             raise ValueError(f"action contains a non-finite value at (env, agent, dof) = {tuple(bad.tolist())}")
         a = np.clip(a, -1.0, 1.0)
-        tau = a * self.tau_max
+        tau = self.conditions.before_step(a * self.tau_max, self.rngs)
         self.sim.step(tau)
         self.steps += 1
         res = self._evaluate(a, self._all)

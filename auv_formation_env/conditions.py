@@ -1,0 +1,271 @@
+"""Imperfect conditions: model uncertainty, currents, random loads, sensing and communication.
+
+The paper assumes a perfect model, calm water and ideal, instantaneous
+communication; its conclusion names these as the open problems. Each condition
+here is off by default (``Conditions()`` is the paper) and is one field of the
+scenario. :class:`ConditionState` is the batched runtime the task drives: it
+draws everything from each environment's own seeded generator, so a run is
+reproducible per environment whatever the batch size.
+
+What each condition does (``h`` = control period):
+
+* ``model_uncertainty = f``: at every reset each vehicle's plant gets its mass,
+  inertia, linear and rotational added mass and damping multiplied by five
+  independent factors ~ U(1 - f, 1 + f). The controllers keep the nominal model
+  (``scenario.nominal``): this is the model mismatch SMC is meant to absorb.
+* ``current`` (Earth frame, m/s) plus ``current_variation``: a first-order
+  Gauss-Markov variation per axis with stationary standard deviation
+  ``current_variation`` and time constant ``current_time_constant`` (Fossen
+  2011, §8.3), updated once per control step. It acts through the relative
+  velocity ``v_r = v - R^T v_c`` in the dynamics (:mod:`.dynamics`).
+* ``random_force`` / ``random_moment``: body-frame Gauss-Markov loads per vehicle
+  and axis (stationary standard deviation, time constant ``random_time_constant``),
+  added to the paper's sinusoid and held over each step.
+* ``noise_position``, ``noise_attitude``, ``noise_velocity``: zero-mean Gaussian
+  measurement noise (standard deviations) on each vehicle's own pose and body
+  velocity, drawn each step. Everything the vehicle computes and shares is based
+  on its measurement; rewards, terminations and metrics use the true state.
+* ``delay_steps = k``: what a neighbour shares (pose, pose rate, consensus error)
+  arrives ``k`` control steps late.
+* ``packet_loss = p``: each message on each link is lost with probability ``p``
+  per step; the receiver holds the last value it got.
+* ``rate_limit``: |d tau / dt| per component is bounded [N/s or N m/s] (0 = off);
+  the actuators start from zero force at each reset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from .dynamics import pose_rates
+
+_NONNEG = (
+    "model_uncertainty",
+    "current_variation",
+    "random_force",
+    "random_moment",
+    "noise_position",
+    "noise_attitude",
+    "noise_velocity",
+    "packet_loss",
+    "rate_limit",
+)
+_POSITIVE = ("current_time_constant", "random_time_constant")
+
+
+@dataclass(frozen=True)
+class Conditions:
+    """Imperfect conditions of a scenario; every field's default switches it off (see module doc)."""
+
+    model_uncertainty: float = 0.0
+    current: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    current_variation: float = 0.0
+    current_time_constant: float = 30.0
+    random_force: float = 0.0
+    random_moment: float = 0.0
+    random_time_constant: float = 2.0
+    noise_position: float = 0.0
+    noise_attitude: float = 0.0
+    noise_velocity: float = 0.0
+    delay_steps: int = 0
+    packet_loss: float = 0.0
+    rate_limit: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in _NONNEG + _POSITIVE:
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not np.isfinite(val):
+                raise ValueError(f"Conditions.{name} must be a finite number, got {val!r}")
+            if name in _POSITIVE and val <= 0:
+                raise ValueError(f"Conditions.{name} must be > 0, got {val!r}")
+            if val < 0:
+                raise ValueError(f"Conditions.{name} must be >= 0, got {val!r}")
+        if self.model_uncertainty >= 1:
+            raise ValueError(f"Conditions.model_uncertainty is a fraction in [0, 1), got {self.model_uncertainty}")
+        if self.packet_loss >= 1:
+            raise ValueError(f"Conditions.packet_loss is a probability in [0, 1), got {self.packet_loss}")
+        if isinstance(self.delay_steps, bool) or not isinstance(self.delay_steps, (int, np.integer)):
+            raise ValueError(f"Conditions.delay_steps must be an integer >= 0, got {self.delay_steps!r}")
+        if self.delay_steps < 0:
+            raise ValueError(f"Conditions.delay_steps must be >= 0, got {self.delay_steps}")
+        cur = np.asarray(self.current, dtype=float) if not isinstance(self.current, str) else np.zeros(0)
+        if cur.shape != (3,) or not np.all(np.isfinite(cur)):
+            raise ValueError(f"Conditions.current must be 3 finite values (Earth frame, m/s), got {self.current!r}")
+        object.__setattr__(self, "current", tuple(float(c) for c in cur))
+        object.__setattr__(self, "delay_steps", int(self.delay_steps))
+
+    # ------------------------------------------------------------------
+    @property
+    def affects_observations(self) -> bool:
+        return bool(self.noise_position or self.noise_attitude or self.noise_velocity or self.delay_steps) or (
+            self.packet_loss > 0
+        )
+
+    @property
+    def is_ideal(self) -> bool:
+        return self == Conditions()
+
+    def to_dict(self) -> dict[str, Any]:
+        """Only the fields that differ from the defaults (so ``{}`` is the paper)."""
+        default = Conditions()
+        return {
+            k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items() if v != getattr(default, k)
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Conditions:
+        if not isinstance(data, dict):
+            raise ValueError(f"Conditions: expected a table of fields, got {type(data).__name__}")
+        known = set(cls.__dataclass_fields__)
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"Conditions: unknown key(s) {sorted(unknown)}; known keys are {sorted(known)}")
+        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
+
+
+def _gauss_markov_step(x: np.ndarray, sigma: float, tc: float, dt: float, w: np.ndarray) -> np.ndarray:
+    """Exact discretisation of dx = -x/tc dt + noise with stationary std ``sigma``."""
+    a = np.exp(-dt / tc)
+    return a * x + sigma * np.sqrt(1.0 - a * a) * w
+
+
+class ConditionState:
+    """Batched runtime of a scenario's :class:`Conditions` (B environments, N agents).
+
+    The task calls :meth:`reset` for environments it resets, :meth:`before_step`
+    with the commanded forces before each physics step and :meth:`observe` after
+    it. With every condition off each call is a no-op.
+    """
+
+    def __init__(self, conditions: Conditions, sim: Any, nbr_idx: np.ndarray, nbr_w: np.ndarray) -> None:
+        self.c = conditions
+        self.sim = sim
+        self.B, self.N = sim.num_envs, sim.n_agents
+        self.dt = sim.dt
+        self.nbr_idx, self.nbr_w = nbr_idx, nbr_w
+        self.K = nbr_idx.shape[1]
+        c = conditions
+        self._stochastic_env = bool(c.current_variation or c.random_force or c.random_moment)
+        self._gm_current = np.zeros((self.B, 3))
+        self._gm_force = np.zeros((self.B, self.N, 6))
+        self._force_sigma = np.array([c.random_force] * 3 + [c.random_moment] * 3)
+        self._noise_sigma = np.array([c.noise_position] * 3 + [c.noise_attitude] * 3 + [c.noise_velocity] * 6)
+        self._noisy = bool(np.any(self._noise_sigma > 0))
+        self.prev_tau = np.zeros((self.B, self.N, 6))
+        D = c.delay_steps + 1
+        self._depth = D
+        self._msg_pose = np.zeros((D, self.B, self.N, 12))  # shared (eta, eta_dot) history
+        self._msg_e1 = np.zeros((D, self.B, self.N, 6))  # shared e1 history
+        self._recv = np.zeros((self.B, self.N, self.K, 18))  # last received (eta, eta_dot, e1) per slot
+        self._slot_ok = nbr_idx >= 0
+        self._safe_idx = np.where(self._slot_ok, nbr_idx, 0)
+        self._fresh = np.ones(self.B, dtype=bool)  # env has just been reset: fill its buffers
+
+    # ------------------------------------------------------------------
+    def reset(self, b: int, rng: np.random.Generator) -> None:
+        """Start environment ``b``'s episode: draw its plant and its processes' initial values."""
+        c = self.c
+        sc = self.sim.scenario
+        if c.model_uncertainty > 0:
+            f = c.model_uncertainty
+            packed = np.stack([v.scaled(rng.uniform(1 - f, 1 + f, 5)).packed() for v in sc.vehicles])
+            self.sim.set_params(b, packed)
+        if c.current_variation > 0:
+            self._gm_current[b] = c.current_variation * rng.standard_normal(3)
+        if c.random_force or c.random_moment:
+            self._gm_force[b] = rng.standard_normal((self.N, 6))  # unit variance; scaled per axis when applied
+        self._apply_env(b)
+        self.prev_tau[b] = 0.0
+        self._fresh[b] = True
+
+    def _apply_env(self, b: int) -> None:
+        if self.c.current_variation > 0:
+            self.sim.current[b] = np.asarray(self.c.current) + self._gm_current[b]
+        if self.c.random_force or self.c.random_moment:
+            self.sim.d_extra[b] = self._gm_force[b] * self._force_sigma
+
+    def before_step(self, tau: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray:
+        """Advance the slowly varying processes; return the force the actuators deliver."""
+        c = self.c
+        if self._stochastic_env:
+            for b in range(self.B):
+                w = rngs[b].standard_normal(3 + self.N * 6)
+                if c.current_variation > 0:
+                    self._gm_current[b] = _gauss_markov_step(
+                        self._gm_current[b], c.current_variation, c.current_time_constant, self.dt, w[:3]
+                    )
+                if c.random_force or c.random_moment:
+                    self._gm_force[b] = _gauss_markov_step(
+                        self._gm_force[b], 1.0, c.random_time_constant, self.dt, w[3:].reshape(self.N, 6)
+                    )
+                self._apply_env(b)
+        if c.rate_limit > 0:
+            step = c.rate_limit * self.dt
+            tau = self.prev_tau + np.clip(tau - self.prev_tau, -step, step)
+            self.prev_tau = tau.copy()  # private: the returned array is handed out in infos
+        return tau
+
+    # ------------------------------------------------------------------
+    def observe(
+        self,
+        steps: np.ndarray,
+        ref_pose: np.ndarray,
+        ref_vel: np.ndarray,
+        offsets: np.ndarray,
+        pin: np.ndarray,
+        mask: np.ndarray,
+        rngs: list[np.random.Generator],
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """What each agent knows: (eta, nu, e1, e1_dot) as measured/computed locally, and the
+        received neighbour data [B, N, K, 18] = (eta_j, eta_dot_j, e1_j) per slot."""
+        sim = self.sim
+        B, N = self.B, self.N
+        eta, nu = sim.eta.copy(), sim.nu.copy()
+        ids = np.flatnonzero(mask)
+        lost = np.zeros((B, N, self.K), dtype=bool)
+        for b in ids:
+            rng = rngs[b]
+            if self._noisy:
+                n = rng.standard_normal((N, 12)) * self._noise_sigma
+                eta[b] += n[:, :6]
+                nu[b] += n[:, 6:]
+            if self.c.packet_loss > 0 and not self._fresh[b]:
+                lost[b] = rng.random((N, self.K)) < self.c.packet_loss
+        etadot = np.empty_like(eta)
+        if self._noisy:
+            pose_rates(eta.reshape(-1, 6), nu.reshape(-1, 6), etadot.reshape(-1, 6))
+        else:
+            etadot[:] = sim.etadot
+        D = self._depth
+        slot_now = steps % D
+        slot_old = (steps - self.c.delay_steps) % D
+        fresh = self._fresh & mask
+        take = self._slot_ok[None] & ~lost & mask[:, None, None]
+        j = self._safe_idx
+        bi = np.arange(B)
+        # 1) share (eta, eta_dot); a freshly reset env fills its whole history with the first message
+        msg = np.concatenate([eta, etadot], -1)
+        self._msg_pose[slot_now[mask], ids] = msg[ids]
+        if fresh.any():
+            self._msg_pose[:, fresh] = msg[fresh]
+        old_pose = self._msg_pose[slot_old, bi]  # [B, N, 12]
+        self._recv[..., :12] = np.where(take[..., None], old_pose[:, j], self._recv[..., :12])
+        # 2) each agent's consensus errors from its measurement and what it received
+        own = eta - offsets
+        nbr_eta = self._recv[..., :6] - offsets[j]
+        w = np.where(self._slot_ok, self.nbr_w, 0.0)[None, :, :, None]
+        e1 = pin[None, :, None] * (own - ref_pose[:, None]) + np.sum(w * (own[:, :, None] - nbr_eta), axis=2)
+        e1dot = pin[None, :, None] * (etadot - ref_vel[:, None]) + np.sum(
+            w * (etadot[:, :, None] - self._recv[..., 6:12]), axis=2
+        )
+        # 3) share e1 (same packets, same losses)
+        self._msg_e1[slot_now[mask], ids] = e1[ids]
+        if fresh.any():
+            self._msg_e1[:, fresh] = e1[fresh]
+        old_e1 = self._msg_e1[slot_old, bi]
+        self._recv[..., 12:] = np.where(take[..., None], old_e1[:, j], self._recv[..., 12:])
+        self._fresh[mask] = False
+        return eta, nu, e1, e1dot, self._recv
