@@ -105,8 +105,66 @@ class Formation:
         p -= p.mean(axis=0)
         return cls(np.stack([p[:, 0], p[:, 1], np.zeros(n)], 1))
 
+    @classmethod
+    def circle(cls, n: int, spacing: float = 10.0) -> Formation:
+        """Alias of :meth:`polygon` (agents evenly on a circle, neighbours ``spacing`` apart)."""
+        return cls.polygon(n, spacing)
+
+    @classmethod
+    def square(cls, n: int = 4, spacing: float = 10.0) -> Formation:
+        """4 agents on a square of side ``spacing`` (the paper's shape at spacing 10)."""
+        if n != 4:
+            raise ValueError(f"Formation 'square' has 4 agents, the scenario has {n}")
+        return cls(np.array([[-1.0, 1, 0], [-1, -1, 0], [1, -1, 0], [1, 1, 0]]) * spacing / 2)
+
+    @classmethod
+    def tetrahedron(cls, n: int = 4, spacing: float = 10.0) -> Formation:
+        """3-D: 4 agents on a regular tetrahedron with edge ``spacing``, centred."""
+        if n != 4:
+            raise ValueError(f"Formation 'tetrahedron' has 4 agents, the scenario has {n}")
+        v = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
+        return cls(v * spacing / (2 * np.sqrt(2)))
+
+    @classmethod
+    def octahedron(cls, n: int = 6, spacing: float = 10.0) -> Formation:
+        """3-D: 6 agents on a regular octahedron with edge ``spacing``."""
+        if n != 6:
+            raise ValueError(f"Formation 'octahedron' has 6 agents, the scenario has {n}")
+        v = np.concatenate([np.eye(3), -np.eye(3)])
+        return cls(v * spacing / np.sqrt(2))
+
+    @classmethod
+    def cube(cls, n: int = 8, spacing: float = 10.0) -> Formation:
+        """3-D: 8 agents on the corners of a cube with edge ``spacing``."""
+        if n != 8:
+            raise ValueError(f"Formation 'cube' has 8 agents, the scenario has {n}")
+        v = np.array([[x, y, z] for x in (-1.0, 1) for y in (-1.0, 1) for z in (-1.0, 1)])
+        return cls(v * spacing / 2)
+
+    @classmethod
+    def preset(cls, name: str, n: int, spacing: float = 10.0) -> Formation:
+        """A preset by name (see :data:`FORMATION_PRESETS`)."""
+        if name not in FORMATION_PRESETS:
+            raise ValueError(f"formation: unknown preset {name!r}; known presets are {sorted(FORMATION_PRESETS)}")
+        if not isinstance(spacing, (int, float)) or not spacing > 0:
+            raise ValueError(f"formation.spacing must be a positive number, got {spacing!r}")
+        return getattr(cls, FORMATION_PRESETS[name])(n, float(spacing))
+
     def to_dict(self) -> dict[str, Any]:
         return {"offsets": self.offsets.tolist()}
+
+
+#: preset name -> Formation constructor (n, spacing)
+FORMATION_PRESETS = {
+    "square": "square",
+    "line": "line",
+    "wedge": "wedge",
+    "polygon": "polygon",
+    "circle": "circle",
+    "tetrahedron": "tetrahedron",
+    "octahedron": "octahedron",
+    "cube": "cube",
+}
 
 
 def _pad6(d: Any) -> np.ndarray:

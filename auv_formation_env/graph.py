@@ -147,8 +147,20 @@ class CommGraph:
                     edges.add((i, j))
         return cls.from_edges(n, sorted(edges), pinned_gains(n, pinned))
 
+    @classmethod
+    def preset(cls, name: str, n: int, pinned: Any = (0,), seed: int = 0, extra_edge_prob: float = 0.2) -> CommGraph:
+        """A preset by name: path, ring, star, complete or random (connected, from ``seed``)."""
+        if name not in GRAPH_PRESETS:
+            raise ValueError(f"graph: unknown preset {name!r}; known presets are {sorted(GRAPH_PRESETS)}")
+        if name == "random":
+            return cls.random_connected(n, extra_edge_prob=extra_edge_prob, seed=seed, pinned=pinned)
+        return getattr(cls, name)(n, pinned=pinned)
+
     def to_dict(self) -> dict[str, Any]:
         return {"edges": [list(e) for e in self.edges()], "pinning": self.pinning.tolist()}
+
+
+GRAPH_PRESETS = ("path", "ring", "star", "complete", "random")
 
 
 def pinned_gains(n: int, pinned: Any, gain: float = 1.0) -> np.ndarray:

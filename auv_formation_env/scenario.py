@@ -7,15 +7,24 @@ from it. ``Scenario.paper()`` is the paper's Section IV exactly (MODEL-NOTES §2
 
 from __future__ import annotations
 
+import json
+import os
+import sys
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
 from .conditions import Conditions
 from .disturbance import SinusoidalDisturbance
 from .formation import Formation
-from .graph import CommGraph
+from .graph import GRAPH_PRESETS, CommGraph, pinned_gains
 from .trajectory import PaperTrajectory, Trajectory, trajectory_from_dict
 from .vehicle import VehicleParams
 
@@ -73,6 +82,17 @@ class Scenario:
     name: str = "custom"
 
     def __post_init__(self) -> None:
+        for name, typ in (
+            ("graph", CommGraph),
+            ("formation", Formation),
+            ("trajectory", Trajectory),
+            ("disturbance", SinusoidalDisturbance),
+            ("conditions", Conditions),
+        ):
+            if not isinstance(getattr(self, name), typ):
+                raise ValueError(f"Scenario: {name} must be a {typ.__name__}, got {type(getattr(self, name)).__name__}")
+        if not isinstance(self.name, str):
+            raise ValueError(f"Scenario: name must be a string, got {self.name!r}")
         n = self.graph.n_agents
         if self.formation.n_agents != n:
             raise ValueError(
@@ -92,7 +112,14 @@ class Scenario:
             object.__setattr__(self, "nominal_vehicles", nom)
         for name in ("initial_eta", "initial_nu"):
             val = getattr(self, name)
-            arr = np.zeros((n, 6)) if val is None else np.array(val, dtype=float)
+            if val is None and name == "initial_eta":
+                # default: every vehicle at its place in the formation at t = 0
+                ref0 = np.asarray(self.trajectory(0.0)[0], dtype=float)
+                val = ref0[None, :] + self.formation.offsets
+            try:
+                arr = np.zeros((n, 6)) if val is None else np.array(val, dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"Scenario: {name} must be [{n}, 6] numbers, got {val!r}") from None
             if arr.shape != (n, 6):
                 raise ValueError(f"Scenario: {name} must be [{n}, 6], got shape {arr.shape}")
             if not np.all(np.isfinite(arr)):
@@ -103,7 +130,7 @@ class Scenario:
             object.__setattr__(self, name, arr)
         for name in ("duration", "dt", "tau_max"):
             val = getattr(self, name)
-            if not isinstance(val, (int, float)) or not np.isfinite(val) or val <= 0:
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not np.isfinite(val) or val <= 0:
                 raise ValueError(f"Scenario: {name} must be a positive number, got {val!r}")
         if self.dt > self.duration:
             raise ValueError(f"Scenario: dt ({self.dt}) is longer than the duration ({self.duration})")
@@ -111,7 +138,7 @@ class Scenario:
             raise ValueError(f"Scenario: substeps must be an integer >= 1, got {self.substeps!r}")
         for name in ("init_pos_noise", "init_att_noise"):
             val = getattr(self, name)
-            if not isinstance(val, (int, float)) or not np.isfinite(val) or val < 0:
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not np.isfinite(val) or val < 0:
                 raise ValueError(f"Scenario: {name} must be a number >= 0, got {val!r}")
 
     # ------------------------------------------------------------------
@@ -169,65 +196,253 @@ class Scenario:
         }
         if self.nominal_vehicles is not None:
             d["nominal_vehicles"] = [v.to_dict() for v in self.nominal_vehicles]
+        d["conditions"] = self.conditions.to_dict()
         return d
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Scenario:
-        known = {
-            "name",
-            "graph",
-            "formation",
-            "trajectory",
-            "vehicles",
-            "disturbance",
-            "initial_eta",
-            "initial_nu",
-            "init_pos_noise",
-            "init_att_noise",
-            "duration",
-            "dt",
-            "substeps",
-            "tau_max",
-            "nominal_vehicles",
-        }
-        unknown = set(data) - known
+        """Build a scenario from its description (the format of :meth:`to_dict` and of scenario files).
+
+        Every section may be written out in full (as :meth:`to_dict` does) or by
+        preset; see the README's scenario-file reference. Errors name the field.
+        """
+        if not isinstance(data, dict):
+            raise ValueError(f"Scenario: expected a table of fields, got {type(data).__name__}")
+        unknown = set(data) - _KNOWN_KEYS
         if unknown:
-            raise ValueError(f"Scenario: unknown key(s) {sorted(unknown)}; known keys are {sorted(known)}")
+            raise ValueError(f"Scenario: unknown key(s) {sorted(unknown)}; known keys are {sorted(_KNOWN_KEYS)}")
         for req in ("graph", "formation"):
             if req not in data:
                 raise ValueError(f"Scenario: missing required key {req!r}")
-        g = data["graph"]
-        n = len(g["pinning"])
-        kw: dict[str, Any] = dict(data)
-        kw["graph"] = CommGraph.from_edges(n, [tuple(e) for e in g["edges"]], g["pinning"])
-        kw["formation"] = Formation(np.asarray(data["formation"]["offsets"]))
+        n = _n_agents(data)
+        kw: dict[str, Any] = {k: v for k, v in data.items() if k != "n_agents"}
+        kw["graph"] = _graph_from(data["graph"], n)
+        kw["formation"] = _formation_from(data["formation"], n)
         if "trajectory" in data:
+            _expect(data["trajectory"], dict, "trajectory")
             kw["trajectory"] = trajectory_from_dict(data["trajectory"])
         for key in ("vehicles", "nominal_vehicles"):
             if data.get(key) is not None:
-                kw[key] = tuple(VehicleParams.from_dict(v) for v in data[key])
+                kw[key] = _vehicles_from(data[key], n, key)
         if "disturbance" in data:
-            kw["disturbance"] = SinusoidalDisturbance(**data["disturbance"])
+            dist = data["disturbance"]
+            if dist == "paper" or dist == "none":
+                kw["disturbance"] = getattr(SinusoidalDisturbance, dist)()
+            else:
+                _expect(dist, dict, "disturbance")
+                bad = set(dist) - {"amplitude", "omega", "phase", "bias"}
+                if bad:
+                    raise ValueError(f"disturbance: unknown key(s) {sorted(bad)}; known: amplitude, omega, phase, bias")
+                kw["disturbance"] = SinusoidalDisturbance(**dist)
+        if "conditions" in data:
+            kw["conditions"] = Conditions.from_dict(data["conditions"])
+        if isinstance(data.get("initial_eta"), str):
+            if data["initial_eta"] != "formation":
+                raise ValueError(
+                    f"Scenario: initial_eta is an [N, 6] array or 'formation', got {data['initial_eta']!r}"
+                )
+            kw["initial_eta"] = None
+        for key in ("name",):
+            if key in kw:
+                _expect(kw[key], str, key)
         return cls(**kw)
 
+    @classmethod
+    def from_file(cls, path: str | os.PathLike[str]) -> Scenario:
+        """Read a scenario file: TOML (``.toml``) or YAML (``.yaml``/``.yml``), same fields as :meth:`from_dict`."""
+        p = Path(path)
+        if not p.is_file():
+            raise FileNotFoundError(f"scenario file not found: {str(p)!r}")
+        suffix = p.suffix.lower()
+        text = p.read_text()
+        try:
+            if suffix == ".toml":
+                data = tomllib.loads(text)
+            elif suffix in (".yaml", ".yml"):
+                import yaml
 
-PRESETS = {"paper": Scenario.paper}
+                data = yaml.safe_load(text)
+            else:
+                raise ValueError(
+                    f"scenario file {str(p)!r}: use a .toml, .yaml or .yml file (got {suffix or 'no suffix'!r})"
+                )
+        except (tomllib.TOMLDecodeError, ImportError) as exc:
+            raise ValueError(f"scenario file {str(p)!r} cannot be parsed: {exc}") from None
+        except Exception as exc:  # yaml.YAMLError and friends
+            if isinstance(exc, ValueError):
+                raise
+            raise ValueError(f"scenario file {str(p)!r} cannot be parsed: {exc}") from None
+        try:
+            sc = cls.from_dict(data)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"scenario file {str(p)!r}: {exc}") from None
+        return sc if "name" in data else sc.replace(name=p.stem)
+
+    def to_file(self, path: str | os.PathLike[str]) -> None:
+        """Write :meth:`to_dict` as YAML (``.yaml``/``.yml``) or JSON (anything else; JSON is valid YAML)."""
+        p = Path(path)
+        if p.suffix.lower() in (".yaml", ".yml"):
+            import yaml
+
+            p.write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))
+        else:
+            p.write_text(json.dumps(self.to_dict(), indent=1))
 
 
-def make_scenario(scenario: str | Scenario | dict[str, Any] | None = "paper", **changes: Any) -> Scenario:
-    """Resolve a preset name, a dict or a Scenario, then apply field ``changes``."""
+_KNOWN_KEYS = {
+    "name",
+    "n_agents",
+    "graph",
+    "formation",
+    "trajectory",
+    "vehicles",
+    "disturbance",
+    "initial_eta",
+    "initial_nu",
+    "init_pos_noise",
+    "init_att_noise",
+    "duration",
+    "dt",
+    "substeps",
+    "tau_max",
+    "nominal_vehicles",
+    "conditions",
+}
+
+
+def _expect(value: Any, types: type | tuple[type, ...], where: str) -> None:
+    if not isinstance(value, types) or isinstance(value, bool) and bool not in np.atleast_1d(types):
+        names = " or ".join(t.__name__ for t in np.atleast_1d(types)) if isinstance(types, tuple) else types.__name__
+        raise ValueError(f"{where} must be a {names}, got {type(value).__name__} {value!r}")
+
+
+def _n_agents(data: dict[str, Any]) -> int:
+    """N from ``n_agents`` or from whatever section lists one entry per agent."""
+    if "n_agents" in data:
+        n = data["n_agents"]
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"n_agents must be a positive integer, got {n!r}")
+        return n
+    g, f = data["graph"], data["formation"]
+    if isinstance(g, dict) and isinstance(g.get("pinning"), list):
+        return len(g["pinning"])
+    if isinstance(f, dict) and isinstance(f.get("offsets"), list):
+        return len(f["offsets"])
+    if isinstance(data.get("initial_eta"), list):
+        return len(data["initial_eta"])
+    raise ValueError("Scenario: give n_agents (the graph and formation are presets, so N cannot be inferred)")
+
+
+def _graph_from(g: Any, n: int) -> CommGraph:
+    _expect(g, dict, "graph")
+    known = {"preset", "edges", "pinned", "pinning", "seed", "extra_edge_prob"}
+    bad = set(g) - known
+    if bad:
+        raise ValueError(f"graph: unknown key(s) {sorted(bad)}; known keys are {sorted(known)}")
+    if ("pinned" in g) == ("pinning" in g) and not ("preset" in g and "pinning" not in g and "pinned" not in g):
+        raise ValueError("graph: give either pinned (agent indices) or pinning (one gain per agent), not both")
+    if "pinning" in g:
+        _expect(g["pinning"], list, "graph.pinning")
+        if len(g["pinning"]) != n:
+            raise ValueError(f"graph.pinning has {len(g['pinning'])} gains for {n} agents")
+        pinning = np.asarray(g["pinning"], dtype=float)
+    else:
+        pinned = g.get("pinned", [0])
+        _expect(pinned, (list, int), "graph.pinned")
+        pinning = pinned_gains(n, pinned)
+    if "preset" in g:
+        if "edges" in g:
+            raise ValueError("graph: give either a preset or edges, not both")
+        _expect(g["preset"], str, "graph.preset")
+        if g["preset"] not in GRAPH_PRESETS:
+            raise ValueError(f"graph: unknown preset {g['preset']!r}; known presets are {sorted(GRAPH_PRESETS)}")
+        base = CommGraph.preset(
+            g["preset"], n, pinned=[0], seed=g.get("seed", 0), extra_edge_prob=g.get("extra_edge_prob", 0.2)
+        )
+        return CommGraph(base.adjacency, pinning)
+    if "edges" not in g:
+        raise ValueError("graph: give a preset (path, ring, star, complete, random) or an edge list")
+    _expect(g["edges"], list, "graph.edges")
+    for e in g["edges"]:
+        _expect(e, list, "graph.edges[k]")
+        if len(e) == 3 and (not isinstance(e[2], (int, float)) or e[2] < 0):
+            raise ValueError(f"graph.edges: edge {e!r} has a negative or non-numeric weight")
+    return CommGraph.from_edges(n, [tuple(e) for e in g["edges"]], pinning)
+
+
+def _formation_from(f: Any, n: int) -> Formation:
+    _expect(f, dict, "formation")
+    known = {"preset", "spacing", "offsets"}
+    bad = set(f) - known
+    if bad:
+        raise ValueError(f"formation: unknown key(s) {sorted(bad)}; known keys are {sorted(known)}")
+    if ("preset" in f) == ("offsets" in f):
+        raise ValueError("formation: give either a preset (with a spacing) or explicit offsets")
+    if "preset" in f:
+        _expect(f["preset"], str, "formation.preset")
+        return Formation.preset(f["preset"], n, f.get("spacing", 10.0))
+    _expect(f["offsets"], list, "formation.offsets")
+    if len(f["offsets"]) != n:
+        raise ValueError(f"formation.offsets has {len(f['offsets'])} rows for {n} agents")
+    return Formation(np.asarray(f["offsets"], dtype=float))
+
+
+def _vehicles_from(v: Any, n: int, where: str) -> tuple[VehicleParams, ...]:
+    """'paper', one table for every vehicle, or a list of N tables (fields default to the paper's vehicle)."""
+    if v == "paper":
+        return (VehicleParams.paper(),) * n
+    if isinstance(v, dict):
+        return (VehicleParams.from_dict(v),) * n
+    _expect(v, list, where)
+    if len(v) != n:
+        raise ValueError(f"{where} lists {len(v)} vehicles for {n} agents")
+    out = []
+    for k, item in enumerate(v):
+        _expect(item, dict, f"{where}[{k}]")
+        out.append(VehicleParams.from_dict(item))
+    return tuple(out)
+
+
+_PRESET_DIR = Path(__file__).parent / "scenarios"
+
+
+def _file_preset(path: Path) -> Any:
+    return lambda: Scenario.from_file(path)
+
+
+#: preset name -> factory. "paper" is Section IV; the others are the scenario files shipped in
+#: ``auv_formation_env/scenarios/`` (each one also an example of the file format).
+PRESETS: dict[str, Any] = {"paper": Scenario.paper} | {
+    p.stem: _file_preset(p) for p in sorted(_PRESET_DIR.glob("*.toml"))
+}
+
+
+def make_scenario(
+    scenario: str | os.PathLike[str] | Scenario | dict[str, Any] | None = "paper", **changes: Any
+) -> Scenario:
+    """Resolve a preset name, a scenario file path, a dict or a Scenario, then apply field ``changes``."""
     if scenario is None:
         scenario = "paper"
-    if isinstance(scenario, str):
+    if isinstance(scenario, os.PathLike) or (
+        isinstance(scenario, str)
+        and (Path(scenario).suffix.lower() in (".toml", ".yaml", ".yml") or os.sep in scenario)
+    ):
+        sc = Scenario.from_file(scenario)
+    elif isinstance(scenario, str):
         if scenario not in PRESETS:
-            raise ValueError(f"unknown scenario preset {scenario!r}; known presets are {sorted(PRESETS)}")
+            raise ValueError(
+                f"unknown scenario preset {scenario!r}; known presets are {sorted(PRESETS)} "
+                "(or give a .toml/.yaml file path)"
+            )
         sc = PRESETS[scenario]()
     elif isinstance(scenario, dict):
         sc = Scenario.from_dict(scenario)
     elif isinstance(scenario, Scenario):
         sc = scenario
     else:
-        raise TypeError(f"scenario must be a preset name, a dict or a Scenario, got {type(scenario).__name__}")
+        raise TypeError(
+            f"scenario must be a preset name, a file path, a dict or a Scenario, got {type(scenario).__name__}"
+        )
     if changes:
         fields = set(Scenario.__dataclass_fields__)
         unknown = set(changes) - fields

@@ -114,7 +114,107 @@ class Circle(Helix):
     climb: float = field(default=0.0)
 
 
-TRAJECTORIES: dict[str, type[Trajectory]] = {c.kind: c for c in (PaperTrajectory, StraightLine, Helix, Circle)}
+@dataclass(frozen=True)
+class Lawnmower(Trajectory):
+    """Survey pattern at constant ``speed``: legs of ``leg_length`` along +x/-x, ``spacing`` apart in +y,
+    joined by half circles of radius spacing / 2, at depth ``start[2]``. Starts at ``start`` heading +x.
+
+    Velocity is continuous; the acceleration jumps to the centripetal ``speed^2 / r`` at
+    the start of each turn (as a real survey path does).
+    """
+
+    kind: ClassVar[str] = "lawnmower"
+    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    leg_length: float = 60.0
+    spacing: float = 20.0
+    speed: float = 1.5
+    attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("leg_length", "spacing", "speed"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"trajectory 'lawnmower': {name} must be > 0, got {getattr(self, name)!r}")
+
+    def position(self, t: Array) -> tuple[Array, Array, Array]:
+        v, L, r = self.speed, self.leg_length, self.spacing / 2
+        x0, y0, z0 = self.start
+        period = L + np.pi * r
+        s = v * t
+        k = np.floor(s / period)
+        u = s - k * period
+        fwd = np.mod(k, 2) == 0  # even legs head +x, odd legs -x
+        d = np.where(fwd, 1.0, -1.0)
+        xs = np.where(fwd, x0, x0 + L)  # where the leg starts
+        yk = y0 + k * self.spacing
+        on_leg = u < L
+        phi = np.clip((u - L) / r, 0.0, np.pi)
+        sp, cp = np.sin(phi), np.cos(phi)
+        zero = np.zeros_like(t)
+        # turn centre at (leg end, yk + r); leg end = xs + d L
+        px = np.where(on_leg, xs + d * u, xs + d * L + d * r * sp)
+        py = np.where(on_leg, yk, yk + r - r * cp)
+        vx = np.where(on_leg, d * v, d * v * cp)
+        vy = np.where(on_leg, 0.0, v * sp)
+        ax = np.where(on_leg, 0.0, -d * v * v / r * sp)
+        ay = np.where(on_leg, 0.0, v * v / r * cp)
+        return _stack(px, py, z0 + zero), _stack(vx, vy, zero), _stack(ax, ay, zero)
+
+
+@dataclass(frozen=True)
+class WaypointPath(Trajectory):
+    """C2 cubic spline through ``waypoints`` [M, 3], at rest at both ends (clamped), then holding the last one.
+
+    Times are ``times`` if given, else from the chord lengths at mean ``speed``.
+    SciPy's ``CubicSpline`` builds it: a tested solver of the spline system whose
+    piecewise polynomials give exact velocity and acceleration.
+    """
+
+    kind: ClassVar[str] = "waypoints"
+    waypoints: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0), (40.0, 20.0, 5.0), (80.0, 0.0, 10.0))
+    speed: float = 1.5
+    times: tuple[float, ...] | None = None
+    attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        from scipy.interpolate import CubicSpline
+
+        w = np.asarray(self.waypoints, dtype=float)
+        if w.ndim != 2 or w.shape[1] != 3 or w.shape[0] < 2 or not np.all(np.isfinite(w)):
+            raise ValueError(
+                f"trajectory 'waypoints': waypoints must be [M >= 2, 3] finite values, got {self.waypoints!r}"
+            )
+        object.__setattr__(self, "waypoints", tuple(tuple(float(c) for c in row) for row in w))
+        if self.times is None:
+            if not self.speed > 0:
+                raise ValueError(f"trajectory 'waypoints': speed must be > 0, got {self.speed!r}")
+            tk = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))]) / self.speed
+        else:
+            tk = np.asarray(self.times, dtype=float)
+            if tk.shape != (w.shape[0],) or np.any(np.diff(tk) <= 0):
+                raise ValueError("trajectory 'waypoints': times must be increasing, one per waypoint")
+            object.__setattr__(self, "times", tuple(float(x) for x in tk))
+        if np.any(np.diff(tk) <= 0):
+            raise ValueError("trajectory 'waypoints': consecutive waypoints must differ")
+        object.__setattr__(self, "_spline", CubicSpline(tk, w, bc_type="clamped"))
+        object.__setattr__(self, "_t_end", float(tk[-1]))
+
+    def position(self, t: Array) -> tuple[Array, Array, Array]:
+        sp = self._spline  # type: ignore[attr-defined]
+        tc = np.clip(t, 0.0, self._t_end)  # type: ignore[attr-defined]
+        inside = ((t >= 0) & (t <= self._t_end))[..., None]  # type: ignore[attr-defined]
+        return sp(tc), np.where(inside, sp(tc, 1), 0.0), np.where(inside, sp(tc, 2), 0.0)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {"kind": self.kind, "waypoints": [list(w) for w in self.waypoints], "speed": self.speed}
+        if self.times is not None:
+            d["times"] = list(self.times)
+        d["attitude"] = list(self.attitude)
+        return d
+
+
+TRAJECTORIES: dict[str, type[Trajectory]] = {
+    c.kind: c for c in (PaperTrajectory, StraightLine, Helix, Circle, Lawnmower, WaypointPath)
+}
 
 
 def trajectory_from_dict(data: dict[str, Any]) -> Trajectory:
@@ -123,8 +223,15 @@ def trajectory_from_dict(data: dict[str, Any]) -> Trajectory:
     if kind not in TRAJECTORIES:
         raise ValueError(f"trajectory: unknown kind {kind!r}; known kinds are {sorted(TRAJECTORIES)}")
     cls = TRAJECTORIES[kind]
-    fields = set(cls.__dataclass_fields__)
+    fields = {f for f in cls.__dataclass_fields__ if not f.startswith("_")}
     unknown = set(data) - fields
     if unknown:
         raise ValueError(f"trajectory {kind!r}: unknown key(s) {sorted(unknown)}; known keys are {sorted(fields)}")
-    return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
+
+    def conv(v: Any) -> Any:
+        return tuple(conv(x) for x in v) if isinstance(v, list) else v
+
+    try:
+        return cls(**{k: conv(v) for k, v in data.items()})
+    except TypeError as exc:  # a wrong type inside the dataclass arithmetic
+        raise ValueError(f"trajectory {kind!r}: {exc}") from None
