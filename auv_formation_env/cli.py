@@ -1,7 +1,9 @@
-"""Command line: ``auv-formation`` (the paper reproduction) and ``auv-formation sweep``.
+"""Command line: ``auv-formation`` (the paper reproduction), ``sweep``, ``gallery`` and ``robust``.
 
 ``auv-formation`` with no options runs the paper scenario with both reference
 controllers and writes Figs. 3-12 and a metrics table into ``results/``.
+``auv-formation gallery`` runs the bioinspired controller on every shipped
+scenario preset; ``auv-formation robust`` is the Monte Carlo robustness study.
 """
 
 from __future__ import annotations
@@ -158,6 +160,40 @@ def sweep(out: Path, phis: list[float], hs: list[float], t0: float = 10.0, quiet
     return res
 
 
+def gallery(out: Path, presets: list[str] | None = None, quiet: bool = False) -> dict[str, dict[str, float]]:
+    """Bioinspired SMC on each scenario preset (seed 0): a 3-D figure each and a table (gallery.md)."""
+    from agents import BioinspiredSMC
+
+    from .plots import trajectory_figure
+    from .scenario import PRESETS
+
+    out.mkdir(parents=True, exist_ok=True)
+    rows: dict[str, dict[str, float]] = {}
+    for name in presets or [p for p in PRESETS if p != "paper"]:
+        env = parallel_env(name)
+        sc = env.unwrapped.scenario
+        start = time.perf_counter()
+        ep = rollout(env, BioinspiredSMC(env), seed=0, progress=None if quiet else Progress(name))
+        m = episode_metrics(ep, t0=sc.duration / 2)
+        m["wall_s"] = time.perf_counter() - start
+        rows[name] = m
+        instants = tuple(float(x) for x in np.linspace(0.0, sc.duration, 4))
+        title = f"{name}: N = {sc.n_agents}, bioinspired SMC (grey: links)"
+        trajectory_figure(ep, sc, title, out / f"{name}.png", instants=instants, links=True, equal_axes=True)
+    lines = [
+        "| scenario | N | graph edges | trajectory | final formation error, worst AUV [m] | steady RMS [m] | force TV/s [N/s] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, m in rows.items():
+        sc = parallel_env(name).unwrapped.scenario
+        lines.append(
+            f"| `{name}` | {sc.n_agents} | {len(sc.graph.edges())} | {sc.trajectory.kind} | "
+            f"{m['formation_pos_final']:.3f} | {m['formation_pos_rms']:.3f} | {m['force_tv']:.1f} |"
+        )
+    (out / "gallery.md").write_text("\n".join(lines) + "\n")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="auv-formation", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -171,11 +207,50 @@ def main(argv: list[str] | None = None) -> int:
     for p in (ap, rp):
         p.add_argument("--phi", type=float, default=1.0, help="SMC boundary layer (default 1.0)")
         p.add_argument("--dt", type=float, default=0.01, help="control period h [s] (default 0.01)")
+    ga = sub.add_parser("gallery", help="bioinspired SMC on every shipped scenario preset")
+    ga.add_argument("--out", type=Path, default=Path("results/gallery"))
+    ga.add_argument("--presets", nargs="+", default=None, help="preset names (default: all but paper)")
+    ga.add_argument("--quiet", action="store_true")
+    ro = sub.add_parser("robust", help="Monte Carlo robustness study (policies x conditions x seeds)")
+    ro.add_argument("--out", type=Path, default=Path("results/robustness"))
+    ro.add_argument("--scenario", default="paper", help="preset name or scenario file (default: paper)")
+    ro.add_argument(
+        "--policies",
+        nargs="+",
+        default=["bioinspired", "smc"],
+        help="bioinspired, smc, smc_phi3, zero, or an RL checkpoint (ppo, sac, residual, or a path)",
+    )
+    ro.add_argument("--conditions", nargs="+", default=None, help="condition levels (default: all)")
+    ro.add_argument("--seeds", type=int, default=8)
+    ro.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    ro.add_argument("--init-pos-noise", type=float, default=1.0, help="initial position spread +- [m]")
+    ro.add_argument("--init-att-noise", type=float, default=0.05, help="initial attitude spread +- [rad]")
+    ro.add_argument("--quiet", action="store_true")
     sw.add_argument("--phis", type=float, nargs="+", default=[0.03, 0.1, 0.3, 1.0, 3.0, 10.0])
     sw.add_argument("--hs", type=float, nargs="+", default=[0.001, 0.002, 0.005, 0.01])
     args = ap.parse_args(argv)
     start = time.perf_counter()
-    if args.cmd == "sweep":
+    if args.cmd == "gallery":
+        gallery(args.out, args.presets, quiet=args.quiet)
+        print((args.out / "gallery.md").read_text())
+        print(f"gallery written to {args.out}/ ({time.perf_counter() - start:.1f} s)")
+    elif args.cmd == "robust":
+        from .robustness import CONDITION_LEVELS, run_robustness
+
+        run_robustness(
+            args.out,
+            args.policies,
+            args.conditions or list(CONDITION_LEVELS),
+            seeds=args.seeds,
+            scenario=args.scenario,
+            workers=args.workers,
+            init_pos_noise=args.init_pos_noise,
+            init_att_noise=args.init_att_noise,
+            quiet=args.quiet,
+        )
+        print((args.out / "robustness.md").read_text())
+        print(f"robustness study written to {args.out}/ ({time.perf_counter() - start:.1f} s)")
+    elif args.cmd == "sweep":
         sweep(args.out, args.phis, args.hs, quiet=args.quiet)
         print(f"chattering map written to {args.out / 'chattering_map.png'} ({time.perf_counter() - start:.1f} s)")
     else:

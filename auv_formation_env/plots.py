@@ -18,9 +18,19 @@ AXES = {
 
 
 def trajectory_figure(
-    ep: Any, scenario: Any, title: str, path: Path, instants: tuple[float, ...] = (0, 4, 8, 12, 16, 20)
+    ep: Any,
+    scenario: Any,
+    title: str,
+    path: Path,
+    instants: tuple[float, ...] = (0, 4, 8, 12, 16, 20),
+    links: bool = False,
+    equal_axes: bool = False,
 ) -> None:
-    """3-D paths of the vehicles and the reference centre, with the formation drawn at several instants."""
+    """3-D paths of the vehicles and the reference centre, with the formation drawn at several instants.
+
+    ``links`` draws the formation along the communication graph's edges (else as
+    the closed polygon of the agents in index order, as the paper's Figs. 3 and 8).
+    """
     plt = _mpl()
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
@@ -31,10 +41,22 @@ def trajectory_figure(
         ax.plot(eta[:, i, 0], eta[:, i, 1], eta[:, i, 2], color=COLORS[i % len(COLORS)], lw=1.2, label=f"AUV {i + 1}")
     ref = scenario.trajectory(times)[0]
     ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], "k--", lw=1, label="reference (centre)")
+    if equal_axes:
+        # one scale on all axes, so a flat path looks flat and a shape keeps its proportions
+        pts = eta[:, :, :3].reshape(-1, 3)
+        centre = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        half = 0.5 * float(np.max(pts.max(axis=0) - pts.min(axis=0)))
+        for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
+            setter(c - half, c + half)
+    if links:  # the formation at each instant, drawn along the communication links
+        pairs = [(i, j) for i, j, _ in scenario.graph.edges()]
+    else:  # or as the closed polygon of the agents in order (the paper's square)
+        pairs = [(i, (i + 1) % n) for i in range(n)]
     for tk in instants:
         k = int(np.argmin(np.abs(times - tk)))
-        poly = np.concatenate([eta[k, :, :3], eta[k, :1, :3]])
-        ax.plot(poly[:, 0], poly[:, 1], poly[:, 2], color="0.4", lw=0.8)
+        for i, j in pairs:
+            seg = eta[k, [i, j], :3]
+            ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color="0.4", lw=0.7)
         ax.scatter(eta[k, :, 0], eta[k, :, 1], eta[k, :, 2], c=[COLORS[i % len(COLORS)] for i in range(n)], s=12)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")

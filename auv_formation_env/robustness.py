@@ -1,0 +1,229 @@
+"""Monte Carlo robustness evaluation: policies x imperfect conditions x seeds, in parallel processes.
+
+``auv-formation robust`` runs every chosen policy (reference controllers and RL
+checkpoints) on a scenario under each chosen condition for several seeds (the
+seed draws the initial poses, the perturbed plant and every random process)
+and writes ``robustness.md`` / ``robustness.json`` (mean and standard deviation
+of each metric over the seeds, and how many runs failed) and ``robustness.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .conditions import Conditions
+
+#: named condition levels of the robustness table (each switches one imperfection on)
+CONDITION_LEVELS: dict[str, tuple[str, Conditions]] = {
+    "ideal": ("none (the paper)", Conditions()),
+    "uncertainty": ("plant parameters ±30 % of nominal", Conditions(model_uncertainty=0.3)),
+    "current": (
+        "current (0.5, 0.3, 0) m/s + 0.1 m/s Gauss-Markov",
+        Conditions(current=(0.5, 0.3, 0.0), current_variation=0.1),
+    ),
+    "loads": ("random loads 10 N / 2 N m (Gauss-Markov, 2 s)", Conditions(random_force=10.0, random_moment=2.0)),
+    "noise": (
+        "measurement noise 5 cm / 0.01 rad / 0.02 m/s",
+        Conditions(noise_position=0.05, noise_attitude=0.01, noise_velocity=0.02),
+    ),
+    "delay": ("communication delay 5 steps (50 ms)", Conditions(delay_steps=5)),
+    "loss": ("packet loss 30 % (hold last)", Conditions(packet_loss=0.3)),
+    "rate": ("actuator rate limit 3000 N/s", Conditions(rate_limit=3000.0)),
+}
+
+REFERENCE_POLICIES = ("bioinspired", "smc", "smc_phi3")
+METRICS = ("formation_pos_rms", "formation_pos_final", "consensus_pos_rms", "force_tv", "force_effort")
+
+
+def make_policy(name: str, env: Any) -> Any:
+    """A policy by name: bioinspired, smc (phi = 1, the paper), smc_phi3, zero, or an RL checkpoint."""
+    from agents import BioinspiredSMC, ConventionalSMC, ZeroPolicy
+
+    if name == "bioinspired":
+        return BioinspiredSMC(env)
+    if name == "smc":
+        return ConventionalSMC(env, phi=1.0)
+    if name == "smc_phi3":
+        return ConventionalSMC(env, phi=3.0)
+    if name == "zero":
+        return ZeroPolicy(env)
+    try:
+        from baselines.policy import load_policy
+    except ImportError as exc:  # pragma: no cover - baselines needs the rl extra
+        raise ValueError(f"policy {name!r}: RL checkpoints need the 'rl' extra ({exc})") from None
+    return load_policy(name, env)
+
+
+def _run_one(job: tuple[Any, ...]) -> dict[str, Any]:
+    """One episode (in a worker process)."""
+    from .metrics import episode_metrics
+    from .parallel_env import parallel_env
+    from .rollout import rollout
+    from .scenario import make_scenario
+
+    scenario, cond_name, cond, policy, seed, init_pos, init_att = job
+    sc = make_scenario(scenario)
+    sc = replace(sc, conditions=cond, init_pos_noise=init_pos, init_att_noise=init_att)
+    env = parallel_env(sc)
+    start = time.perf_counter()
+    ep = rollout(env, make_policy(policy, env), seed=seed)
+    row: dict[str, Any] = {"condition": cond_name, "policy": policy, "seed": seed}
+    row["failed"] = ep.termination_reason is not None
+    row["termination_reason"] = ep.termination_reason
+    if row["failed"]:
+        row.update({k: float("nan") for k in METRICS})
+    else:
+        m = episode_metrics(ep, t0=sc.duration / 2)
+        row.update({k: float(m[k]) for k in METRICS})
+    row["wall_s"] = time.perf_counter() - start
+    return row
+
+
+def run_robustness(
+    out: Path,
+    policies: list[str],
+    conditions: list[str],
+    seeds: int = 8,
+    scenario: str = "paper",
+    workers: int | None = None,
+    init_pos_noise: float = 1.0,
+    init_att_noise: float = 0.05,
+    quiet: bool = False,
+) -> dict[str, Any]:
+    """Run the Monte Carlo study and write table, JSON and figure into ``out``."""
+    unknown = [c for c in conditions if c not in CONDITION_LEVELS]
+    if unknown:
+        raise ValueError(f"unknown condition(s) {unknown}; known are {sorted(CONDITION_LEVELS)}")
+    if seeds < 1:
+        raise ValueError(f"seeds must be >= 1, got {seeds}")
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [
+        (scenario, c, CONDITION_LEVELS[c][1], p, s, init_pos_noise, init_att_noise)
+        for c in conditions
+        for p in policies
+        for s in range(seeds)
+    ]
+    workers = workers or min(len(jobs), os.cpu_count() or 1)
+    start = time.perf_counter()
+    rows: list[dict[str, Any]] = []
+    if workers == 1:
+        for k, job in enumerate(jobs):
+            rows.append(_run_one(job))
+            if not quiet:
+                print(f"\r  {k + 1}/{len(jobs)} runs", end="", flush=True)
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for k, row in enumerate(pool.map(_run_one, jobs, chunksize=max(1, len(jobs) // (8 * workers)))):
+                rows.append(row)
+                if not quiet:
+                    print(f"\r  {k + 1}/{len(jobs)} runs", end="", flush=True)
+    if not quiet:
+        print()
+    summary = summarise(rows, policies, conditions)
+    settings = {
+        "scenario": scenario,
+        "seeds": seeds,
+        "init_pos_noise": init_pos_noise,
+        "init_att_noise": init_att_noise,
+        "workers": workers,
+        "wall_s": time.perf_counter() - start,
+        "levels": {c: {"label": CONDITION_LEVELS[c][0], **CONDITION_LEVELS[c][1].to_dict()} for c in conditions},
+    }
+    (out / "robustness.json").write_text(json.dumps({"settings": settings, "summary": summary, "runs": rows}, indent=1))
+    (out / "robustness.md").write_text(robustness_markdown(summary, policies, conditions, settings))
+    robustness_figure(summary, policies, conditions, out / "robustness.png")
+    return {"settings": settings, "summary": summary, "runs": rows}
+
+
+def summarise(rows: list[dict[str, Any]], policies: list[str], conditions: list[str]) -> dict[str, Any]:
+    """Mean, standard deviation (over the runs that did not fail) and failures per (condition, policy)."""
+    out: dict[str, Any] = {}
+    for c in conditions:
+        for p in policies:
+            sel = [r for r in rows if r["condition"] == c and r["policy"] == p]
+            ok = [r for r in sel if not r["failed"]]
+            entry: dict[str, Any] = {"runs": len(sel), "failed": len(sel) - len(ok)}
+            for k in METRICS:
+                vals = np.array([r[k] for r in ok], dtype=float)
+                entry[k] = [float(vals.mean()), float(vals.std())] if len(vals) else [float("nan"), float("nan")]
+            out[f"{c}/{p}"] = entry
+    return out
+
+
+def _pm(v: list[float]) -> str:
+    m, s = v
+    if m != m:
+        return "—"
+    if abs(m) >= 1000:
+        return f"{m:,.0f} ± {s:,.0f}"
+    return f"{m:.3g} ± {s:.2g}"
+
+
+def robustness_markdown(
+    summary: dict[str, Any], policies: list[str], conditions: list[str], settings: dict[str, Any]
+) -> str:
+    lines = [
+        f"Scenario `{settings['scenario']}`, {settings['seeds']} seeds per cell (initial poses ±{settings['init_pos_noise']:g} m, "
+        f"±{settings['init_att_noise']:g} rad); steady window = second half of the episode; mean ± std over the runs "
+        "that did not fail (a failure ends the episode early: pitch beyond 1.4 rad or a state blow-up).",
+        "",
+        "| condition | level | policy | formation RMS [m] | final error, worst AUV [m] | force TV/s [N/s] | failed |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for c in conditions:
+        for p in policies:
+            e = summary[f"{c}/{p}"]
+            lines.append(
+                f"| {c} | {CONDITION_LEVELS[c][0]} | {p} | {_pm(e['formation_pos_rms'])} | "
+                f"{_pm(e['formation_pos_final'])} | {_pm(e['force_tv'])} | {e['failed']}/{e['runs']} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def robustness_figure(summary: dict[str, Any], policies: list[str], conditions: list[str], path: Path) -> None:
+    from .render import _mpl
+
+    plt = _mpl()
+    fig, axes = plt.subplots(
+        2, 1, figsize=(max(7, 1.1 * len(conditions) * max(1, len(policies)) / 2), 6.5), sharex=True
+    )
+    x = np.arange(len(conditions))
+    w = 0.8 / max(len(policies), 1)
+    for ax, key, label in (
+        (axes[0], "formation_pos_rms", "formation RMS [m]"),
+        (axes[1], "force_tv", "force TV / s [N/s]"),
+    ):
+        for k, p in enumerate(policies):
+            m = np.array([summary[f"{c}/{p}"][key][0] for c in conditions])
+            s = np.array([summary[f"{c}/{p}"][key][1] for c in conditions])
+            xs = x + (k - (len(policies) - 1) / 2) * w
+            ax.bar(xs, np.nan_to_num(m, nan=0.0), w, yerr=np.nan_to_num(s), label=p, capsize=2)
+            for xi, c in zip(xs, conditions, strict=True):
+                e = summary[f"{c}/{p}"]
+                if e["failed"]:
+                    ax.annotate(
+                        f"{e['failed']}/{e['runs']}",
+                        xy=(xi, 0.03),
+                        xycoords=("data", "axes fraction"),
+                        ha="center",
+                        fontsize=7,
+                        color="crimson",
+                    )
+        ax.set_yscale("log")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3, axis="y", which="both")
+    axes[0].legend(fontsize=8, ncol=len(policies))
+    axes[1].set_xticks(x)
+    axes[1].set_xticklabels(conditions, rotation=20)
+    axes[0].set_title("Robustness: mean ± std over seeds (red: runs that failed)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

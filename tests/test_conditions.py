@@ -1,0 +1,168 @@
+"""Imperfect conditions: each one does what its documentation says, and only that."""
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test
+from pettingzoo.utils.env import ParallelEnv  # noqa: F401
+
+from auv_formation_env import FormationTask, Scenario, parallel_env
+from auv_formation_env.conditions import Conditions
+from auv_formation_env.task import split_observation
+
+ALL_ON = Conditions(
+    model_uncertainty=0.2,
+    current=(0.3, -0.2, 0.0),
+    current_variation=0.05,
+    random_force=5.0,
+    random_moment=1.0,
+    noise_position=0.02,
+    noise_attitude=0.005,
+    noise_velocity=0.01,
+    delay_steps=2,
+    packet_loss=0.2,
+    rate_limit=3000.0,
+)
+
+
+def run_task(cond, steps=100, seed=0, B=1, actions=None):
+    task = FormationTask(Scenario.paper(conditions=cond), num_envs=B)
+    obs = [task.reset(seeds=[seed + b for b in range(B)]).copy()]
+    eta = [task.sim.eta.copy()]
+    rew = []
+    rng = np.random.default_rng(99)
+    for k in range(steps):
+        a = actions[k] if actions is not None else rng.uniform(-0.3, 0.3, (B, 4, 6))
+        res = task.step(a)
+        obs.append(res.obs.copy())
+        eta.append(task.sim.eta.copy())
+        rew.append(res.reward.copy())
+    return task, np.array(obs), np.array(eta), np.array(rew)
+
+
+def test_received_path_equals_ideal_when_nothing_is_lost():
+    """The sensing/communication pipeline with no noise, no delay and (practically) no loss is the ideal one."""
+    _, o_ideal, _, r_ideal = run_task(Conditions(), 200)
+    _, o_recv, _, r_recv = run_task(Conditions(packet_loss=1e-300), 200)
+    np.testing.assert_allclose(o_recv, o_ideal, rtol=1e-6, atol=1e-5)
+    np.testing.assert_array_equal(r_recv, r_ideal)
+
+
+@pytest.mark.parametrize("k", [1, 3])
+def test_delay_shares_neighbour_data_k_steps_old(k):
+    task, obs, eta, _ = run_task(Conditions(delay_steps=k), 30)
+    nb = split_observation(obs[:, 0], task.max_degree)["neighbours"]
+    # agent 1 (index 1) has neighbours 0 and 2 on the path graph; slot 0 is agent 0
+    j = task._nbr_idx[1, 0]
+    for t in range(k, 30):
+        np.testing.assert_allclose(nb["rel_pose"][t, 1, 0], eta[t - k, 0, j] - eta[t, 0, 1], atol=1e-4)
+    # before k steps have passed the first message is held
+    np.testing.assert_allclose(nb["rel_pose"][1, 1, 0], eta[0, 0, j] - eta[1, 0, 1], atol=1e-4)
+
+
+def test_packet_loss_holds_the_last_value_at_the_given_rate():
+    p = 0.3
+    task, obs, eta, _ = run_task(Conditions(packet_loss=p), 400)
+    nb = split_observation(obs[:, 0], task.max_degree)["neighbours"]
+    i, s = 1, 0
+    j = task._nbr_idx[i, s]
+    shared = nb["rel_pose"][:, i, s] + eta[:, 0, i]  # what agent i holds of agent j's pose
+    fresh = np.all(np.abs(shared - eta[:, 0, j]) < 1e-4, axis=-1)[1:]
+    held = np.all(np.abs(shared[1:] - shared[:-1]) < 1e-4, axis=-1)
+    assert np.all(fresh | held)  # every value is either new or the previous one
+    rate = 1 - fresh.mean()
+    assert abs(rate - p) < 4 * np.sqrt(p * (1 - p) / len(fresh)), rate
+
+
+def test_measurement_noise_is_in_the_observation_only():
+    sigma = 0.05
+    actions = np.random.default_rng(3).uniform(-0.3, 0.3, (300, 1, 4, 6))
+    _, o_clean, eta_clean, r_clean = run_task(Conditions(), 300, actions=actions)
+    _, o_noisy, eta_noisy, r_noisy = run_task(Conditions(noise_position=sigma), 300, actions=actions)
+    # same actions -> same true motion and rewards (rewards use the true state)
+    np.testing.assert_array_equal(eta_noisy, eta_clean)
+    np.testing.assert_array_equal(r_noisy, r_clean)
+    err = o_noisy[:, 0, :, :3] - eta_clean[:, 0, :, :3]
+    assert abs(err.std() - sigma) < 0.1 * sigma and abs(err.mean()) < 0.01
+    np.testing.assert_allclose(o_noisy[:, 0, :, 3:12], o_clean[:, 0, :, 3:12], atol=1e-5)  # attitude, velocity clean
+
+
+def test_model_uncertainty_perturbs_the_plant_not_the_nominal():
+    f = 0.3
+    sc = Scenario.paper(conditions=Conditions(model_uncertainty=f))
+    task = FormationTask(sc, num_envs=3)
+    task.reset(seeds=[0, 1, 0])
+    nominal = np.stack([v.packed() for v in sc.nominal])
+    p = task.sim.params
+    np.testing.assert_array_equal(p[0], p[2])  # reproducible per seed
+    assert not np.allclose(p[0], p[1])
+    ratio = (1 / p[:, :, :6]) / (1 / nominal[None, :, :6])  # the mass matrix diagonal
+    assert ratio.min() >= (1 - f) - 1e-12 and ratio.max() <= 1 + f + 1e-12
+    assert not np.allclose(ratio, 1.0)
+    env = parallel_env(sc)
+    env.reset(seed=0)
+    assert env.unwrapped.scenario.nominal == sc.vehicles  # what a controller builds its model from
+
+
+def test_slowly_varying_current_and_random_loads_have_the_set_statistics():
+    c = Conditions(
+        current=(0.4, 0.0, 0.0),
+        current_variation=0.1,
+        current_time_constant=5.0,
+        random_force=4.0,
+        random_time_constant=0.5,
+    )
+    task = FormationTask(Scenario.paper(conditions=c, duration=400.0), num_envs=4)
+    task.reset(seeds=[0, 1, 2, 3])
+    cur, load = [], []
+    for _ in range(20000):
+        task.step(np.zeros((4, 4, 6)))
+        cur.append(task.sim.current.copy())
+        load.append(task.sim.d_extra[:, 0, :3].copy())
+    cur, load = np.array(cur), np.array(load)
+    assert abs(cur[..., 0].mean() - 0.4) < 0.05
+    assert abs(cur.std(axis=0).mean() - 0.1) < 0.03
+    assert abs(load.std() - 4.0) < 0.4
+    assert np.all(task.sim.d_extra[:, :, 3:] == 0)  # random_moment is off
+    # slowly varying: the one-step change is far below the spread (correlation time 5 s)
+    assert np.abs(np.diff(cur, axis=0)).max() < 0.05
+
+
+def test_rate_limit_bounds_the_force_change_from_zero():
+    rate = 1000.0
+    sc = Scenario.paper(conditions=Conditions(rate_limit=rate))
+    env = parallel_env(sc)
+    env.reset(seed=0)
+    prev = np.zeros((4, 6))
+    for k in range(50):
+        act = {a: np.full(6, 1.0 if (k // 10) % 2 == 0 else -1.0, dtype=np.float32) for a in env.agents}
+        _, _, _, _, infos = env.step(act)
+        tau = np.stack([infos[a]["tau"] for a in env.possible_agents])
+        assert np.abs(tau - prev).max() <= rate * sc.dt + 1e-9
+        prev = tau
+    assert np.abs(prev).max() < sc.tau_max  # never reached the command: the limit is active
+
+
+def test_every_condition_on_is_seeded_and_batch_independent():
+    acts = np.random.default_rng(1).uniform(-0.3, 0.3, (150, 2, 4, 6))
+    _, o1, e1, r1 = run_task(ALL_ON, 150, seed=5, actions=acts[:, 1:])
+    _, o2, e2, r2 = run_task(ALL_ON, 150, seed=5, actions=acts[:, 1:])
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(e1, e2)
+    # env 1 of a batch seeded (4, 5) is the single env seeded 5, random processes included
+    _, ob, eb, rb = run_task(ALL_ON, 150, seed=4, B=2, actions=acts)
+    np.testing.assert_array_equal(eb[:, 1], e1[:, 0])
+    np.testing.assert_array_equal(ob[:, 1], o1[:, 0])
+    assert np.isfinite(o1).all()
+
+
+def test_pettingzoo_api_with_all_conditions_on():
+    parallel_api_test(parallel_env(Scenario.paper(conditions=ALL_ON)), num_cycles=200)
+
+
+def test_states_that_blow_up_never_reach_the_observation_as_nan():
+    env = parallel_env()
+    env.reset(seed=0)
+    env.unwrapped.task.sim.eta[0, 2, 0] = np.nan
+    obs, rew, term, _, infos = env.step({a: np.zeros(6, dtype=np.float32) for a in env.agents})
+    assert all(term.values()) and infos["auv_0"]["termination_reason"] == "non_finite_state"
+    assert all(np.isfinite(o).all() for o in obs.values()) and all(np.isfinite(r) for r in rew.values())

@@ -1,0 +1,74 @@
+"""The robustness command: Monte Carlo over policies x conditions x seeds, in parallel processes."""
+
+import json
+
+import numpy as np
+import pytest
+
+from auv_formation_env.cli import gallery, main
+from auv_formation_env.robustness import CONDITION_LEVELS, run_robustness, summarise
+
+SHORT = """
+n_agents = 4
+duration = 4.0
+initial_eta = [[3.0, 3.0, 3.0, 0.3, 0.0, 0.2], [2.5, 3.5, 3.0, 0.2, 0.0, 0.25], [2.0, 3.0, 3.0, 0.3, 0.0, 0.2], [3.0, 3.0, 2.0, 0.3, 0.0, 0.2]]
+[graph]
+preset = "path"
+pinned = [0]
+[formation]
+preset = "square"
+[trajectory]
+kind = "paper"
+"""
+
+
+def test_robustness_study_in_parallel_processes(tmp_path):
+    spec = tmp_path / "short.toml"
+    spec.write_text(SHORT)
+    res = run_robustness(
+        tmp_path / "out", ["bioinspired", "smc"], ["ideal", "noise"], seeds=2, scenario=str(spec), workers=2, quiet=True
+    )
+    assert {p.name for p in (tmp_path / "out").iterdir()} == {"robustness.md", "robustness.json", "robustness.png"}
+    runs = res["runs"]
+    assert len(runs) == 8 and {r["seed"] for r in runs} == {0, 1}
+    # seeds differ (initial poses drawn from the seed), and the table is the mean/std of the runs
+    bio = [r["formation_pos_rms"] for r in runs if r["policy"] == "bioinspired" and r["condition"] == "noise"]
+    assert bio[0] != bio[1]
+    assert res["summary"]["noise/bioinspired"]["formation_pos_rms"] == pytest.approx([np.mean(bio), np.std(bio)])
+    saved = json.loads((tmp_path / "out" / "robustness.json").read_text())
+    assert saved["settings"]["levels"]["noise"]["noise_position"] == CONDITION_LEVELS["noise"][1].noise_position
+    assert "| noise |" in (tmp_path / "out" / "robustness.md").read_text()
+    # one process gives the same numbers as two
+    again = run_robustness(
+        tmp_path / "one", ["bioinspired"], ["noise"], seeds=2, scenario=str(spec), workers=1, quiet=True
+    )
+    assert [r["formation_pos_rms"] for r in again["runs"]] == bio
+
+
+def test_failures_are_counted_not_averaged():
+    rows = [
+        {"condition": "rate", "policy": "smc", "seed": 0, "failed": True, "formation_pos_rms": float("nan")},
+        {"condition": "rate", "policy": "smc", "seed": 1, "failed": False, "formation_pos_rms": 2.0},
+        {"condition": "rate", "policy": "smc", "seed": 2, "failed": False, "formation_pos_rms": 4.0},
+    ]
+    for r in rows:
+        for k in ("formation_pos_final", "consensus_pos_rms", "force_tv", "force_effort"):
+            r[k] = r["formation_pos_rms"]
+    s = summarise(rows, ["smc"], ["rate"])["rate/smc"]
+    assert (s["runs"], s["failed"]) == (3, 1)
+    assert s["formation_pos_rms"] == [3.0, 1.0]
+
+
+def test_bad_robustness_arguments(tmp_path):
+    with pytest.raises(ValueError, match="unknown condition.*storm.*known are"):
+        run_robustness(tmp_path, ["bioinspired"], ["storm"], seeds=1)
+    with pytest.raises(ValueError, match="seeds must be >= 1"):
+        run_robustness(tmp_path, ["bioinspired"], ["ideal"], seeds=0)
+
+
+def test_gallery_and_cli(tmp_path, capsys):
+    rows = gallery(tmp_path, ["star5_wedge_line"], quiet=True)
+    assert rows["star5_wedge_line"]["formation_pos_final"] < 0.1  # the bioinspired controller holds the wedge
+    assert (tmp_path / "star5_wedge_line.png").stat().st_size > 10_000
+    assert main(["gallery", "--out", str(tmp_path / "g"), "--presets", "star5_wedge_line", "--quiet"]) == 0
+    assert "star5_wedge_line" in capsys.readouterr().out
