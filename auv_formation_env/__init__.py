@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
+from .conditions import Conditions
 from .core import FormationSim
 from .disturbance import SinusoidalDisturbance
 from .formation import Formation
@@ -16,7 +17,7 @@ from .graph import CommGraph
 from .parallel_env import AUVFormationParallelEnv, parallel_env
 from .scenario import PRESETS, Scenario, make_scenario
 from .task import FormationTask, RewardWeights, split_observation
-from .trajectory import Circle, Helix, PaperTrajectory, StraightLine, Trajectory
+from .trajectory import Circle, Helix, Lawnmower, PaperTrajectory, StraightLine, Trajectory, WaypointPath
 from .vehicle import VehicleParams
 
 __version__ = "0.1.0"
@@ -25,10 +26,12 @@ __all__ = [
     "AUVFormationParallelEnv",
     "Circle",
     "CommGraph",
+    "Conditions",
     "Formation",
     "FormationSim",
     "FormationTask",
     "Helix",
+    "Lawnmower",
     "PRESETS",
     "PaperTrajectory",
     "RewardWeights",
@@ -37,6 +40,7 @@ __all__ = [
     "StraightLine",
     "Trajectory",
     "VehicleParams",
+    "WaypointPath",
     "make_scenario",
     "parallel_env",
     "split_observation",

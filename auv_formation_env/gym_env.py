@@ -15,8 +15,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from .parallel_env import _reward_weights
-from .scenario import Scenario, make_scenario
+from .scenario import ScenarioLike
 from .task import OBS_BOUND, TERMINATION_REASONS, FormationTask, RewardWeights
 
 
@@ -49,7 +48,7 @@ class AUVFormationEnv(gym.Env):
 
     def __init__(
         self,
-        scenario: str | Scenario | dict[str, Any] = "paper",
+        scenario: ScenarioLike = "paper",
         render_mode: str | None = None,
         reward_weights: RewardWeights | dict[str, float] | None = None,
         pitch_limit: float = 1.4,
@@ -127,21 +126,16 @@ class AUVFormationVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        scenario: str | Scenario | dict[str, Any] = "paper",
+        scenario: ScenarioLike = "paper",
         reward_weights: RewardWeights | dict[str, float] | None = None,
         pitch_limit: float = 1.4,
         start_time_range: float = 0.0,
         **scenario_fields: Any,
     ) -> None:
-        self.scenario = make_scenario(scenario, **scenario_fields)
-        self.task = FormationTask(
-            self.scenario,
-            num_envs=num_envs,
-            reward_weights=_reward_weights(reward_weights),
-            pitch_limit=pitch_limit,
-            start_time_range=start_time_range,
-            autoreset=True,
+        self.task = FormationTask.build(
+            scenario, num_envs, reward_weights, pitch_limit, start_time_range, autoreset=True, **scenario_fields
         )
+        self.scenario = self.task.scenario
         self.num_envs = num_envs
         n, d = self.scenario.n_agents, self.task.obs_dim
         self.n_agents = n

@@ -10,20 +10,8 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from .scenario import Scenario, make_scenario
+from .scenario import ScenarioLike
 from .task import OBS_BOUND, TERMINATION_REASONS, FormationTask, RewardWeights, split_observation
-
-
-def _reward_weights(rw: RewardWeights | dict[str, float] | None) -> RewardWeights:
-    if rw is None or isinstance(rw, RewardWeights):
-        return rw or RewardWeights()
-    if not isinstance(rw, dict):
-        raise TypeError(f"reward_weights must be a RewardWeights or a dict, got {type(rw).__name__}")
-    known = set(RewardWeights.__dataclass_fields__)
-    unknown = set(rw) - known
-    if unknown:
-        raise ValueError(f"reward_weights: unknown key(s) {sorted(unknown)}; known keys are {sorted(known)}")
-    return RewardWeights(**rw)
 
 
 class AUVFormationParallelEnv(ParallelEnv):
@@ -63,6 +51,10 @@ class AUVFormationParallelEnv(ParallelEnv):
     | 57+20k : 63+20k | ``e1`` | neighbour's shared consensus error e1_j |
 
     Neighbours fill slots in increasing index order; unused slots are zeros.
+    Under imperfect sensing or communication (``scenario.conditions``: noise,
+    delay, packet loss) the own fields are the vehicle's measurement, the
+    consensus errors are computed from it and from what it received, and the
+    slots hold the last received, possibly delayed, neighbour data.
 
     ## Rewards
     Per agent (Python float):
@@ -78,13 +70,16 @@ class AUVFormationParallelEnv(ParallelEnv):
 
     ## Info
     Per agent: ``e1``, ``e1_dot``, ``formation_error`` (eta_i - eta_i^d) and
-    ``tau`` (applied force/moment after saturation), each 6 float64 values, and ``t``.
+    ``tau`` (applied force/moment after saturation and any rate limit), each 6
+    float64 values, and ``t``. These, the rewards and the terminations always use
+    the true state.
 
     ## Arguments
     ``parallel_env(scenario="paper", render_mode=None, reward_weights=None,
     pitch_limit=1.4, start_time_range=0.0, **scenario_fields)``: ``scenario`` is a
-    preset name, a dict or a :class:`Scenario`; extra keywords replace scenario
-    fields (``dt``, ``duration``, ``substeps``, ``init_pos_noise`` ...).
+    preset name (``auv_formation_env.PRESETS``), a ``.toml``/``.yaml`` scenario
+    file, a dict or a :class:`Scenario`; extra keywords replace scenario fields
+    (``dt``, ``duration``, ``substeps``, ``init_pos_noise``, ``conditions`` ...).
 
     ## Version History
     * v0: initial release.
@@ -99,7 +94,7 @@ class AUVFormationParallelEnv(ParallelEnv):
 
     def __init__(
         self,
-        scenario: str | Scenario | dict[str, Any] = "paper",
+        scenario: ScenarioLike = "paper",
         render_mode: str | None = None,
         reward_weights: RewardWeights | dict[str, float] | None = None,
         pitch_limit: float = 1.4,
@@ -108,14 +103,10 @@ class AUVFormationParallelEnv(ParallelEnv):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        self.scenario = make_scenario(scenario, **scenario_fields)
-        self.task = FormationTask(
-            self.scenario,
-            num_envs=1,
-            reward_weights=_reward_weights(reward_weights),
-            pitch_limit=pitch_limit,
-            start_time_range=start_time_range,
+        self.task = FormationTask.build(
+            scenario, 1, reward_weights, pitch_limit, start_time_range, autoreset=False, **scenario_fields
         )
+        self.scenario = self.task.scenario
         self.render_mode = render_mode
         n = self.scenario.n_agents
         self.possible_agents = [f"auv_{i}" for i in range(n)]
@@ -241,6 +232,6 @@ class AUVFormationParallelEnv(ParallelEnv):
             self._renderer = None
 
 
-def parallel_env(scenario: str | Scenario | dict[str, Any] = "paper", **options: Any) -> AUVFormationParallelEnv:
+def parallel_env(scenario: ScenarioLike = "paper", **options: Any) -> AUVFormationParallelEnv:
     """Create the PettingZoo ParallelEnv (see :class:`AUVFormationParallelEnv` for options)."""
     return AUVFormationParallelEnv(scenario, **options)

@@ -22,8 +22,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from .parallel_env import _reward_weights
-from .scenario import Scenario, make_scenario
+from .scenario import ScenarioLike
 from .task import OBS_BOUND, FormationTask, RewardWeights
 
 
@@ -31,7 +30,7 @@ class FormationVecEnv(VecEnv):
     def __init__(
         self,
         num_fleets: int = 8,
-        scenario: str | Scenario | dict[str, Any] = "paper",
+        scenario: ScenarioLike = "paper",
         reward_weights: RewardWeights | dict[str, float] | None = None,
         start_time_range: float = 0.0,
         pitch_limit: float = 1.4,
@@ -42,15 +41,10 @@ class FormationVecEnv(VecEnv):
         seed: int | None = None,
         **scenario_fields: Any,
     ) -> None:
-        self.scenario = make_scenario(scenario, **scenario_fields)
-        self.task = FormationTask(
-            self.scenario,
-            num_envs=num_fleets,
-            reward_weights=_reward_weights(reward_weights),
-            pitch_limit=pitch_limit,
-            start_time_range=start_time_range,
-            autoreset=True,
+        self.task = FormationTask.build(
+            scenario, num_fleets, reward_weights, pitch_limit, start_time_range, autoreset=True, **scenario_fields
         )
+        self.scenario = self.task.scenario
         self.num_fleets, self.n_agents = num_fleets, self.scenario.n_agents
         if (obs_transform is None) != (observation_space is None):
             raise ValueError("obs_transform and observation_space go together")

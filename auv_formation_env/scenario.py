@@ -417,6 +417,10 @@ PRESETS: dict[str, Any] = {"paper": Scenario.paper} | {
 }
 
 
+#: what every env constructor accepts as ``scenario``
+ScenarioLike = str | os.PathLike[str] | Scenario | dict[str, Any]
+
+
 def make_scenario(
     scenario: str | os.PathLike[str] | Scenario | dict[str, Any] | None = "paper", **changes: Any
 ) -> Scenario:

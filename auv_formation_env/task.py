@@ -20,7 +20,7 @@ from gymnasium.utils import seeding
 from .conditions import ConditionState
 from .consensus import consensus_errors
 from .core import FormationSim
-from .scenario import Scenario
+from .scenario import Scenario, ScenarioLike, make_scenario
 
 # --------------------------------------------------------------------------
 # observation layout
@@ -242,6 +242,19 @@ def _evaluate(
             reward[b, i] = r
 
 
+def resolve_reward_weights(rw: RewardWeights | dict[str, float] | None) -> RewardWeights:
+    """A RewardWeights from itself, a dict of its fields, or None (the defaults)."""
+    if rw is None or isinstance(rw, RewardWeights):
+        return rw or RewardWeights()
+    if not isinstance(rw, dict):
+        raise TypeError(f"reward_weights must be a RewardWeights or a dict, got {type(rw).__name__}")
+    known = set(RewardWeights.__dataclass_fields__)
+    unknown = set(rw) - known
+    if unknown:
+        raise ValueError(f"reward_weights: unknown key(s) {sorted(unknown)}; known keys are {sorted(known)}")
+    return RewardWeights(**rw)
+
+
 @dataclass
 class StepResult:
     """Arrays of one batched step. With autoreset, ``final_obs`` [len(final_ids), N, D]
@@ -317,6 +330,28 @@ class FormationTask:
         self.conditions = ConditionState(scenario.conditions, self.sim, self._nbr_idx, self._nbr_w)
         self._imperfect_obs = scenario.conditions.affects_observations
         self._no_recv = np.zeros((1, 1, 1, 18))
+
+    @classmethod
+    def build(
+        cls,
+        scenario: ScenarioLike,
+        num_envs: int,
+        reward_weights: RewardWeights | dict[str, float] | None,
+        pitch_limit: float,
+        start_time_range: float,
+        autoreset: bool,
+        **scenario_fields: Any,
+    ) -> FormationTask:
+        """The one constructor behind every env class: resolve the scenario (preset name, file,
+        dict or Scenario, plus field overrides) and the reward weights, then build the task."""
+        return cls(
+            make_scenario(scenario, **scenario_fields),
+            num_envs=num_envs,
+            reward_weights=resolve_reward_weights(reward_weights),
+            pitch_limit=pitch_limit,
+            start_time_range=start_time_range,
+            autoreset=autoreset,
+        )
 
     # ------------------------------------------------------------------
     def _initial_state(self, b: int) -> tuple[np.ndarray, np.ndarray, float]:
