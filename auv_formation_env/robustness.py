@@ -62,6 +62,17 @@ def make_policy(name: str, env: Any) -> Any:
     return load_policy(name, env)
 
 
+def _one_thread() -> None:
+    """Worker initialiser: one process per core, so torch (RL policies) must not spawn threads of its own."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - reference controllers need no torch
+        pass
+
+
 def _run_one(job: tuple[Any, ...]) -> dict[str, Any]:
     """One episode (in a worker process)."""
     from .metrics import episode_metrics
@@ -120,7 +131,7 @@ def run_robustness(
             if not quiet:
                 print(f"\r  {k + 1}/{len(jobs)} runs", end="", flush=True)
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_one_thread) as pool:
             for k, row in enumerate(pool.map(_run_one, jobs, chunksize=max(1, len(jobs) // (8 * workers)))):
                 rows.append(row)
                 if not quiet:
@@ -193,7 +204,7 @@ def robustness_figure(summary: dict[str, Any], policies: list[str], conditions: 
 
     plt = _mpl()
     fig, axes = plt.subplots(
-        2, 1, figsize=(max(7, 1.1 * len(conditions) * max(1, len(policies)) / 2), 6.5), sharex=True
+        2, 1, figsize=(min(12.0, max(7.0, 0.3 * len(conditions) * len(policies))), 6.5), sharex=True
     )
     x = np.arange(len(conditions))
     w = 0.8 / max(len(policies), 1)
@@ -219,7 +230,7 @@ def robustness_figure(summary: dict[str, Any], policies: list[str], conditions: 
                     )
         ax.set_yscale("log")
         ax.set_ylabel(label)
-        ax.grid(alpha=0.3, axis="y", which="both")
+        ax.grid(alpha=0.3, axis="y")
     axes[0].legend(fontsize=8, ncol=len(policies))
     axes[1].set_xticks(x)
     axes[1].set_xticklabels(conditions, rotation=20)
