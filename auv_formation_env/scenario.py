@@ -452,5 +452,7 @@ def make_scenario(
         unknown = set(changes) - fields
         if unknown:
             raise TypeError(f"unknown scenario option(s) {sorted(unknown)}; known options are {sorted(fields)}")
+        if isinstance(changes.get("conditions"), dict):  # e.g. an [env.conditions] table of a training config
+            changes["conditions"] = Conditions.from_dict(changes["conditions"])
         sc = sc.replace(**changes)
     return sc

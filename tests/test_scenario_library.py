@@ -257,3 +257,13 @@ def test_all_condition_combinations_construct():
             c = Conditions(**{f: vals[f] for f in combo})
             assert c.is_ideal == (k == 0)
             assert Conditions.from_dict(c.to_dict()) == c
+
+
+def test_conditions_as_a_table_of_overrides():
+    """Training configs pass [env.conditions] as a plain table."""
+    from auv_formation_env.sb3_vec_env import FormationVecEnv
+
+    venv = FormationVecEnv(num_fleets=2, conditions={"packet_loss": 0.2, "delay_steps": 1}, seed=0)
+    assert venv.scenario.conditions == Conditions(packet_loss=0.2, delay_steps=1)
+    with pytest.raises(ValueError, match="Conditions: unknown key"):
+        parallel_env(conditions={"lag": 1})
