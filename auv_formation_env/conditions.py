@@ -191,17 +191,18 @@ class ConditionState:
         """Advance the slowly varying processes; return the force the actuators deliver."""
         c = self.c
         if self._stochastic_env:
-            for b in range(self.B):
-                w = rngs[b].standard_normal(3 + self.N * 6)
-                if c.current_variation > 0:
-                    self._gm_current[b] = _gauss_markov_step(
-                        self._gm_current[b], c.current_variation, c.current_time_constant, self.dt, w[:3]
-                    )
-                if c.random_force or c.random_moment:
-                    self._gm_force[b] = _gauss_markov_step(
-                        self._gm_force[b], 1.0, c.random_time_constant, self.dt, w[3:].reshape(self.N, 6)
-                    )
-                self._apply_env(b)
+            # one draw per env from its own generator (reproducible per env); the update is batched
+            w = np.stack([rngs[b].standard_normal(3 + self.N * 6) for b in range(self.B)])
+            if c.current_variation > 0:
+                self._gm_current = _gauss_markov_step(
+                    self._gm_current, c.current_variation, c.current_time_constant, self.dt, w[:, :3]
+                )
+                self.sim.current[:] = np.asarray(c.current) + self._gm_current
+            if c.random_force or c.random_moment:
+                self._gm_force = _gauss_markov_step(
+                    self._gm_force, 1.0, c.random_time_constant, self.dt, w[:, 3:].reshape(self.B, self.N, 6)
+                )
+                self.sim.d_extra[:] = self._gm_force * self._force_sigma
         if c.rate_limit > 0:
             step = c.rate_limit * self.dt
             tau = self.prev_tau + np.clip(tau - self.prev_tau, -step, step)
@@ -226,14 +227,15 @@ class ConditionState:
         eta, nu = sim.eta.copy(), sim.nu.copy()
         ids = np.flatnonzero(mask)
         lost = np.zeros((B, N, self.K), dtype=bool)
-        for b in ids:
-            rng = rngs[b]
-            if self._noisy:
-                n = rng.standard_normal((N, 12)) * self._noise_sigma
-                eta[b] += n[:, :6]
-                nu[b] += n[:, 6:]
-            if self.c.packet_loss > 0 and not self._fresh[b]:
-                lost[b] = rng.random((N, self.K)) < self.c.packet_loss
+        # per-env generators, in the same order for each env (noise, then losses); the rest is batched
+        if self._noisy and len(ids):
+            n = np.stack([rngs[b].standard_normal((N, 12)) for b in ids]) * self._noise_sigma
+            eta[ids] += n[..., :6]
+            nu[ids] += n[..., 6:]
+        if self.c.packet_loss > 0:
+            draw = [b for b in ids if not self._fresh[b]]
+            if draw:
+                lost[draw] = np.stack([rngs[b].random((N, self.K)) for b in draw]) < self.c.packet_loss
         etadot = np.empty_like(eta)
         if self._noisy:
             pose_rates(eta.reshape(-1, 6), nu.reshape(-1, 6), etadot.reshape(-1, 6))

@@ -2,7 +2,8 @@
 
 Prints env-steps/s and agent-steps/s (median of repeats, after a warm-up) for
 the PettingZoo ParallelEnv (paper scenario, random actions), the batched task
-(the core of the vector and SB3 envs) at B = 1, 64, 1024, 4096, and, when
+(the core of the vector and SB3 envs) at B = 1, 64, 1024, 4096 (and with every
+imperfect condition switched on at B = 1, 64, 1024), and, when
 installed, VMAS ``navigation`` (4 agents, CPU, one torch thread) and MPE2
 ``simple_spread`` (N = 4), with ratios measured in the same run; then the
 scaling with N (ring graphs) and B, optionally plotted. Single-threaded:
@@ -128,6 +129,25 @@ def main() -> None:
     paper = Scenario.paper()
     for B, steps in ((1, 4000), (64, 2000), (1024, 300), (4096, 100)):
         row("auv batched task", B, bench_task(paper, B, max(int(steps * scale), 20), rep))
+    from auv_formation_env import Conditions
+
+    rough = Scenario.paper(
+        conditions=Conditions(
+            model_uncertainty=0.2,
+            current=(0.3, -0.2, 0.0),
+            current_variation=0.05,
+            random_force=5.0,
+            random_moment=1.0,
+            noise_position=0.02,
+            noise_attitude=0.005,
+            noise_velocity=0.01,
+            delay_steps=2,
+            packet_loss=0.1,
+            rate_limit=3000.0,
+        )
+    )
+    for B, steps in ((1, 2000), (64, 400), (1024, 40)):
+        row("auv batched, every condition on", B, bench_task(rough, B, max(int(steps * scale), 20), rep))
     if not args.no_peers:
         row("mpe2 simple_spread N=4 (PettingZoo)", 1, bench_mpe2(int(4000 * scale), rep))
         for B, steps in ((1, 1000), (1024, 100), (4096, 40)):
