@@ -18,7 +18,6 @@ _jit = nb.njit(cache=True, nogil=True)
 @_jit
 def consensus_errors(
     eta: np.ndarray,
-    nu: np.ndarray,
     ref_pose: np.ndarray,
     ref_vel: np.ndarray,
     offsets: np.ndarray,

@@ -147,7 +147,7 @@ def _evaluate(
     they are the agents' measurements and ``recv`` [B, N, K, 18] holds the
     received (eta_j, eta_dot_j, e1_j) per slot (see :mod:`.conditions`).
     """
-    consensus_errors(eta, nu, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pin, env_mask, etadot, xi, e1, e1dot)
+    consensus_errors(eta, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pin, env_mask, etadot, xi, e1, e1dot)
     if not use_recv:
         seen_e1 = e1
         seen_e1dot = e1dot

@@ -267,3 +267,17 @@ def test_conditions_as_a_table_of_overrides():
     assert venv.scenario.conditions == Conditions(packet_loss=0.2, delay_steps=1)
     with pytest.raises(ValueError, match="Conditions: unknown key"):
         parallel_env(conditions={"lag": 1})
+
+
+def test_readme_scenario_reference_is_a_valid_file(tmp_path):
+    """The README's scenario-file reference parses and builds (so the documentation cannot drift)."""
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "README.md").read_text()
+    block = text.split("### Scenario-file reference", 1)[1].split("```toml", 1)[1].split("```", 1)[0]
+    path = tmp_path / "reference.toml"
+    path.write_text(block)
+    sc = Scenario.from_file(path)
+    assert (sc.name, sc.n_agents, sc.trajectory.kind, sc.formation.n_agents) == ("my_mission", 6, "helix", 6)
+    assert sc.vehicles[0].mass == 22.0 and sc.conditions.packet_loss == 0.1
+    np.testing.assert_array_equal(np.flatnonzero(sc.graph.pinning), [0, 3])
