@@ -52,13 +52,14 @@ class LearnedPolicy:
 
 
 def load_policy(name: str, env: Any, device: str = "cpu") -> LearnedPolicy:
-    """Load ``"ppo"``, ``"sac"``, ``"residual"`` (shipped checkpoints) or a path to a checkpoint folder or .zip.
+    """Load a shipped checkpoint by name (``ppo``, ``sac``, ``residual``, ``residual_robust``) or a path
+    to a checkpoint folder or .zip.
 
     The folder holds ``best_model.zip`` and ``meta.json`` (algorithm, residual settings).
     """
     from stable_baselines3 import PPO, SAC
 
-    path = CHECKPOINTS / name if name in ALGOS else Path(name)
+    path = CHECKPOINTS / name if (CHECKPOINTS / name).is_dir() else Path(name)
     folder = path.parent if path.suffix == ".zip" else path
     zip_path = path if path.suffix == ".zip" else folder / "best_model.zip"
     meta_path = folder / "meta.json"

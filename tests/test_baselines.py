@@ -94,7 +94,7 @@ def test_unknown_checkpoint():
         load_policy("no_such_thing", parallel_env())
 
 
-SHIPPED = [n for n in ("ppo", "sac", "residual") if (CHECKPOINTS / n / "best_model.zip").exists()]
+SHIPPED = [n for n in ("ppo", "sac", "residual", "residual_robust") if (CHECKPOINTS / n / "best_model.zip").exists()]
 
 
 @pytest.fixture(scope="module")
