@@ -134,6 +134,14 @@ class Scenario:
                 raise ValueError(f"Scenario: {name} must be a positive number, got {val!r}")
         if self.dt > self.duration:
             raise ValueError(f"Scenario: dt ({self.dt}) is longer than the duration ({self.duration})")
+        t = np.linspace(0.0, self.duration, 201)
+        for part, arr in zip(("pose", "velocity", "acceleration"), self.trajectory(t), strict=True):
+            bad = ~np.all(np.isfinite(arr), axis=-1)
+            if bad.any():
+                raise ValueError(
+                    f"Scenario: the trajectory ({self.trajectory.kind}) gives a non-finite reference {part} "
+                    f"at t = {t[bad][0]:g} s"
+                )
         if not isinstance(self.substeps, int) or self.substeps < 1:
             raise ValueError(f"Scenario: substeps must be an integer >= 1, got {self.substeps!r}")
         for name in ("init_pos_noise", "init_att_noise"):

@@ -204,12 +204,18 @@ def _evaluate(
                         o[base + 2 + k] = eta[b, j, k] - eta[b, i, k]
                         o[base + 8 + k] = etadot[b, j, k]
                         o[base + 14 + k] = e1[b, j, k]
-            # the observation space is bounded: a value beyond it means the state exploded
+            # the observation space is bounded: a value beyond it means the state exploded;
+            # a NaN (e.g. from a user trajectory) is never passed on
             for k in range(o.shape[0]):
-                if abs(o[k]) > limits[3]:
-                    o[k] = limits[3] if o[k] > 0 else -limits[3]
-                    if c == 0:
-                        c = 3
+                if not abs(o[k]) <= limits[3]:
+                    if o[k] != o[k]:
+                        o[k] = 0.0
+                        if c == 0:
+                            c = 2
+                    else:
+                        o[k] = limits[3] if o[k] > 0 else -limits[3]
+                        if c == 0:
+                            c = 3
         code[b] = c
         for i in range(na):
             if c == 2:
@@ -237,6 +243,8 @@ def _evaluate(
             )
             if weights[6] > 0 and r < -weights[6]:
                 r = -weights[6]
+            if not np.isfinite(r):
+                r = 0.0  # the episode ends (code 2 or 3): only the termination penalty counts
             if c != 0:
                 r -= weights[5]
             reward[b, i] = r

@@ -95,6 +95,10 @@ class Helix(Trajectory):
     center: tuple[float, float, float] = (0.0, 0.0, 0.0)
     attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
+    def __post_init__(self) -> None:
+        if not self.radius > 0:
+            raise ValueError(f"trajectory {self.kind!r}: radius must be > 0, got {self.radius!r}")
+
     def position(self, t: Array) -> tuple[Array, Array, Array]:
         w = self.speed / self.radius
         c, s = np.cos(w * t), np.sin(w * t)

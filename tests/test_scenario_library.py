@@ -281,3 +281,26 @@ def test_readme_scenario_reference_is_a_valid_file(tmp_path):
     assert (sc.name, sc.n_agents, sc.trajectory.kind, sc.formation.n_agents) == ("my_mission", 6, "helix", 6)
     assert sc.vehicles[0].mass == 22.0 and sc.conditions.packet_loss == 0.1
     np.testing.assert_array_equal(np.flatnonzero(sc.graph.pinning), [0, 3])
+
+
+def test_non_finite_reference_is_refused_and_never_observed():
+    from auv_formation_env import Helix, PaperTrajectory
+
+    with pytest.raises(ValueError, match="radius must be > 0"):
+        Helix(radius=0.0)
+    with pytest.raises(ValueError, match="non-finite reference pose at t = 0"):
+        Scenario.paper(trajectory=PaperTrajectory(amplitude=float("nan")))
+
+    class Broken(PaperTrajectory):  # a user trajectory that breaks down after the checked horizon
+        def position(self, t):
+            p, v, a = super().position(t)
+            return np.where(t[..., None] > 25.0, np.nan, p), v, a
+
+    with pytest.raises(ValueError, match="non-finite reference pose at t = 25.05"):
+        Scenario.paper(trajectory=Broken(), duration=30.0)
+    # within a 20 s scenario it passes the check; run it past its horizon by hand
+    task = parallel_env(Scenario.paper(trajectory=Broken())).unwrapped.task
+    task.reset(seeds=[0])
+    task.sim.t[:] = 25.5
+    res = task.step(np.zeros((1, 4, 6)))
+    assert res.code[0] == 2 and np.isfinite(res.obs).all() and np.isfinite(res.reward).all()
