@@ -20,7 +20,7 @@ from .task import FormationTask, RewardWeights, split_observation
 from .trajectory import Circle, Helix, Lawnmower, PaperTrajectory, StraightLine, Trajectory, WaypointPath
 from .vehicle import VehicleParams
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "AUVFormationParallelEnv",

@@ -82,7 +82,9 @@ class AUVFormationParallelEnv(ParallelEnv):
     (``dt``, ``duration``, ``substeps``, ``init_pos_noise``, ``conditions`` ...).
 
     ## Version History
-    * v0: initial release.
+    * v0: initial release. Package 0.2.0 kept v0: the paper scenario's dynamics
+      and observations are unchanged up to rounding; custom scenarios without
+      initial poses now start on the formation (see CHANGELOG.md).
     """
 
     metadata = {

@@ -304,3 +304,24 @@ def test_non_finite_reference_is_refused_and_never_observed():
     task.sim.t[:] = 25.5
     res = task.step(np.zeros((1, 4, 6)))
     assert res.code[0] == 2 and np.isfinite(res.obs).all() and np.isfinite(res.reward).all()
+
+
+def test_every_key_and_condition_is_documented():
+    """Every scenario-file key, section key, trajectory field and condition appears in the README reference."""
+    from pathlib import Path
+
+    from auv_formation_env.scenario import _KNOWN_KEYS
+
+    text = (Path(__file__).parents[1] / "README.md").read_text()
+    ref = text.split("### Scenario-file reference", 1)[1].split("### Imperfect conditions", 1)[0]
+    cond = text.split("### Imperfect conditions", 1)[1].split("\n## ", 1)[0]
+    missing = [k for k in sorted(_KNOWN_KEYS) if k not in ref]
+    missing += [
+        k
+        for k in ("preset", "pinned", "pinning", "seed", "extra_edge_prob", "edges", "spacing", "offsets")
+        if k not in ref
+    ]
+    for cls in TRAJECTORIES.values():
+        missing += [f"{cls.kind}.{f}" for f in cls.__dataclass_fields__ if not f.startswith("_") and f not in ref]
+    missing += [f"conditions.{f}" for f in Conditions.__dataclass_fields__ if f"`{f}`" not in cond]
+    assert not missing, missing
