@@ -25,7 +25,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from auv_formation_env import CommGraph, Formation, FormationTask, Scenario, parallel_env  # noqa: E402
+from auv_formation_env import CommGraph, Formation, FormationTask, Scenario, make_scenario, parallel_env  # noqa: E402
 
 
 def timed(fn: Callable[[], int], repeats: int) -> float:
@@ -129,23 +129,7 @@ def main() -> None:
     paper = Scenario.paper()
     for B, steps in ((1, 4000), (64, 2000), (1024, 300), (4096, 100)):
         row("auv batched task", B, bench_task(paper, B, max(int(steps * scale), 20), rep))
-    from auv_formation_env import Conditions
-
-    rough = Scenario.paper(
-        conditions=Conditions(
-            model_uncertainty=0.2,
-            current=(0.3, -0.2, 0.0),
-            current_variation=0.05,
-            random_force=5.0,
-            random_moment=1.0,
-            noise_position=0.02,
-            noise_attitude=0.005,
-            noise_velocity=0.01,
-            delay_steps=2,
-            packet_loss=0.1,
-            rate_limit=3000.0,
-        )
-    )
+    rough = make_scenario("paper_rough_sea")  # the paper under every imperfect condition
     for B, steps in ((1, 2000), (64, 400), (1024, 40)):
         row("auv batched, every condition on", B, bench_task(rough, B, max(int(steps * scale), 20), rep))
     if not args.no_peers:

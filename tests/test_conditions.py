@@ -3,25 +3,19 @@
 import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
-from pettingzoo.utils.env import ParallelEnv  # noqa: F401
 
-from auv_formation_env import FormationTask, Scenario, parallel_env
+from auv_formation_env import FormationTask, Scenario, make_scenario, parallel_env
 from auv_formation_env.conditions import Conditions
 from auv_formation_env.task import split_observation
 
-ALL_ON = Conditions(
-    model_uncertainty=0.2,
-    current=(0.3, -0.2, 0.0),
-    current_variation=0.05,
-    random_force=5.0,
-    random_moment=1.0,
-    noise_position=0.02,
-    noise_attitude=0.005,
-    noise_velocity=0.01,
-    delay_steps=2,
-    packet_loss=0.2,
-    rate_limit=3000.0,
-)
+ALL_ON = make_scenario("paper_rough_sea").conditions  # every condition on (the shipped preset)
+
+
+def test_rough_preset_switches_every_condition_on():
+    off = [
+        f for f in Conditions.__dataclass_fields__ if "time" not in f and getattr(ALL_ON, f) == getattr(Conditions(), f)
+    ]
+    assert not off, off
 
 
 def run_task(cond, steps=100, seed=0, B=1, actions=None):
