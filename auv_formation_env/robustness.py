@@ -225,6 +225,8 @@ def robustness_figure(summary: dict[str, Any], policies: list[str], conditions: 
                         xy=(xi, 0.03),
                         xycoords=("data", "axes fraction"),
                         ha="center",
+                        va="bottom",
+                        rotation=90,
                         fontsize=7,
                         color="crimson",
                     )
