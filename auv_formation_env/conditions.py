@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from ._fields import check_keys, tuples
 from .dynamics import pose_rates
 
 _NONNEG = (
@@ -119,11 +120,8 @@ class Conditions:
     def from_dict(cls, data: dict[str, Any]) -> Conditions:
         if not isinstance(data, dict):
             raise ValueError(f"Conditions: expected a table of fields, got {type(data).__name__}")
-        known = set(cls.__dataclass_fields__)
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"Conditions: unknown key(s) {sorted(unknown)}; known keys are {sorted(known)}")
-        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
+        check_keys(data, cls.__dataclass_fields__, "Conditions")
+        return cls(**{k: tuples(v) for k, v in data.items()})
 
 
 def _gauss_markov_step(x: np.ndarray, sigma: float, tc: float, dt: float, w: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from ._fields import check_keys
 from .conditions import Conditions
 from .disturbance import SinusoidalDisturbance
 from .formation import Formation
@@ -216,9 +217,7 @@ class Scenario:
         """
         if not isinstance(data, dict):
             raise ValueError(f"Scenario: expected a table of fields, got {type(data).__name__}")
-        unknown = set(data) - _KNOWN_KEYS
-        if unknown:
-            raise ValueError(f"Scenario: unknown key(s) {sorted(unknown)}; known keys are {sorted(_KNOWN_KEYS)}")
+        check_keys(data, _KNOWN_KEYS, "Scenario")
         for req in ("graph", "formation"):
             if req not in data:
                 raise ValueError(f"Scenario: missing required key {req!r}")
@@ -238,9 +237,7 @@ class Scenario:
                 kw["disturbance"] = getattr(SinusoidalDisturbance, dist)()
             else:
                 _expect(dist, dict, "disturbance")
-                bad = set(dist) - {"amplitude", "omega", "phase", "bias"}
-                if bad:
-                    raise ValueError(f"disturbance: unknown key(s) {sorted(bad)}; known: amplitude, omega, phase, bias")
+                check_keys(dist, SinusoidalDisturbance.__dataclass_fields__, "disturbance")
                 kw["disturbance"] = SinusoidalDisturbance(**dist)
         if "conditions" in data:
             kw["conditions"] = Conditions.from_dict(data["conditions"])
@@ -343,10 +340,7 @@ def _n_agents(data: dict[str, Any]) -> int:
 
 def _graph_from(g: Any, n: int) -> CommGraph:
     _expect(g, dict, "graph")
-    known = {"preset", "edges", "pinned", "pinning", "seed", "extra_edge_prob"}
-    bad = set(g) - known
-    if bad:
-        raise ValueError(f"graph: unknown key(s) {sorted(bad)}; known keys are {sorted(known)}")
+    check_keys(g, ("preset", "edges", "pinned", "pinning", "seed", "extra_edge_prob"), "graph")
     if ("pinned" in g) == ("pinning" in g) and not ("preset" in g and "pinning" not in g and "pinned" not in g):
         raise ValueError("graph: give either pinned (agent indices) or pinning (one gain per agent), not both")
     if "pinning" in g:
@@ -380,10 +374,7 @@ def _graph_from(g: Any, n: int) -> CommGraph:
 
 def _formation_from(f: Any, n: int) -> Formation:
     _expect(f, dict, "formation")
-    known = {"preset", "spacing", "offsets"}
-    bad = set(f) - known
-    if bad:
-        raise ValueError(f"formation: unknown key(s) {sorted(bad)}; known keys are {sorted(known)}")
+    check_keys(f, ("preset", "spacing", "offsets"), "formation")
     if ("preset" in f) == ("offsets" in f):
         raise ValueError("formation: give either a preset (with a spacing) or explicit offsets")
     if "preset" in f:

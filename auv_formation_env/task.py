@@ -17,6 +17,7 @@ import numba as nb
 import numpy as np
 from gymnasium.utils import seeding
 
+from ._fields import check_keys
 from .conditions import ConditionState
 from .consensus import consensus_errors
 from .core import FormationSim
@@ -256,10 +257,7 @@ def resolve_reward_weights(rw: RewardWeights | dict[str, float] | None) -> Rewar
         return rw or RewardWeights()
     if not isinstance(rw, dict):
         raise TypeError(f"reward_weights must be a RewardWeights or a dict, got {type(rw).__name__}")
-    known = set(RewardWeights.__dataclass_fields__)
-    unknown = set(rw) - known
-    if unknown:
-        raise ValueError(f"reward_weights: unknown key(s) {sorted(unknown)}; known keys are {sorted(known)}")
+    check_keys(rw, RewardWeights.__dataclass_fields__, "reward_weights")
     return RewardWeights(**rw)
 
 

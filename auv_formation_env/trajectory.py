@@ -13,6 +13,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ._fields import check_keys, tuples
+
 Array = np.ndarray
 
 
@@ -227,15 +229,8 @@ def trajectory_from_dict(data: dict[str, Any]) -> Trajectory:
     if kind not in TRAJECTORIES:
         raise ValueError(f"trajectory: unknown kind {kind!r}; known kinds are {sorted(TRAJECTORIES)}")
     cls = TRAJECTORIES[kind]
-    fields = {f for f in cls.__dataclass_fields__ if not f.startswith("_")}
-    unknown = set(data) - fields
-    if unknown:
-        raise ValueError(f"trajectory {kind!r}: unknown key(s) {sorted(unknown)}; known keys are {sorted(fields)}")
-
-    def conv(v: Any) -> Any:
-        return tuple(conv(x) for x in v) if isinstance(v, list) else v
-
+    check_keys(data, (f for f in cls.__dataclass_fields__ if not f.startswith("_")), f"trajectory {kind!r}")
     try:
-        return cls(**{k: conv(v) for k, v in data.items()})
+        return cls(**{k: tuples(v) for k, v in data.items()})
     except TypeError as exc:  # a wrong type inside the dataclass arithmetic
         raise ValueError(f"trajectory {kind!r}: {exc}") from None

@@ -20,6 +20,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ._fields import check_keys, tuples
+
 InertiaReading = Literal["fossen", "paper"]
 INERTIA_READINGS: tuple[str, ...] = ("fossen", "paper")
 
@@ -134,11 +136,8 @@ class VehicleParams:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> VehicleParams:
-        known = set(cls.__dataclass_fields__)
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"VehicleParams: unknown key(s) {sorted(unknown)}; known keys are {sorted(known)}")
-        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
+        check_keys(data, cls.__dataclass_fields__, "VehicleParams")
+        return cls(**{k: tuples(v) for k, v in data.items()})
 
     def scaled(self, factor: float | np.ndarray) -> VehicleParams:
         """A copy with mass, inertia, added mass and damping multiplied by ``factor``.
