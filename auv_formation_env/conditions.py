@@ -92,7 +92,10 @@ class Conditions:
             raise ValueError(f"Conditions.delay_steps must be an integer >= 0, got {self.delay_steps!r}")
         if self.delay_steps < 0:
             raise ValueError(f"Conditions.delay_steps must be >= 0, got {self.delay_steps}")
-        cur = np.asarray(self.current, dtype=float) if not isinstance(self.current, str) else np.zeros(0)
+        try:
+            cur = np.asarray(self.current, dtype=float)
+        except (TypeError, ValueError):
+            cur = np.zeros(0)
         if cur.shape != (3,) or not np.all(np.isfinite(cur)):
             raise ValueError(f"Conditions.current must be 3 finite values (Earth frame, m/s), got {self.current!r}")
         object.__setattr__(self, "current", tuple(float(c) for c in cur))
@@ -101,8 +104,8 @@ class Conditions:
     # ------------------------------------------------------------------
     @property
     def affects_observations(self) -> bool:
-        return bool(self.noise_position or self.noise_attitude or self.noise_velocity or self.delay_steps) or (
-            self.packet_loss > 0
+        return bool(
+            self.noise_position or self.noise_attitude or self.noise_velocity or self.delay_steps or self.packet_loss
         )
 
     @property
@@ -179,11 +182,12 @@ class ConditionState:
         self.prev_tau[b] = 0.0
         self._fresh[b] = True
 
-    def _apply_env(self, b: int) -> None:
+    def _apply_env(self, ids: int | slice) -> None:
+        """Write the processes' current values into the simulator for env(s) ``ids``."""
         if self.c.current_variation > 0:
-            self.sim.current[b] = np.asarray(self.c.current) + self._gm_current[b]
+            self.sim.current[ids] = np.asarray(self.c.current) + self._gm_current[ids]
         if self.c.random_force or self.c.random_moment:
-            self.sim.d_extra[b] = self._gm_force[b] * self._force_sigma
+            self.sim.d_extra[ids] = self._gm_force[ids] * self._force_sigma
 
     def before_step(self, tau: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray:
         """Advance the slowly varying processes; return the force the actuators deliver."""
@@ -195,12 +199,11 @@ class ConditionState:
                 self._gm_current = _gauss_markov_step(
                     self._gm_current, c.current_variation, c.current_time_constant, self.dt, w[:, :3]
                 )
-                self.sim.current[:] = np.asarray(c.current) + self._gm_current
             if c.random_force or c.random_moment:
                 self._gm_force = _gauss_markov_step(
                     self._gm_force, 1.0, c.random_time_constant, self.dt, w[:, 3:].reshape(self.B, self.N, 6)
                 )
-                self.sim.d_extra[:] = self._gm_force * self._force_sigma
+            self._apply_env(slice(None))
         if c.rate_limit > 0:
             step = c.rate_limit * self.dt
             tau = self.prev_tau + np.clip(tau - self.prev_tau, -step, step)
@@ -234,11 +237,11 @@ class ConditionState:
             draw = [b for b in ids if not self._fresh[b]]
             if draw:
                 lost[draw] = np.stack([rngs[b].random((N, self.K)) for b in draw]) < self.c.packet_loss
-        etadot = np.empty_like(eta)
-        if self._noisy:
+        if self._noisy:  # the pose rates the vehicle computes from its measurement
+            etadot = np.empty_like(eta)
             pose_rates(eta.reshape(-1, 6), nu.reshape(-1, 6), etadot.reshape(-1, 6))
-        else:
-            etadot[:] = sim.etadot
+        else:  # read only below
+            etadot = sim.etadot
         D = self._depth
         slot_now = steps % D
         slot_old = (steps - self.c.delay_steps) % D

@@ -143,15 +143,13 @@ def _evaluate(
 ):  # noqa: ANN001, ANN202 (numba kernel; shapes documented in FormationTask)
     """Termination codes, rewards (true state) and observations (what each agent knows).
 
-    With ideal sensing and communication ``seen_*`` are the true arrays and the
+    With ideal sensing and communication ``seen_*`` are the true arrays (the
+    caller passes ``e1`` and ``e1dot`` themselves, filled just above) and the
     neighbour slots read the neighbours' states directly; otherwise (``use_recv``)
     they are the agents' measurements and ``recv`` [B, N, K, 18] holds the
     received (eta_j, eta_dot_j, e1_j) per slot (see :mod:`.conditions`).
     """
     consensus_errors(eta, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pin, env_mask, etadot, xi, e1, e1dot)
-    if not use_recv:
-        seen_e1 = e1
-        seen_e1dot = e1dot
     nb_, na, kmax = eta.shape[0], eta.shape[1], nbr_idx.shape[1]
     own = 43
     for b in range(nb_):
