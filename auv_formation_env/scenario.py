@@ -247,10 +247,7 @@ class Scenario:
                     f"Scenario: initial_eta is an [N, 6] array or 'formation', got {data['initial_eta']!r}"
                 )
             kw["initial_eta"] = None
-        for key in ("name",):
-            if key in kw:
-                _expect(kw[key], str, key)
-        return cls(**kw)
+        return cls(**kw)  # __post_init__ checks the remaining fields
 
     @classmethod
     def from_file(cls, path: str | os.PathLike[str]) -> Scenario:
@@ -259,23 +256,16 @@ class Scenario:
         if not p.is_file():
             raise FileNotFoundError(f"scenario file not found: {str(p)!r}")
         suffix = p.suffix.lower()
+        if suffix not in (".toml", ".yaml", ".yml"):
+            raise ValueError(
+                f"scenario file {str(p)!r}: use a .toml, .yaml or .yml file (got {suffix or 'no suffix'!r})"
+            )
+        import yaml
+
         text = p.read_text()
         try:
-            if suffix == ".toml":
-                data = tomllib.loads(text)
-            elif suffix in (".yaml", ".yml"):
-                import yaml
-
-                data = yaml.safe_load(text)
-            else:
-                raise ValueError(
-                    f"scenario file {str(p)!r}: use a .toml, .yaml or .yml file (got {suffix or 'no suffix'!r})"
-                )
-        except (tomllib.TOMLDecodeError, ImportError) as exc:
-            raise ValueError(f"scenario file {str(p)!r} cannot be parsed: {exc}") from None
-        except Exception as exc:  # yaml.YAMLError and friends
-            if isinstance(exc, ValueError):
-                raise
+            data = tomllib.loads(text) if suffix == ".toml" else yaml.safe_load(text)
+        except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
             raise ValueError(f"scenario file {str(p)!r} cannot be parsed: {exc}") from None
         try:
             sc = cls.from_dict(data)
@@ -316,8 +306,10 @@ _KNOWN_KEYS = {
 
 
 def _expect(value: Any, types: type | tuple[type, ...], where: str) -> None:
-    if not isinstance(value, types) or isinstance(value, bool) and bool not in np.atleast_1d(types):
-        names = " or ".join(t.__name__ for t in np.atleast_1d(types)) if isinstance(types, tuple) else types.__name__
+    """``value`` is one of ``types`` (a bool is not an int here)."""
+    types = types if isinstance(types, tuple) else (types,)
+    if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
+        names = " or ".join(t.__name__ for t in types)
         raise ValueError(f"{where} must be a {names}, got {type(value).__name__} {value!r}")
 
 
@@ -341,8 +333,10 @@ def _n_agents(data: dict[str, Any]) -> int:
 def _graph_from(g: Any, n: int) -> CommGraph:
     _expect(g, dict, "graph")
     check_keys(g, ("preset", "edges", "pinned", "pinning", "seed", "extra_edge_prob"), "graph")
-    if ("pinned" in g) == ("pinning" in g) and not ("preset" in g and "pinning" not in g and "pinned" not in g):
+    if "pinned" in g and "pinning" in g:
         raise ValueError("graph: give either pinned (agent indices) or pinning (one gain per agent), not both")
+    if "pinned" not in g and "pinning" not in g and "preset" not in g:
+        raise ValueError("graph: an edge list needs pinned (agent indices) or pinning (one gain per agent)")
     if "pinning" in g:
         _expect(g["pinning"], list, "graph.pinning")
         if len(g["pinning"]) != n:
@@ -356,14 +350,12 @@ def _graph_from(g: Any, n: int) -> CommGraph:
         if "edges" in g:
             raise ValueError("graph: give either a preset or edges, not both")
         _expect(g["preset"], str, "graph.preset")
-        if g["preset"] not in GRAPH_PRESETS:
-            raise ValueError(f"graph: unknown preset {g['preset']!r}; known presets are {sorted(GRAPH_PRESETS)}")
-        base = CommGraph.preset(
+        base = CommGraph.preset(  # checks the name
             g["preset"], n, pinned=[0], seed=g.get("seed", 0), extra_edge_prob=g.get("extra_edge_prob", 0.2)
         )
         return CommGraph(base.adjacency, pinning)
     if "edges" not in g:
-        raise ValueError("graph: give a preset (path, ring, star, complete, random) or an edge list")
+        raise ValueError(f"graph: give a preset ({', '.join(GRAPH_PRESETS)}) or an edge list")
     _expect(g["edges"], list, "graph.edges")
     for e in g["edges"]:
         _expect(e, list, "graph.edges[k]")
@@ -420,9 +412,7 @@ PRESETS: dict[str, Any] = {"paper": Scenario.paper} | {
 ScenarioLike = str | os.PathLike[str] | Scenario | dict[str, Any]
 
 
-def make_scenario(
-    scenario: str | os.PathLike[str] | Scenario | dict[str, Any] | None = "paper", **changes: Any
-) -> Scenario:
+def make_scenario(scenario: ScenarioLike | None = "paper", **changes: Any) -> Scenario:
     """Resolve a preset name, a scenario file path, a dict or a Scenario, then apply field ``changes``."""
     if scenario is None:
         scenario = "paper"

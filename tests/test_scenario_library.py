@@ -181,6 +181,8 @@ BAD = {
     ),
     "disconnected graph": ({"graph": {"edges": [[0, 1], [2, 3]], "pinning": [1, 0, 0, 0]}}, "disconnected"),
     "no pinned agent": ({"graph": {"preset": "path", "pinned": []}}, "pinn"),
+    "edges without pinning": ({"graph": {"edges": [[0, 1], [1, 2], [2, 3]]}}, "an edge list needs pinned"),
+    "pinned and pinning": ({"graph": {"preset": "path", "pinned": [0], "pinning": [1, 0, 0, 0]}}, "not both"),
     "offsets do not match N": (
         {"formation": {"offsets": [[0, 0, 0], [1, 0, 0]]}},
         "formation.offsets has 2 rows for 4",
