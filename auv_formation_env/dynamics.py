@@ -45,7 +45,7 @@ __all__ = [
 _jit = nb.njit(cache=True, fastmath=False, nogil=True)
 # The per-vehicle kernels are inlined into their loops at numba-IR level: as
 # separate calls they cost ~40 % of the RK4 step at B = 4096 (argument arrays
-# rebuilt per call, no optimisation across the call). benchmarks/bench.py shows it.
+# rebuilt per call, no optimisation across the call; measured while profiling).
 _inline = nb.njit(cache=True, nogil=True, inline="always")
 
 
@@ -162,11 +162,18 @@ def _stage(xs, cph, sph, cth, sth, cps, sps, f, prm, has_cur, cu0, cu1, cu2, xr,
 
 
 @_inline
+def _shifted_trig(t0, t1, t2, t3, t4, t5, d0, d1, d2):  # noqa: ANN001, ANN202
+    """cos/sin of the three angles (cos/sin t0..t5) shifted by (d0, d1, d2)."""
+    cph, sph = _cos_sin_shifted(t0, t1, d0)
+    cth, sth = _cos_sin_shifted(t2, t3, d1)
+    cps, sps = _cos_sin_shifted(t4, t5, d2)
+    return cph, sph, cth, sth, cps, sps
+
+
+@_inline
 def _shifted_stage(xs, x, t0, t1, t2, t3, t4, t5, f, prm, has_cur, cu0, cu1, cu2, xr, dx):  # noqa: ANN001, ANN202
     """:func:`_stage` at xs, whose angles are x's (cos/sin t0..t5) shifted by a small step."""
-    cph, sph = _cos_sin_shifted(t0, t1, xs[3] - x[3])
-    cth, sth = _cos_sin_shifted(t2, t3, xs[4] - x[4])
-    cps, sps = _cos_sin_shifted(t4, t5, xs[5] - x[5])
+    cph, sph, cth, sth, cps, sps = _shifted_trig(t0, t1, t2, t3, t4, t5, xs[3] - x[3], xs[4] - x[4], xs[5] - x[5])
     _stage(xs, cph, sph, cth, sth, cps, sps, f, prm, has_cur, cu0, cu1, cu2, xr, dx)
 
 
@@ -257,9 +264,7 @@ def rk4_step(
                 for k in range(12):
                     x[k] += xs[k]
             # pose rates at the new state, by the same addition theorem (xs holds the last increment)
-            cph, sph = _cos_sin_shifted(t0, t1, xs[3])
-            cth, sth = _cos_sin_shifted(t2, t3, xs[4])
-            cps, sps = _cos_sin_shifted(t4, t5, xs[5])
+            cph, sph, cth, sth, cps, sps = _shifted_trig(t0, t1, t2, t3, t4, t5, xs[3], xs[4], xs[5])
             _kinematics_cs(x[6:], cph, sph, cth, sth, cps, sps, etadot[b, i])
             for k in range(6):
                 eta[b, i, k] = x[k]

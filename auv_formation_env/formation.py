@@ -113,31 +113,27 @@ class Formation:
     @classmethod
     def square(cls, n: int = 4, spacing: float = 10.0) -> Formation:
         """4 agents on a square of side ``spacing`` (the paper's shape at spacing 10)."""
-        if n != 4:
-            raise ValueError(f"Formation 'square' has 4 agents, the scenario has {n}")
+        _require_n("square", n, 4)
         return cls(np.array([[-1.0, 1, 0], [-1, -1, 0], [1, -1, 0], [1, 1, 0]]) * spacing / 2)
 
     @classmethod
     def tetrahedron(cls, n: int = 4, spacing: float = 10.0) -> Formation:
         """3-D: 4 agents on a regular tetrahedron with edge ``spacing``, centred."""
-        if n != 4:
-            raise ValueError(f"Formation 'tetrahedron' has 4 agents, the scenario has {n}")
+        _require_n("tetrahedron", n, 4)
         v = np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
         return cls(v * spacing / (2 * np.sqrt(2)))
 
     @classmethod
     def octahedron(cls, n: int = 6, spacing: float = 10.0) -> Formation:
         """3-D: 6 agents on a regular octahedron with edge ``spacing``."""
-        if n != 6:
-            raise ValueError(f"Formation 'octahedron' has 6 agents, the scenario has {n}")
+        _require_n("octahedron", n, 6)
         v = np.concatenate([np.eye(3), -np.eye(3)])
         return cls(v * spacing / np.sqrt(2))
 
     @classmethod
     def cube(cls, n: int = 8, spacing: float = 10.0) -> Formation:
         """3-D: 8 agents on the corners of a cube with edge ``spacing``."""
-        if n != 8:
-            raise ValueError(f"Formation 'cube' has 8 agents, the scenario has {n}")
+        _require_n("cube", n, 8)
         v = np.array([[x, y, z] for x in (-1.0, 1) for y in (-1.0, 1) for z in (-1.0, 1)])
         return cls(v * spacing / 2)
 
@@ -148,23 +144,19 @@ class Formation:
             raise ValueError(f"formation: unknown preset {name!r}; known presets are {sorted(FORMATION_PRESETS)}")
         if not isinstance(spacing, (int, float)) or not spacing > 0:
             raise ValueError(f"formation.spacing must be a positive number, got {spacing!r}")
-        return getattr(cls, FORMATION_PRESETS[name])(n, float(spacing))
+        return getattr(cls, name)(n, float(spacing))
 
     def to_dict(self) -> dict[str, Any]:
         return {"offsets": self.offsets.tolist()}
 
 
-#: preset name -> Formation constructor (n, spacing)
-FORMATION_PRESETS = {
-    "square": "square",
-    "line": "line",
-    "wedge": "wedge",
-    "polygon": "polygon",
-    "circle": "circle",
-    "tetrahedron": "tetrahedron",
-    "octahedron": "octahedron",
-    "cube": "cube",
-}
+#: preset names, each a Formation constructor (n, spacing)
+FORMATION_PRESETS = ("square", "line", "wedge", "polygon", "circle", "tetrahedron", "octahedron", "cube")
+
+
+def _require_n(name: str, n: int, k: int) -> None:
+    if n != k:
+        raise ValueError(f"Formation '{name}' has {k} agents, the scenario has {n}")
 
 
 def _pad6(d: Any) -> np.ndarray:

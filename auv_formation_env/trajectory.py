@@ -194,13 +194,13 @@ class WaypointPath(Trajectory):
             if not self.speed > 0:
                 raise ValueError(f"trajectory 'waypoints': speed must be > 0, got {self.speed!r}")
             tk = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))]) / self.speed
+            if np.any(np.diff(tk) <= 0):
+                raise ValueError("trajectory 'waypoints': consecutive waypoints must differ")
         else:
             tk = np.asarray(self.times, dtype=float)
             if tk.shape != (w.shape[0],) or np.any(np.diff(tk) <= 0):
                 raise ValueError("trajectory 'waypoints': times must be increasing, one per waypoint")
             object.__setattr__(self, "times", tuple(float(x) for x in tk))
-        if np.any(np.diff(tk) <= 0):
-            raise ValueError("trajectory 'waypoints': consecutive waypoints must differ")
         object.__setattr__(self, "_spline", CubicSpline(tk, w, bc_type="clamped"))
         object.__setattr__(self, "_t_end", float(tk[-1]))
 
