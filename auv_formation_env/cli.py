@@ -169,6 +169,10 @@ def gallery(out: Path, presets: list[str] | None = None, quiet: bool = False) ->
 
     out.mkdir(parents=True, exist_ok=True)
     rows: dict[str, dict[str, float]] = {}
+    lines = [
+        "| scenario | N | graph edges | trajectory | final formation error, worst AUV [m] | steady RMS [m] | force TV/s [N/s] |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for name in presets or [p for p in PRESETS if p != "paper"]:
         env = parallel_env(name)
         sc = env.unwrapped.scenario
@@ -180,12 +184,6 @@ def gallery(out: Path, presets: list[str] | None = None, quiet: bool = False) ->
         instants = tuple(float(x) for x in np.linspace(0.0, sc.duration, 4))
         title = f"{name}: N = {sc.n_agents}, bioinspired SMC (grey: links)"
         trajectory_figure(ep, sc, title, out / f"{name}.png", instants=instants, links=True, equal_axes=True)
-    lines = [
-        "| scenario | N | graph edges | trajectory | final formation error, worst AUV [m] | steady RMS [m] | force TV/s [N/s] |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for name, m in rows.items():
-        sc = parallel_env(name).unwrapped.scenario
         lines.append(
             f"| `{name}` | {sc.n_agents} | {len(sc.graph.edges())} | {sc.trajectory.kind} | "
             f"{m['formation_pos_final']:.3f} | {m['formation_pos_rms']:.3f} | {m['force_tv']:.1f} |"

@@ -13,7 +13,6 @@ import json
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -82,7 +81,7 @@ def _run_one(job: tuple[Any, ...]) -> dict[str, Any]:
 
     scenario, cond_name, cond, policy, seed, init_pos, init_att = job
     sc = make_scenario(scenario)
-    sc = replace(sc, conditions=cond, init_pos_noise=init_pos, init_att_noise=init_att)
+    sc = sc.replace(conditions=cond, init_pos_noise=init_pos, init_att_noise=init_att)
     env = parallel_env(sc)
     start = time.perf_counter()
     ep = rollout(env, make_policy(policy, env), seed=seed)

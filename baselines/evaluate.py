@@ -17,12 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from agents import BioinspiredSMC, ConventionalSMC, ZeroPolicy
 from auv_formation_env import parallel_env
 from auv_formation_env.metrics import episode_metrics
+from auv_formation_env.robustness import make_policy
 from auv_formation_env.rollout import Episode, rollout
 
-from .policy import ALGOS, CHECKPOINTS, load_policy
+from .policy import ALGOS, CHECKPOINTS
 
 COLUMNS = [
     ("formation_pos_rms", "steady formation RMS [m]"),
@@ -36,15 +36,10 @@ COLUMNS = [
 
 
 def policies(env: Any, names: list[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {
-        "zero": ZeroPolicy(env),
-        "smc (phi=1)": ConventionalSMC(env, phi=1.0),
-        "smc (phi=3)": ConventionalSMC(env, phi=3.0),
-        "bioinspired": BioinspiredSMC(env),
-    }
-    for n in names:
-        out[n] = load_policy(n, env)
-    return out
+    """The reference controllers and the checkpoints ``names``, built by the one policy factory."""
+    labels = {"zero": "zero", "smc (phi=1)": "smc", "smc (phi=3)": "smc_phi3", "bioinspired": "bioinspired"}
+    labels.update({n: n for n in names})
+    return {label: make_policy(name, env) for label, name in labels.items()}
 
 
 def run(out: Path, names: list[str], n_random: int = 4, t0: float = 15.0) -> dict[str, Any]:
