@@ -44,8 +44,8 @@ __all__ = [
 
 _jit = nb.njit(cache=True, fastmath=False, nogil=True)
 # The per-vehicle kernels are inlined into their loops at numba-IR level: as
-# separate calls they cost ~40 % of the RK4 step at B = 4096 (argument arrays
-# rebuilt per call, no optimisation across the call; measured while profiling).
+# separate calls their argument arrays are rebuilt per call and nothing is
+# optimised across the call (benchmarks/profile_step.py times the kernel).
 _inline = nb.njit(cache=True, nogil=True, inline="always")
 
 
