@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -62,14 +63,15 @@ def make_policy(name: str, env: Any) -> Any:
 
 
 def _one_thread() -> None:
-    """Worker initialiser: one process per core, so torch (RL policies) must not spawn threads of its own."""
-    os.environ["OMP_NUM_THREADS"] = "1"
-    try:
-        import torch
+    """Worker initialiser: one process per core, so torch (RL policies) must not spawn threads of its own.
 
+    torch reads OMP_NUM_THREADS when it is imported (only RL policies import it);
+    a torch the parent had already imported, and the fork inherited, is set directly.
+    """
+    os.environ["OMP_NUM_THREADS"] = "1"
+    torch = sys.modules.get("torch")
+    if torch is not None:
         torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover - reference controllers need no torch
-        pass
 
 
 def _run_one(job: tuple[Any, ...]) -> dict[str, Any]:
