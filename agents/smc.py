@@ -51,6 +51,11 @@ class _ConsensusSMCBase:
         self.tau_max = float(scenario.tau_max)
         self.max_degree = max(scenario.graph.max_degree, 1)
         self.agents = list(getattr(base, "possible_agents", [f"auv_{i}" for i in range(scenario.n_agents)]))
+        # the actuator interface of the env: force (the paper) or commanded acceleration, whose
+        # inverse dynamics the env then applies (the same computed-torque step as below)
+        task = getattr(base, "task", None)
+        self.action_type = getattr(task, "action_type", "force")
+        self.accel_max = np.asarray(getattr(task, "accel_max", np.ones(6)), dtype=float)
         self._index = {a: i for i, a in enumerate(self.agents)}
         nominal = scenario.nominal
         self._mass = np.stack([v.mass_diag for v in nominal])  # [N, 6]
@@ -93,16 +98,23 @@ class _ConsensusSMCBase:
         s = self.k1 * ((deg + p["pinning"])[..., None] * e1 - sum_e1j) + e1dot
         robust = self._robust(s, agent_ids)
         tau_prime = -self.k1 * e1dot + p["ref_acc"] - self.beta0 * robust
-        tau = self._computed_torque(p["eta"], p["nu"], tau_prime, agent_ids)
         self.last_s = s
+        nudot_cmd = self._body_acceleration(p["eta"], p["nu"], tau_prime)
+        if self.action_type == "acceleration":
+            return np.clip(nudot_cmd / self.accel_max, -1.0, 1.0)
+        tau = self._computed_torque(p["eta"], p["nu"], nudot_cmd, agent_ids)
         return np.clip(tau / self.tau_max, -1.0, 1.0)
 
     # --- pieces ---------------------------------------------------------------
-    def _computed_torque(self, eta: np.ndarray, nu: np.ndarray, tau_prime: np.ndarray, ids: np.ndarray) -> np.ndarray:
-        """tau = M (J^-1 (tau' - Jdot v) - v_dot_free), v_dot_free = -M^-1 (C(v) v + D(v) v)."""
+    @staticmethod
+    def _body_acceleration(eta: np.ndarray, nu: np.ndarray, tau_prime: np.ndarray) -> np.ndarray:
+        """v_dot_cmd = J^-1 (tau' - Jdot v): the body acceleration that gives eta_ddot = tau'."""
         jinv = jacobian_inverse(eta)
         jdot_v = np.einsum("...ij,...j->...i", jacobian_dot(eta, nu), nu)
-        nudot_cmd = np.einsum("...ij,...j->...i", jinv, tau_prime - jdot_v)
+        return np.einsum("...ij,...j->...i", jinv, tau_prime - jdot_v)
+
+    def _computed_torque(self, eta: np.ndarray, nu: np.ndarray, nudot_cmd: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        """tau = M (v_dot_cmd - v_dot_free), v_dot_free = -M^-1 (C(v) v + D(v) v)."""
         free = state_derivative(eta, nu, np.zeros_like(nu), self._packed[ids])[..., 6:]
         return self._mass[ids] * (nudot_cmd - free)
 

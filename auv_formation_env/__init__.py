@@ -2,7 +2,7 @@
 
 Implements Yan, Xu & Yang, "Consensus Formation Tracking for Multiple AUV
 Systems Using Distributed Bioinspired Sliding Mode Control" (arXiv:2206.08412),
-with the corrections of MODEL-NOTES (Fossen's J1 and C_A signs).
+with the paper's typos corrected (docs/model.md).
 """
 
 from __future__ import annotations
@@ -16,14 +16,28 @@ from .formation import Formation
 from .graph import CommGraph
 from .parallel_env import AUVFormationParallelEnv, parallel_env
 from .scenario import PRESETS, Scenario, make_scenario
-from .task import FormationTask, RewardWeights, split_observation
+from .task import (
+    ACTION_TYPES,
+    ENV_VERSION,
+    ENV_VERSIONS,
+    FormationTask,
+    RewardWeights,
+    StartDistribution,
+    split_observation,
+)
 from .trajectory import Circle, Helix, Lawnmower, PaperTrajectory, StraightLine, Trajectory, WaypointPath
 from .vehicle import VehicleParams
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 __all__ = [
+    "ACTION_TYPES",
     "AUVFormationParallelEnv",
+    "ENV_VERSION",
+    "ENV_VERSIONS",
+    "StartDistribution",
+    "auv_formation_v0",
+    "auv_formation_v1",
     "Circle",
     "CommGraph",
     "Conditions",
@@ -46,10 +60,15 @@ __all__ = [
     "split_observation",
 ]
 
-if "AUVFormation-v0" not in registry:
-    register(
-        id="AUVFormation-v0",
-        entry_point="auv_formation_env.gym_env:AUVFormationEnv",
-        vector_entry_point="auv_formation_env.gym_env:AUVFormationVectorEnv",
-        max_episode_steps=None,  # the env truncates itself at scenario.duration
-    )
+# each registered version fixes that release's defaults (env_version); v0 stays for reproducibility
+for _version in ENV_VERSIONS:
+    if f"AUVFormation-v{_version}" not in registry:
+        register(
+            id=f"AUVFormation-v{_version}",
+            entry_point="auv_formation_env.gym_env:AUVFormationEnv",
+            vector_entry_point="auv_formation_env.gym_env:AUVFormationVectorEnv",
+            max_episode_steps=None,  # the env truncates itself at scenario.duration
+            kwargs={"env_version": _version},
+        )
+
+from . import auv_formation_v0, auv_formation_v1  # noqa: E402 (PettingZoo's versioned modules)

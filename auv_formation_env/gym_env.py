@@ -16,7 +16,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .scenario import ScenarioLike
-from .task import OBS_BOUND, TERMINATION_REASONS, FormationTask, RewardWeights
+from .task import OBS_BOUND, TERMINATION_REASONS, FormationTask, reset_start
 
 
 class AUVFormationEnv(gym.Env):
@@ -46,26 +46,11 @@ class AUVFormationEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
 
-    def __init__(
-        self,
-        scenario: ScenarioLike = "paper",
-        render_mode: str | None = None,
-        reward_weights: RewardWeights | dict[str, float] | None = None,
-        pitch_limit: float = 1.4,
-        start_time_range: float = 0.0,
-        **scenario_fields: Any,
-    ) -> None:
+    def __init__(self, scenario: ScenarioLike = "paper", render_mode: str | None = None, **options: Any) -> None:
         from .parallel_env import AUVFormationParallelEnv
 
         # the PettingZoo env owns rendering and bookkeeping; this view flattens it
-        self._penv = AUVFormationParallelEnv(
-            scenario,
-            render_mode=render_mode,
-            reward_weights=reward_weights,
-            pitch_limit=pitch_limit,
-            start_time_range=start_time_range,
-            **scenario_fields,
-        )
+        self._penv = AUVFormationParallelEnv(scenario, render_mode=render_mode, **options)
         self.render_mode = render_mode
         self.scenario = self._penv.scenario
         self.task = self._penv.task
@@ -78,7 +63,7 @@ class AUVFormationEnv(gym.Env):
         super().reset(seed=seed)
         # one seeded stream: the task's generator is derived from the env's np_random
         task_seed = int(self.np_random.integers(2**63 - 1)) if seed is not None else None
-        obs = self.task.reset(seeds=[task_seed])
+        obs = self.task.reset(seeds=[task_seed], start=reset_start(options))
         self._penv.agents = list(self._penv.possible_agents)
         return obs[0].reshape(-1), {}
 
@@ -95,6 +80,7 @@ class AUVFormationEnv(gym.Env):
             "e1_dot": r.e1_dot[0],
             "formation_error": r.formation_error[0],
             "tau": r.tau[0],
+            "saturated": r.saturated[0],
             "t": float(r.t[0]),
         }
         if term:
@@ -123,18 +109,8 @@ class AUVFormationVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        scenario: ScenarioLike = "paper",
-        reward_weights: RewardWeights | dict[str, float] | None = None,
-        pitch_limit: float = 1.4,
-        start_time_range: float = 0.0,
-        **scenario_fields: Any,
-    ) -> None:
-        self.task = FormationTask.build(
-            scenario, num_envs, reward_weights, pitch_limit, start_time_range, autoreset=True, **scenario_fields
-        )
+    def __init__(self, num_envs: int = 1, scenario: ScenarioLike = "paper", **options: Any) -> None:
+        self.task = FormationTask.build(scenario, num_envs, autoreset=True, **options)
         self.scenario = self.task.scenario
         self.num_envs = num_envs
         n, d = self.scenario.n_agents, self.task.obs_dim
@@ -156,7 +132,7 @@ class AUVFormationVectorEnv(VectorEnv):
             seeds = list(seed)
         # match AUVFormationEnv: its task seed is drawn from np_random(seed)
         task_seeds = [None if s is None else int(gym.utils.seeding.np_random(s)[0].integers(2**63 - 1)) for s in seeds]
-        obs = self.task.reset(seeds=task_seeds)
+        obs = self.task.reset(seeds=task_seeds, start=reset_start(options))
         return obs.reshape(B, -1), {}
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:

@@ -11,7 +11,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from .scenario import ScenarioLike
-from .task import OBS_BOUND, TERMINATION_REASONS, FormationTask, RewardWeights, split_observation
+from .task import OBS_BOUND, TERMINATION_REASONS, FormationTask, reset_start, split_observation
 
 
 class AUVFormationParallelEnv(ParallelEnv):
@@ -23,11 +23,21 @@ class AUVFormationParallelEnv(ParallelEnv):
     undirected graph; only pinned agents (``b_i > 0``) see the reference.
 
     ## Action Space
-    Per agent ``Box(-1, 1, (6,), float32)``: the body-frame force (X, Y, Z)
-    and moment (K, M, N), normalised by the actuator limit: ``tau = tau_max * a``
-    (``tau_max = 300``, the paper's saturation). Values outside [-1, 1] are
-    clipped; a wrong shape, a missing or unknown agent or a non-finite value
-    raises ``ValueError``.
+    Per agent ``Box(-1, 1, (6,), float32)``, at the level ``action_type`` chooses:
+
+    * ``"force"`` (default, the paper's actuator): the body-frame force (X, Y, Z)
+      and moment (K, M, N), normalised by the actuator limit: ``tau = tau_max * a``
+      (``tau_max = 300``, the paper's saturation);
+    * ``"acceleration"``: a commanded body-frame acceleration ``a * accel_max``
+      (default ``tau_max / diag(M)``: 11.1, 10.7, 11.5 m/s^2, 7.5, 5.0, 4.3 rad/s^2
+      for the paper's vehicles), turned into force by the vehicle's nominal
+      inverse dynamics ``tau = M a_cmd + C(v) v + D(v) v`` on its own measured
+      velocity and saturated at ``tau_max``: the inner loop the reference
+      controllers contain, so that both sides of a comparison share it.
+
+    Values outside [-1, 1] are clipped (``infos[agent]["saturated"]`` says where
+    the command was out of range at either level); a wrong shape, a missing or
+    unknown agent or a non-finite value raises ``ValueError``.
 
     ## Observation Space
     Per agent ``Box(-1e6, 1e6, (43 + 20 K,), float32)`` with K the largest
@@ -58,9 +68,13 @@ class AUVFormationParallelEnv(ParallelEnv):
 
     ## Rewards
     Per agent (Python float):
-    ``-(w_pos |e1_pos| + w_att |e1_att| + w_vel |e1_dot| + w_effort mean(a^2) + w_smooth mean(da^2))``
-    with the weights of :class:`RewardWeights` (``reward_weights=`` option),
-    minus ``termination_penalty`` once on termination.
+    ``-(w_form_pos |xi_pos| + w_form_att |xi_att| + w_pos |e1_pos| + w_att |e1_att| + w_vel |e1_dot|
+    + w_effort mean(a^2) + w_smooth mean(da^2))``, clipped below at ``-clip``, minus
+    ``termination_penalty`` once on termination, with the weights of
+    :class:`RewardWeights` (``reward_weights=``: a RewardWeights or a dict of
+    overrides). ``xi`` is the formation error the metrics report. Version 1's
+    defaults (clip 10, penalty 2000) make surviving better than terminating
+    for any discount up to 0.995; docs/reward.md gives the reasoning.
 
     ## Episode End
     Terminated (all agents) when a vehicle's |theta| exceeds ``pitch_limit``
@@ -68,23 +82,35 @@ class AUVFormationParallelEnv(ParallelEnv):
     becomes non-finite or explodes; ``infos[agent]["termination_reason"]`` says
     which. Truncated at ``scenario.duration`` (default 20 s = 2000 steps).
 
+    ## Starting State
+    The scenario's initial poses (the paper's by default) at t = 0, unless
+    ``start_time_range`` (random start time on the reference) or ``start`` (a
+    :class:`~auv_formation_env.task.StartDistribution`: a seeded mix of the
+    scenario's start, near-reference starts and large offsets) say otherwise.
+    ``reset(options={"start": "near"})`` forces one kind for one reset.
+
     ## Info
     Per agent: ``e1``, ``e1_dot``, ``formation_error`` (eta_i - eta_i^d) and
     ``tau`` (applied force/moment after saturation and any rate limit), each 6
-    float64 values, and ``t``. These, the rewards and the terminations always use
-    the true state.
+    float64 values, ``saturated`` (6 bools) and ``t``. These, the rewards and the
+    terminations always use the true state.
 
     ## Arguments
     ``parallel_env(scenario="paper", render_mode=None, reward_weights=None,
-    pitch_limit=1.4, start_time_range=0.0, **scenario_fields)``: ``scenario`` is a
-    preset name (``auv_formation_env.PRESETS``), a ``.toml``/``.yaml`` scenario
-    file, a dict or a :class:`Scenario`; extra keywords replace scenario fields
-    (``dt``, ``duration``, ``substeps``, ``init_pos_noise``, ``conditions`` ...).
+    pitch_limit=1.4, start_time_range=0.0, start=None, action_type="force",
+    accel_max=None, env_version=1, **scenario_fields)``:
+    ``scenario`` is a preset name (``auv_formation_env.PRESETS``), a
+    ``.toml``/``.yaml`` scenario file, a dict or a :class:`Scenario`; extra
+    keywords replace scenario fields (``dt``, ``duration``, ``substeps``,
+    ``init_pos_noise``, ``conditions`` ...).
 
     ## Version History
-    * v0: initial release. Package 0.2.0 kept v0: the paper scenario's dynamics
-      and observations are unchanged up to rounding; custom scenarios without
-      initial poses now start on the formation (see CHANGELOG.md).
+    * v1 (package 0.3.0): the default reward tracks the formation error, is
+      clipped at 10 per step, and the termination penalty is 2000, so that
+      surviving always beats dying (see docs/reward.md); ``action_type`` and
+      ``start`` options. Dynamics and observations unchanged.
+    * v0: initial release; still available (``auv_formation_env.auv_formation_v0``,
+      ``AUVFormation-v0``, or ``env_version=0``) with its reward.
     """
 
     metadata = {
@@ -94,20 +120,11 @@ class AUVFormationParallelEnv(ParallelEnv):
         "is_parallelizable": True,
     }
 
-    def __init__(
-        self,
-        scenario: ScenarioLike = "paper",
-        render_mode: str | None = None,
-        reward_weights: RewardWeights | dict[str, float] | None = None,
-        pitch_limit: float = 1.4,
-        start_time_range: float = 0.0,
-        **scenario_fields: Any,
-    ) -> None:
+    def __init__(self, scenario: ScenarioLike = "paper", render_mode: str | None = None, **options: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        self.task = FormationTask.build(
-            scenario, 1, reward_weights, pitch_limit, start_time_range, autoreset=False, **scenario_fields
-        )
+        self.task = FormationTask.build(scenario, 1, autoreset=False, **options)
+        self.metadata = {**self.metadata, "name": f"auv_formation_v{self.task.env_version}"}
         self.scenario = self.task.scenario
         self.render_mode = render_mode
         n = self.scenario.n_agents
@@ -149,7 +166,7 @@ class AUVFormationParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
-        obs = self.task.reset(seeds=[seed])
+        obs = self.task.reset(seeds=[seed], start=reset_start(options))
         self.agents = list(self.possible_agents)
         self._trail.clear()
         self._trail.append(self.task.sim.eta[0, :, :3].copy())
@@ -194,6 +211,7 @@ class AUVFormationParallelEnv(ParallelEnv):
                 "e1_dot": r.e1_dot[0, i],
                 "formation_error": r.formation_error[0, i],
                 "tau": r.tau[0, i],
+                "saturated": r.saturated[0, i],
                 "t": t,
             }
             for i, ag in enumerate(agents)

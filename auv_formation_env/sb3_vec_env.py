@@ -23,7 +23,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from .scenario import ScenarioLike
-from .task import OBS_BOUND, FormationTask, RewardWeights
+from .task import OBS_BOUND, FormationTask
 
 
 class FormationVecEnv(VecEnv):
@@ -31,19 +31,14 @@ class FormationVecEnv(VecEnv):
         self,
         num_fleets: int = 8,
         scenario: ScenarioLike = "paper",
-        reward_weights: RewardWeights | dict[str, float] | None = None,
-        start_time_range: float = 0.0,
-        pitch_limit: float = 1.4,
         obs_transform: Callable[[np.ndarray], np.ndarray] | None = None,
         observation_space: spaces.Box | None = None,
         prior: Any = None,
         residual_scale: float = 0.3,
         seed: int | None = None,
-        **scenario_fields: Any,
+        **options: Any,
     ) -> None:
-        self.task = FormationTask.build(
-            scenario, num_fleets, reward_weights, pitch_limit, start_time_range, autoreset=True, **scenario_fields
-        )
+        self.task = FormationTask.build(scenario, num_fleets, autoreset=True, **options)
         self.scenario = self.task.scenario
         self.num_fleets, self.n_agents = num_fleets, self.scenario.n_agents
         if (obs_transform is None) != (observation_space is None):

@@ -10,6 +10,7 @@ what each graph neighbour shares.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -21,7 +22,12 @@ from ._fields import check_keys
 from .conditions import ConditionState
 from .consensus import consensus_errors
 from .core import FormationSim
+from .dynamics import jacobian_inverse, state_derivative
 from .scenario import Scenario, ScenarioLike, make_scenario
+
+#: Latest version of the registered envs (``AUVFormation-v1``, ``auv_formation_v1``); see CHANGELOG.md.
+ENV_VERSION = 1
+ENV_VERSIONS = (0, 1)
 
 # --------------------------------------------------------------------------
 # observation layout
@@ -91,24 +97,63 @@ TERMINATION_REASONS = {0: None, 1: "pitch_singularity", 2: "non_finite_state", 3
 
 @dataclass(frozen=True)
 class RewardWeights:
-    """r_i = -(pos |e1_pos| + att |e1_att| + vel |e1dot| + effort mean(a^2) + smooth mean(da^2)).
+    """Per-agent reward weights (see docs/reward.md for the reasoning behind the defaults).
 
-    ``|.|`` is the Euclidean norm; ``a`` the agent's action in [-1, 1]^6 and
-    ``da`` its change since the last step. ``termination_penalty`` is subtracted
-    once when the episode terminates (not on truncation); ``clip > 0`` bounds
-    each per-step reward below at ``-clip``.
+    ``r_i = -(form_pos |xi_pos| + form_att |xi_att| + pos |e1_pos| + att |e1_att| + vel |e1_dot|
+    + effort mean(a^2) + smooth mean(da^2))``
+
+    ``|.|`` is the Euclidean norm; ``xi_i = eta_i - eta^d - c_i`` the agent's
+    formation error (the quantity the metrics report; privileged information:
+    a non-pinned agent does not observe it, only its reward depends on it);
+    ``e1_i`` its consensus error (paper eq. 2); ``a`` its action in
+    [-1, 1]^6 and ``da`` its change since the last step. ``clip > 0``
+    bounds each per-step reward below at ``-clip``; ``termination_penalty``
+    is subtracted once when the episode terminates (not on truncation).
+
+    Surviving always beats dying when ``termination_penalty >= clip / (1 - gamma)``:
+    continuing can cost at most that much in discounted reward. The defaults
+    (clip 10, penalty 2000) satisfy it for any discount ``gamma <= 0.995``.
+    :meth:`v0` gives the weights of the ``-v0`` envs (no formation term, no clip,
+    penalty 100), kept so that published results stay reproducible.
     """
 
-    pos: float = 1.0
-    att: float = 1.0
+    form_pos: float = 1.0
+    form_att: float = 1.0
+    pos: float = 0.5
+    att: float = 0.5
     vel: float = 0.1
     effort: float = 0.05
     smooth: float = 0.5
-    termination_penalty: float = 100.0
-    clip: float = 0.0
+    termination_penalty: float = 2000.0
+    clip: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise TypeError(f"reward_weights.{name}: expected a number, got {type(v).__name__}")
+            if not np.isfinite(v) or v < 0:
+                raise ValueError(f"reward_weights.{name} must be finite and >= 0, got {v}")
+
+    @classmethod
+    def v0(cls) -> RewardWeights:
+        """The reward of version 0 (consensus errors only, unclipped, penalty 100)."""
+        return cls(form_pos=0.0, form_att=0.0, pos=1.0, att=1.0, termination_penalty=100.0, clip=0.0)
+
+    def survival_discount(self) -> float:
+        """Largest discount for which surviving always beats terminating (1 - clip / penalty; 0 if unclipped)."""
+        if self.clip <= 0 or self.termination_penalty <= 0:
+            return 0.0
+        return max(0.0, 1.0 - self.clip / self.termination_penalty)
 
     def array(self) -> np.ndarray:
-        return np.array([self.pos, self.att, self.vel, self.effort, self.smooth, self.termination_penalty, self.clip])
+        """Packed for the kernel, in the order of :data:`_W` (one name per index)."""
+        return np.array([getattr(self, name) for name in _W_NAMES])
+
+
+#: Kernel indices of the reward weights (RewardWeights.array packs them in this order).
+_W_NAMES = ("pos", "att", "vel", "effort", "smooth", "termination_penalty", "clip", "form_pos", "form_att")
+W_POS, W_ATT, W_VEL, W_EFFORT, W_SMOOTH, W_PENALTY, W_CLIP, W_FORM_POS, W_FORM_ATT = range(len(_W_NAMES))
 
 
 @nb.njit(cache=True, nogil=True)
@@ -218,7 +263,7 @@ def _evaluate(
         code[b] = c
         for i in range(na):
             if c == 2:
-                reward[b, i] = -weights[5]
+                reward[b, i] = -weights[W_PENALTY]
                 continue
             # reward
             ep = 0.0
@@ -226,37 +271,134 @@ def _evaluate(
             ev = 0.0
             eu = 0.0
             edu = 0.0
+            fp = 0.0
+            fa = 0.0
             for k in range(3):
                 ep += e1[b, i, k] ** 2
                 ea += e1[b, i, 3 + k] ** 2
+                fp += xi[b, i, k] ** 2
+                fa += xi[b, i, 3 + k] ** 2
             for k in range(6):
                 ev += e1dot[b, i, k] ** 2
                 eu += action[b, i, k] ** 2
                 edu += (action[b, i, k] - prev_action[b, i, k]) ** 2
             r = -(
-                weights[0] * np.sqrt(ep)
-                + weights[1] * np.sqrt(ea)
-                + weights[2] * np.sqrt(ev)
-                + weights[3] * eu / 6.0
-                + weights[4] * edu / 6.0
+                weights[W_POS] * np.sqrt(ep)
+                + weights[W_ATT] * np.sqrt(ea)
+                + weights[W_VEL] * np.sqrt(ev)
+                + weights[W_EFFORT] * eu / 6.0
+                + weights[W_SMOOTH] * edu / 6.0
             )
-            if weights[6] > 0 and r < -weights[6]:
-                r = -weights[6]
+            # the formation terms only where weighted (0 * inf would turn an exploded step's reward to NaN)
+            if weights[W_FORM_POS] > 0:
+                r -= weights[W_FORM_POS] * np.sqrt(fp)
+            if weights[W_FORM_ATT] > 0:
+                r -= weights[W_FORM_ATT] * np.sqrt(fa)
+            if weights[W_CLIP] > 0 and r < -weights[W_CLIP]:
+                r = -weights[W_CLIP]
             if not np.isfinite(r):
                 r = 0.0  # the episode ends (code 2 or 3): only the termination penalty counts
             if c != 0:
-                r -= weights[5]
+                r -= weights[W_PENALTY]
             reward[b, i] = r
 
 
-def resolve_reward_weights(rw: RewardWeights | dict[str, float] | None) -> RewardWeights:
-    """A RewardWeights from itself, a dict of its fields, or None (the defaults)."""
-    if rw is None or isinstance(rw, RewardWeights):
-        return rw or RewardWeights()
+def resolve_reward_weights(
+    rw: RewardWeights | dict[str, float] | None, env_version: int = ENV_VERSION
+) -> RewardWeights:
+    """A RewardWeights from itself, or None (the env version's defaults), or a dict of fields
+    (overrides of the env version's defaults)."""
+    base = RewardWeights.v0() if env_version == 0 else RewardWeights()
+    if rw is None:
+        return base
+    if isinstance(rw, RewardWeights):
+        return rw
     if not isinstance(rw, dict):
         raise TypeError(f"reward_weights must be a RewardWeights or a dict, got {type(rw).__name__}")
     check_keys(rw, RewardWeights.__dataclass_fields__, "reward_weights")
-    return RewardWeights(**rw)
+    return dataclasses.replace(base, **rw)
+
+
+#: Action levels: ``"force"`` (tau = tau_max a, the paper's actuator) and ``"acceleration"``
+#: (a commanded body-frame acceleration a * accel_max turned into force by the vehicle's nominal
+#: inverse dynamics, the inner loop of the reference controllers). See docs/model.md.
+ACTION_TYPES = ("force", "acceleration")
+
+
+@dataclass(frozen=True)
+class StartDistribution:
+    """How each episode's initial state is drawn (every draw from the env's seeded generator).
+
+    Each reset picks one of three kinds with probabilities proportional to the weights:
+
+    * ``scenario``: the scenario's initial poses and velocities (plus its
+      ``init_pos_noise`` / ``init_att_noise``): the paper's start;
+    * ``near``: every vehicle on its slot eta^d(t0) + c_i, moving with the
+      reference, perturbed by U(-near_pos, near_pos) m, U(-near_att, near_att) rad
+      and U(-near_vel, near_vel) m/s (rad/s);
+    * ``offset``: on its slot plus U(-offset_pos, offset_pos) m and
+      U(-offset_att, offset_att) rad, at rest: large transients.
+
+    The start time of the ``scenario`` kind is t0 ~ U(0, start_time_range) (the
+    task option; the scenario's poses belong to t = 0, so a late start puts the
+    vehicles far behind their slots); the ``near`` and ``offset`` kinds start at
+    t0 ~ U(0, time_range) on the reference. The default
+    (``scenario`` only) reproduces the scenario; a training mix such as
+    ``StartDistribution(scenario=0.2, near=0.6, offset=0.2)`` covers the
+    evaluation start and the states near the reference where tracking accuracy is
+    decided. ``reset(options={"start": "near"})`` forces one kind for one reset.
+    """
+
+    scenario: float = 1.0
+    near: float = 0.0
+    offset: float = 0.0
+    near_pos: float = 0.3
+    near_att: float = 0.03
+    near_vel: float = 0.1
+    offset_pos: float = 10.0
+    offset_att: float = 0.3
+    time_range: float = 0.0
+
+    KINDS = ("scenario", "near", "offset")
+
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise TypeError(f"start.{name}: expected a number, got {type(v).__name__}")
+            if not np.isfinite(v) or v < 0:
+                raise ValueError(f"start.{name} must be finite and >= 0, got {v}")
+        if self.scenario + self.near + self.offset <= 0:
+            raise ValueError("start: at least one of the weights scenario, near, offset must be > 0")
+        if self.offset_att >= 1.0 or self.near_att >= 1.0:
+            raise ValueError("start: near_att and offset_att must be < 1 rad (the pitch limit is 1.4)")
+
+    @property
+    def probabilities(self) -> np.ndarray:
+        w = np.array([self.scenario, self.near, self.offset], dtype=float)
+        return w / w.sum()
+
+
+def resolve_start(start: StartDistribution | dict[str, float] | None) -> StartDistribution:
+    """A StartDistribution from itself, a dict of its fields, or None (the scenario's start)."""
+    if start is None or isinstance(start, StartDistribution):
+        return start or StartDistribution()
+    if not isinstance(start, dict):
+        raise TypeError(f"start must be a StartDistribution or a dict, got {type(start).__name__}")
+    check_keys(start, StartDistribution.__dataclass_fields__, "start")
+    return StartDistribution(**start)
+
+
+def reset_start(options: dict[str, Any] | None) -> str | None:
+    """The ``start`` kind of a front end's ``reset(options=...)`` (None: draw from the distribution).
+
+    Other keys are ignored, as Gymnasium and PettingZoo clients pass their own (the API checkers do).
+    """
+    if options is None:
+        return None
+    if not isinstance(options, dict):
+        raise TypeError(f"reset options must be a dict, got {type(options).__name__}")
+    return options.get("start")
 
 
 @dataclass
@@ -275,8 +417,21 @@ class StepResult:
     formation_error: np.ndarray  # [B, N, 6]
     tau: np.ndarray  # [B, N, 6] applied force/moment (after saturation)
     t: np.ndarray  # [B] time after the step
+    saturated: np.ndarray | None = None  # [B, N, 6] bool: the command exceeded the actuator's range
     final_ids: np.ndarray | None = None
     final_obs: np.ndarray | None = None
+
+
+#: The options every front end takes besides the scenario and its fields (one list, one place).
+TASK_OPTIONS = (
+    "reward_weights",
+    "pitch_limit",
+    "start_time_range",
+    "start",
+    "action_type",
+    "accel_max",
+    "env_version",
+)
 
 
 class FormationTask:
@@ -285,14 +440,20 @@ class FormationTask:
     Args:
         scenario: the task.
         num_envs: B.
-        reward_weights: see :class:`RewardWeights`.
+        reward_weights: see :class:`RewardWeights` (default: the env version's).
         pitch_limit: |theta| [rad] above which the episode terminates
             (the Euler-angle kinematics are singular at pi/2).
         position_limit, velocity_limit: bounds whose violation counts as an
             exploded state.
         start_time_range: episodes start at t0 ~ U(0, start_time_range) (0 = t0 = 0).
+        start: initial-state distribution, see :class:`StartDistribution`.
+        action_type: ``"force"`` or ``"acceleration"`` (:data:`ACTION_TYPES`).
+        accel_max: full-scale commanded acceleration per DOF (acceleration level); default
+            ``tau_max / diag(M)`` of the heaviest nominal vehicle per DOF: the acceleration the
+            actuators give every vehicle at rest, so both levels span the same range.
         autoreset: reset environments that ended inside :meth:`step`
             (same-step, as SB3 and Gymnasium's SAME_STEP mode expect).
+        env_version: 0 or 1: the defaults of that registered version (the reward).
     """
 
     def __init__(
@@ -305,19 +466,39 @@ class FormationTask:
         velocity_limit: float = 1e3,
         start_time_range: float = 0.0,
         autoreset: bool = False,
+        start: StartDistribution | None = None,
+        action_type: str = "force",
+        accel_max: tuple[float, ...] | np.ndarray | None = None,
+        env_version: int = ENV_VERSION,
     ) -> None:
+        if env_version not in ENV_VERSIONS:
+            raise ValueError(f"env_version must be one of {ENV_VERSIONS}, got {env_version!r}")
         if not 0 < pitch_limit < np.pi / 2:
             raise ValueError(f"pitch_limit must be in (0, pi/2), got {pitch_limit}")
         if start_time_range < 0:
             raise ValueError(f"start_time_range must be >= 0, got {start_time_range}")
+        if action_type not in ACTION_TYPES:
+            raise ValueError(f"action_type must be one of {ACTION_TYPES}, got {action_type!r}")
+        if accel_max is None:
+            accel_max = scenario.tau_max / np.max([v.mass_diag for v in scenario.nominal], axis=0)
+        try:
+            amax = np.array(accel_max, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError(f"accel_max must be 6 positive numbers, got {accel_max!r}") from None
+        if amax.shape != (6,) or not (np.isfinite(amax).all() and (amax > 0).all()):
+            raise ValueError(f"accel_max must be 6 positive finite numbers, got {accel_max!r}")
         self.scenario = scenario
+        self.env_version = int(env_version)
         self.sim = FormationSim(scenario, num_envs)
         self.num_envs = B = self.sim.num_envs
         self.n_agents = N = scenario.n_agents
-        self.reward_weights = reward_weights or RewardWeights()
+        self.reward_weights = reward_weights or resolve_reward_weights(None, env_version)
         self._weights = self.reward_weights.array()
         self._limits = np.array([pitch_limit, position_limit, velocity_limit, OBS_BOUND])
         self.start_time_range = float(start_time_range)
+        self.start = start or StartDistribution()
+        self.action_type = action_type
+        self.accel_max = amax
         self.autoreset = autoreset
         self.max_degree = max(scenario.graph.max_degree, 1)
         self.obs_dim = observation_dim(self.max_degree)
@@ -334,50 +515,84 @@ class FormationTask:
         self.conditions = ConditionState(scenario.conditions, self.sim, self._nbr_idx, self._nbr_w)
         self._imperfect_obs = scenario.conditions.affects_observations
         self._no_recv = np.zeros((1, 1, 1, 18))
+        # what each vehicle measured of its own pose and velocity at the last observation
+        # (the acceleration level's inner loop runs on it, as the reference controllers do)
+        self._meas_eta = np.zeros((B, N, 6))
+        self._meas_nu = np.zeros((B, N, 6))
+        nominal = scenario.nominal
+        self._nominal_mass = np.stack([v.mass_diag for v in nominal])  # [N, 6]
+        self._nominal_packed = np.stack([v.packed() for v in nominal])  # [N, P]
 
     @classmethod
-    def build(
-        cls,
-        scenario: ScenarioLike,
-        num_envs: int,
-        reward_weights: RewardWeights | dict[str, float] | None,
-        pitch_limit: float,
-        start_time_range: float,
-        autoreset: bool,
-        **scenario_fields: Any,
-    ) -> FormationTask:
-        """The one constructor behind every env class: resolve the scenario (preset name, file,
-        dict or Scenario, plus field overrides) and the reward weights, then build the task."""
-        return cls(
-            make_scenario(scenario, **scenario_fields),
-            num_envs=num_envs,
-            reward_weights=resolve_reward_weights(reward_weights),
-            pitch_limit=pitch_limit,
-            start_time_range=start_time_range,
-            autoreset=autoreset,
-        )
+    def build(cls, scenario: ScenarioLike, num_envs: int, autoreset: bool, **options: Any) -> FormationTask:
+        """The one constructor behind every front end: split ``options`` into the task options
+        (:data:`TASK_OPTIONS`) and scenario-field overrides, resolve the scenario (preset name,
+        file, dict or Scenario), the reward weights and the start distribution, then build."""
+        task_opts = {k: options.pop(k) for k in TASK_OPTIONS if k in options}
+        version = task_opts.get("env_version", ENV_VERSION)
+        if version not in ENV_VERSIONS:
+            raise ValueError(f"env_version must be one of {ENV_VERSIONS}, got {version!r}")
+        task_opts["reward_weights"] = resolve_reward_weights(task_opts.get("reward_weights"), version)
+        task_opts["start"] = resolve_start(task_opts.get("start"))
+        return cls(make_scenario(scenario, **options), num_envs=num_envs, autoreset=autoreset, **task_opts)
 
     # ------------------------------------------------------------------
-    def _initial_state(self, b: int) -> tuple[np.ndarray, np.ndarray, float]:
-        sc = self.scenario
+    def _force(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Commanded force/moment [B, N, 6] of the clipped action ``a`` and where it saturated."""
+        if self.action_type == "force":
+            return a * self.tau_max, np.abs(a) >= 1.0
+        # tau = M (a_cmd - v_dot_free), v_dot_free = -M^-1 (C(v) v + D(v) v): nominal model, measured state
+        free = state_derivative(self._meas_eta, self._meas_nu, np.zeros_like(a), self._nominal_packed)[..., 6:]
+        tau = self._nominal_mass * (a * self.accel_max - free)
+        return np.clip(tau, -self.tau_max, self.tau_max), np.abs(tau) > self.tau_max
+
+    # ------------------------------------------------------------------
+    def _initial_state(self, b: int, kind: str | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+        """Initial (eta, nu, t0) of env ``b``, drawn from its generator (see :class:`StartDistribution`)."""
+        sc, st = self.scenario, self.start
         rng = self.rngs[b]
-        eta = np.array(sc.initial_eta, dtype=float)
-        if sc.init_pos_noise > 0:
-            eta[:, :3] += rng.uniform(-sc.init_pos_noise, sc.init_pos_noise, (self.n_agents, 3))
-        if sc.init_att_noise > 0:
-            eta[:, 3:] += rng.uniform(-sc.init_att_noise, sc.init_att_noise, (self.n_agents, 3))
-            eta[:, 4] = np.clip(eta[:, 4], -0.5 * self._limits[0], 0.5 * self._limits[0])
-        t0 = rng.uniform(0.0, self.start_time_range) if self.start_time_range > 0 else 0.0
-        return eta, np.array(sc.initial_nu, dtype=float), t0
+        if kind is None:
+            p = st.probabilities
+            # one kind without a draw: the scenario-only default consumes no random numbers (as before)
+            kind = st.KINDS[int(np.argmax(p))] if p.max() == 1.0 else st.KINDS[rng.choice(3, p=p)]
+        t_range = self.start_time_range if kind == "scenario" else st.time_range
+        t0 = rng.uniform(0.0, t_range) if t_range > 0 else 0.0
+        if kind == "scenario":
+            eta = np.array(sc.initial_eta, dtype=float)
+            if sc.init_pos_noise > 0:
+                eta[:, :3] += rng.uniform(-sc.init_pos_noise, sc.init_pos_noise, (self.n_agents, 3))
+            if sc.init_att_noise > 0:
+                eta[:, 3:] += rng.uniform(-sc.init_att_noise, sc.init_att_noise, (self.n_agents, 3))
+                eta[:, 4] = np.clip(eta[:, 4], -0.5 * self._limits[0], 0.5 * self._limits[0])
+            return eta, np.array(sc.initial_nu, dtype=float), t0
+        pose, vel, _ = (r[0] for r in sc.trajectory(np.array([t0])))
+        eta = pose[None] + self._offsets
+        if kind == "near":
+            eta[:, :3] += rng.uniform(-st.near_pos, st.near_pos, (self.n_agents, 3))
+            eta[:, 3:] += rng.uniform(-st.near_att, st.near_att, (self.n_agents, 3))
+            nu = np.einsum("nij,j->ni", jacobian_inverse(eta), vel)  # moving with the reference
+            nu += rng.uniform(-st.near_vel, st.near_vel, (self.n_agents, 6))
+        else:
+            eta[:, :3] += rng.uniform(-st.offset_pos, st.offset_pos, (self.n_agents, 3))
+            eta[:, 3:] += rng.uniform(-st.offset_att, st.offset_att, (self.n_agents, 3))
+            nu = np.zeros((self.n_agents, 6))
+        return eta, nu, t0
 
     def reset(
-        self, seeds: list[int | None] | None = None, env_ids: np.ndarray | None = None, _in_place: bool = False
+        self,
+        seeds: list[int | None] | None = None,
+        env_ids: np.ndarray | None = None,
+        start: str | None = None,
+        _in_place: bool = False,
     ) -> np.ndarray:
-        """Reset the given environments (all by default); ``seeds[k]`` reseeds env ``env_ids[k]``.
+        """Reset the given environments (all by default); ``seeds[k]`` reseeds env ``env_ids[k]``;
+        ``start`` forces one kind of :class:`StartDistribution` for this reset.
 
         ``_in_place`` (internal, autoreset) writes the new first observations into
         the current observation array, which the caller has not handed out yet.
         """
+        if start is not None and start not in StartDistribution.KINDS:
+            raise ValueError(f"reset option start must be one of {StartDistribution.KINDS}, got {start!r}")
         ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64)
         if seeds is not None:
             if len(seeds) != len(ids):
@@ -386,7 +601,7 @@ class FormationTask:
                 if s is not None:
                     self.rngs[b] = seeding.np_random(int(s))[0]
         for b in ids:
-            eta, nu, t0 = self._initial_state(int(b))
+            eta, nu, t0 = self._initial_state(int(b), start)
             self.sim.set_state(int(b), eta, nu, t0)
             self.conditions.reset(int(b), self.rngs[b])
         self.steps[ids] = 0
@@ -413,6 +628,9 @@ class FormationTask:
             seen = self.conditions.observe(self.steps, ref_pose, ref_vel, self._offsets, self._pin, mask, self.rngs)
         else:
             seen = (self.sim.eta, self.sim.nu, e1, e1dot, self._no_recv)
+        if self.action_type == "acceleration":
+            self._meas_eta[mask] = seen[0][mask]
+            self._meas_nu[mask] = seen[1][mask]
         _evaluate(
             self.sim.eta,
             self.sim.nu,
@@ -453,7 +671,7 @@ class FormationTask:
         )
 
     def step(self, action: np.ndarray) -> StepResult:
-        """Apply ``action`` [B, N, 6] in [-1, 1] (clipped) as tau = tau_max * action."""
+        """Apply ``action`` [B, N, 6] in [-1, 1] (clipped) at the task's action level."""
         a = np.asarray(action, dtype=float)
         if a.shape != (self.num_envs, self.n_agents, 6):
             raise ValueError(
@@ -462,12 +680,15 @@ class FormationTask:
         if not np.isfinite(a).all():
             bad = np.argwhere(~np.isfinite(a))[0]
             raise ValueError(f"action contains a non-finite value at (env, agent, dof) = {tuple(bad.tolist())}")
+        saturated_a = np.abs(a) > 1.0
         a = np.clip(a, -1.0, 1.0)
-        tau = self.conditions.before_step(a * self.tau_max, self.rngs)
+        tau, saturated = self._force(a)
+        tau = self.conditions.before_step(tau, self.rngs)
         self.sim.step(tau)
         self.steps += 1
         res = self._evaluate(a, self._all)
         res.tau = tau
+        res.saturated = saturated | saturated_a
         self.prev_action = a
         res.truncated = (self.steps >= self.max_steps) & ~res.terminated
         if self.autoreset:

@@ -1,6 +1,6 @@
 """Policy-side features computed from one agent's observation only.
 
-RL-NOTES: errors in each vehicle's body frame (so a force means the same at any
+Errors in each vehicle's body frame (so a force means the same at any
 heading), fixed scales (a symmetric log for the errors), sin/cos attitude. The same function feeds training and
 :func:`baselines.load_policy`, so a checkpoint always sees what it was trained on.
 """
@@ -14,6 +14,8 @@ from auv_formation_env.dynamics import rotation_matrix
 from auv_formation_env.task import split_observation
 
 FEATURE_DIM = 33
+#: Bumped whenever body_features changes: a checkpoint records the version it was trained on.
+FEATURE_VERSION = 1
 CLIP = 10.0
 
 

@@ -2,16 +2,24 @@
 
 PPO / SAC with one shared policy over all agents (``FormationVecEnv``: every
 agent of every fleet is one sub-environment), body-frame features, optional
-behaviour-cloning warm start from the bioinspired controller, periodic
-evaluation on the paper scenario (fixed seed) keeping the best checkpoint by
-steady formation error, TensorBoard logs, a learning-curve CSV, and resume.
+behaviour-cloning warm start from the bioinspired controller (at the config's
+action level), an optional critic warm-up with the actor frozen, periodic
+evaluation on the paper scenario keeping the best checkpoint by steady
+formation error, TensorBoard logs, a learning-curve CSV, and resume.
+
+The ``[env]`` table passes every env option (``action_type``, ``start``,
+``reward_weights``, ``env_version``, scenario fields) to the training env; the
+evaluation env is the paper scenario at the same action level. docs/rl.md
+explains the recipe.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -34,10 +42,28 @@ from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout
 from auv_formation_env.sb3_vec_env import FormationVecEnv
 
-from .features import FEATURE_SPACE, body_features
+from .features import FEATURE_SPACE, FEATURE_VERSION, body_features
 from .policy import LearnedPolicy
 
 ALGOS = {"ppo": PPO, "sac": SAC}
+
+
+def _git_commit() -> str | None:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=Path(__file__).parent)
+        return out.stdout.strip() or None
+    except OSError:
+        return None
+
+
+#: Env options that define the policy's interface: the evaluation env and the expert share them.
+INTERFACE_KEYS = ("action_type", "accel_max")
+
+
+def eval_env(cfg: dict[str, Any]) -> Any:
+    """The paper scenario (20 s, its own start) at the training env's action level."""
+    env_cfg = cfg.get("env", {})
+    return parallel_env("paper", **{k: env_cfg[k] for k in INTERFACE_KEYS if k in env_cfg})
 
 
 def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv:
@@ -46,10 +72,7 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv:
     residual = cfg.get("residual", {})
     prior = None
     if residual.get("enabled"):
-        probe = parallel_env(
-            "paper", **{k: v for k, v in env_cfg.items() if k not in ("reward_weights", "start_time_range")}
-        )
-        prior = BioinspiredSMC(probe)
+        prior = BioinspiredSMC(eval_env(cfg))
     return FormationVecEnv(
         num_fleets=fleets,
         obs_transform=body_features,
@@ -63,7 +86,7 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv:
 
 def evaluate(model: Any, cfg: dict[str, Any], seed: int = 0) -> dict[str, float]:
     """Paper scenario (full 20 s, the evaluation seed): metrics of the deterministic policy."""
-    env = parallel_env("paper")
+    env = eval_env(cfg)
     residual = cfg.get("residual", {})
     prior = BioinspiredSMC(env) if residual.get("enabled") else None
     pol = LearnedPolicy(model, env, prior=prior, residual_scale=residual.get("scale", 0.0))
@@ -81,7 +104,7 @@ def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, f
     bc = cfg["bc"]
     env_cfg = {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "reward_weights")}
     venv = FormationVecEnv(num_fleets=bc.get("fleets", 32), seed=seed + 1000, **env_cfg)
-    expert = BioinspiredSMC(parallel_env("paper", **{k: v for k, v in env_cfg.items() if k != "start_time_range"}))
+    expert = BioinspiredSMC(venv)  # the training scenario's nominal model and action level
     raw = venv.reset().reshape(venv.num_fleets, venv.n_agents, -1)
     feats, acts = [], []
     rng = np.random.default_rng(seed)
@@ -120,51 +143,81 @@ def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, f
 
 
 class EvalCallback(BaseCallback):
-    """Evaluate every ``freq`` env steps; keep the best model by steady formation RMS; write a CSV curve."""
+    """Evaluate every ``freq`` env steps; keep the best model by steady formation RMS; write a CSV curve.
+
+    The first evaluation is the start (a behaviour-cloning start, or the random
+    initialisation) and evaluations while the actor is frozen (critic warm-up)
+    see the same actor: neither may become the saved checkpoint, so a shipped
+    model has always been changed by RL. They are in the curve (``phase``).
+    """
+
+    HEADER = "agent_steps,wall_s,phase,formation_pos_rms,formation_pos_final,force_tv,return,steps_survived\n"
 
     def __init__(self, cfg: dict[str, Any], out: Path, freq: int) -> None:
         super().__init__()
         self.cfg, self.out, self.freq = cfg, out, freq
         self.best = np.inf
+        self.best_steps = -1
         self.next = 0
+        self.phase = "rl"
+        self.updates_before_rl = 0  # the algorithm's update count when the actor was released
         self.curve = out / "learning_curve.csv"
+        self.t0 = time.perf_counter()
+        self.last: dict[str, float] = {}
 
     def _on_training_start(self) -> None:
         self.next = self.num_timesteps
         if not self.curve.exists():
-            self.curve.write_text(
-                "agent_steps,wall_s,formation_pos_rms,formation_pos_final,force_tv,return,steps_survived\n"
+            self.curve.write_text(self.HEADER)
+
+    def evaluate_now(self, phase: str, model: Any = None) -> dict[str, float]:
+        model = model or self.model
+        m = evaluate(model, self.cfg)
+        self.last = m
+        if not self.curve.exists():
+            self.curve.write_text(self.HEADER)
+        with self.curve.open("a") as f:
+            csv.writer(f).writerow(
+                [
+                    model.num_timesteps,
+                    round(time.perf_counter() - self.t0, 1),
+                    phase,
+                    m["formation_pos_rms"],
+                    m["formation_pos_final"],
+                    m["force_tv"],
+                    m["return"],
+                    m["steps_survived"],
+                ]
             )
-        self.t0 = time.perf_counter()
+        print(
+            f"\n  eval @ {model.num_timesteps} ({phase}): formation rms {m['formation_pos_rms']:.4f} m, "
+            f"final {m['formation_pos_final']:.3f} m, TV {m['force_tv']:.1f}, survived {m['steps_survived']}",
+            file=sys.stderr,
+        )
+        return m
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next:
             self.next += self.freq
-            m = evaluate(self.model, self.cfg)
+            # an actor RL has not yet changed (the start, or any point of the critic warm-up) is never saved
+            changed = self.phase == "rl" and getattr(self.model, "_n_updates", 1) > self.updates_before_rl
+            phase = self.phase if changed or self.phase != "rl" else "rl_not_updated"
+            m = self.evaluate_now(phase)
             for k in ("formation_pos_rms", "formation_pos_final", "force_tv", "return"):
                 self.logger.record(f"eval/{k}", m[k])
-            with self.curve.open("a") as f:
-                csv.writer(f).writerow(
-                    [
-                        self.num_timesteps,
-                        round(time.perf_counter() - self.t0, 1),
-                        m["formation_pos_rms"],
-                        m["formation_pos_final"],
-                        m["force_tv"],
-                        m["return"],
-                        m["steps_survived"],
-                    ]
-                )
             score = m["formation_pos_rms"] if m["steps_survived"] >= 2000 else np.inf
-            if score < self.best:
+            if changed and score < self.best:
                 self.best = score
+                self.best_steps = int(self.num_timesteps)
                 self.model.save(self.out / "best_model.zip")
             self.model.save(self.out / "last_model.zip")
-            print(
-                f"\n  eval @ {self.num_timesteps}: formation rms {m['formation_pos_rms']:.3f} m, final {m['formation_pos_final']:.3f} m, TV {m['force_tv']:.0f}",
-                file=sys.stderr,
-            )
         return True
+
+
+def actor_parameters(model: Any) -> list[Any]:
+    """The parameters of an SB3 PPO actor (policy branch, action head, log std)."""
+    pol = model.policy
+    return list(pol.mlp_extractor.policy_net.parameters()) + list(pol.action_net.parameters()) + [pol.log_std]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -206,34 +259,71 @@ def main(argv: list[str] | None = None) -> int:
         )
         if cfg.get("bc", {}).get("enabled"):
             info.update(behaviour_cloning(model, cfg, seed))
-            m = evaluate(model, cfg)
-            info["after_bc_formation_pos_rms"] = m["formation_pos_rms"]
-            print(
-                f"  after BC: formation rms {m['formation_pos_rms']:.3f} m (survived {m['steps_survived']} steps)",
-                file=sys.stderr,
-            )
     cb = EvalCallback(cfg, out, cfg.get("eval_freq", 100_000))
+    cb.t0 = start
+    if args.resume is None:
+        m0 = cb.evaluate_now("start", model)  # the curve's first point: what RL starts from
+        info["start_formation_pos_rms"] = m0["formation_pos_rms"]
+        info["start_formation_pos_final"] = m0["formation_pos_final"]
+        info["start_force_tv"] = m0["force_tv"]
+        info["start_steps_survived"] = m0["steps_survived"]
+    else:
+        cb.updates_before_rl = -1
+    warmup = int(cfg.get("critic_warmup_steps", 0)) if args.resume is None else 0
+    if warmup:  # fit the value function to the start's returns before the actor moves
+        if algo != "ppo":
+            raise ValueError("critic_warmup_steps needs algo = 'ppo'")
+        frozen = actor_parameters(model)
+        for p in frozen:
+            p.requires_grad_(False)
+        cb.phase = "critic_warmup"
+        model.learn(
+            total_timesteps=warmup,
+            callback=cb,
+            progress_bar=not args.no_progress,
+            reset_num_timesteps=True,
+            tb_log_name=name,
+        )
+        for p in frozen:
+            p.requires_grad_(True)
+        cb.phase = "rl"
+        cb.updates_before_rl = model._n_updates
     model.learn(
-        total_timesteps=steps,
+        total_timesteps=max(steps - model.num_timesteps, 0) if warmup else steps,
         callback=cb,
         progress_bar=not args.no_progress,
-        reset_num_timesteps=args.resume is None,
+        reset_num_timesteps=args.resume is None and not warmup,
         tb_log_name=name,
     )
+    cb.evaluate_now("final", model)
     wall = time.perf_counter() - start
     if not (out / "best_model.zip").exists():
         model.save(out / "best_model.zip")
+        cb.best_steps = int(model.num_timesteps)
+    final = cb.last
+    task = venv.venv.task
     meta = {
         "name": name,
         "algo": algo,
         "residual": bool(cfg.get("residual", {}).get("enabled")),
         "residual_scale": cfg.get("residual", {}).get("scale", 0.0),
+        "action_type": task.action_type,
+        "accel_max": task.accel_max.tolist(),
+        "feature_version": FEATURE_VERSION,
+        "env_version": task.env_version,
+        "reward_weights": dataclasses.asdict(task.reward_weights),
+        "start": dataclasses.asdict(task.start),
+        "start_time_range": task.start_time_range,
         "seed": seed,
         "agent_steps": int(model.num_timesteps),
         "wall_s": round(wall, 1),
         "agent_steps_per_s": round(model.num_timesteps / wall, 1),
         "best_eval_formation_pos_rms": cb.best,
+        "best_eval_agent_steps": cb.best_steps,
+        "final_eval_formation_pos_rms": final.get("formation_pos_rms"),
+        "final_eval_steps_survived": final.get("steps_survived"),
         "command": "python -m baselines.train " + " ".join(sys.argv[1:] if argv is None else argv),
+        "commit": _git_commit(),
         **info,
     }
     (out / "meta.json").write_text(json.dumps(meta, indent=2))

@@ -52,8 +52,8 @@ CASES: dict[str, dict[str, Any]] = {
 }
 
 
-def _run(case: dict[str, Any], env_options: dict[str, Any] | None = None) -> dict[str, Any]:
-    env = parallel_env(case["scenario"], **(env_options or {}))
+def _run(case: dict[str, Any]) -> dict[str, Any]:
+    env = parallel_env(case["scenario"], **case.get("options", {"env_version": 0}))
     policy = BioinspiredSMC(env) if case["policy"] == "bioinspired" else ConventionalSMC(env, phi=1.0)
     obs, _ = env.reset(seed=case["seed"])
     policy.reset()
