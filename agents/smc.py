@@ -1,6 +1,6 @@
 """The paper's distributed controllers (eqs. 10, 16, 17, 24) as observation -> action policies.
 
-Per agent i, from its own observation only (MODEL-NOTES §3)::
+Per agent i, from its own observation only (docs/model.md §3)::
 
     s_i    = k1 [ (deg_i + b_i) e1_i - sum_j a_ij e1_j ] + e1dot_i
     tau'_i = -k1 e1dot_i + etaddot^d - beta0 * { sat(s_i / phi) | x_i }
@@ -28,7 +28,7 @@ def shunting_update(x: np.ndarray, s: np.ndarray, h: float, a: float, b: float, 
     The ODE is linear in x for fixed s with rate ``a + |s|``; forward Euler
     would need ``h < 2 / (a + |s|)`` (4.5 ms in the paper scenario) and leaves
     [-d, b] otherwise. This update is unconditionally stable and keeps x in
-    [-d, b] (MODEL-NOTES §4).
+    [-d, b] (docs/model.md §4).
     """
     sp = np.maximum(s, 0.0)
     sm = np.maximum(-s, 0.0)

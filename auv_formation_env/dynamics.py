@@ -8,7 +8,7 @@ thousands of batched ones. Batched loops over ``[batch, agent]`` call the same
 kernel. The public helpers (:func:`rotation_matrix`, :func:`jacobian`, ...)
 return the matrices of the paper for analysis, controllers and tests.
 
-Model (paper eq. 1, corrected as in MODEL-NOTES §1)::
+Model (paper eq. 1, corrected as in docs/model.md §1)::
 
     eta_dot = J(eta) v
     M v_dot + C(v) v + D(v) v = tau + d
@@ -356,7 +356,7 @@ def jacobian_inverse(eta: np.ndarray) -> np.ndarray:
 
 
 def jacobian_dot(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    """dJ/dt along the motion: blockdiag(R S(w), T_dot) (MODEL-NOTES §1)."""
+    """dJ/dt along the motion: blockdiag(R S(w), T_dot) (docs/model.md §1)."""
     eta = np.asarray(eta, dtype=float)
     nu = np.asarray(nu, dtype=float)
     w = nu[..., 3:]

@@ -1,4 +1,4 @@
-"""Tracking, effort and chattering metrics on recorded episodes (MODEL-NOTES §6).
+"""Tracking, effort and chattering metrics on recorded episodes (definitions: docs/model.md §6).
 
 All functions take an :class:`~auv_formation_env.rollout.Episode` (or arrays)
 and a steady window ``[t0, T]``. Conventions (per agent, then averaged over

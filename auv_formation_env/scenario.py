@@ -2,7 +2,7 @@
 
 A scenario is pure data (graph, formation, reference, vehicles, disturbance,
 initial conditions, timing); the simulator and the environments are built
-from it. ``Scenario.paper()`` is the paper's Section IV exactly (MODEL-NOTES §2).
+from it. ``Scenario.paper()`` is the paper's Section IV exactly (docs/model.md §2).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 One batched implementation (``FormationTask``, B environments x N agents)
 serves the PettingZoo env (B = 1), the Gymnasium env (B = 1), the Gymnasium
 vector env and the SB3 VecEnv. The per-agent observation holds only what the
-agent could know locally (MODEL-NOTES §3): its own state and consensus errors,
+agent could know locally (docs/model.md §3): its own state and consensus errors,
 the common reference acceleration, the reference itself only if pinned, and
 what each graph neighbour shares.
 """

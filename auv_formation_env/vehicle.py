@@ -5,7 +5,7 @@ in Fossen's sign convention: ``beta_vd = (X_udot, Y_vdot, Z_wdot)`` etc., all
 negative. Added mass is therefore ``Ma = -beta_vd`` and linear damping
 ``D = -diag(beta_v, beta_w)``.
 
-Inertia reading (see MODEL-NOTES §1): the paper prints
+Inertia reading (docs/model.md §1): the paper prints
 ``M = diag(m - beta_vd, Ix, Iy, Iz)`` and leaves the added rotational inertia
 ``-beta_wd`` out of M while still using it in the added-mass Coriolis matrix.
 The physically consistent Fossen choice is ``M = M_RB + M_A``. Both are

@@ -8,22 +8,47 @@ from typing import Any
 
 import numpy as np
 
-from .features import body_features
+from .features import FEATURE_VERSION, body_features
 
 CHECKPOINTS = Path(__file__).parent / "checkpoints"
 ALGOS = ("ppo", "sac", "residual")
 
 
 class LearnedPolicy:
-    """An SB3 model acting on each agent's features; with ``prior``, a residual on that controller."""
+    """An SB3 model acting on each agent's features; with ``prior``, a residual on that controller.
 
-    def __init__(self, model: Any, env: Any, prior: Any = None, residual_scale: float = 0.0, name: str = "rl") -> None:
+    ``action_type`` and ``feature_version`` are what the model was trained with: an env at
+    another action level, or features of another version, would give actions that mean
+    something else, so both are checked against the env here.
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        env: Any,
+        prior: Any = None,
+        residual_scale: float = 0.0,
+        name: str = "rl",
+        action_type: str = "force",
+        feature_version: int = FEATURE_VERSION,
+    ) -> None:
         self.model = model
         self.prior = prior
         self.residual_scale = float(residual_scale)
         self.name = name
         base = getattr(env, "unwrapped", env)
         self.agents = list(base.possible_agents)
+        env_level = getattr(getattr(base, "task", None), "action_type", "force")
+        if env_level != action_type:
+            raise ValueError(
+                f"policy {name!r} was trained at the {action_type!r} action level; this env has "
+                f"action_type={env_level!r} (build it with action_type={action_type!r})"
+            )
+        if feature_version != FEATURE_VERSION:
+            raise ValueError(
+                f"policy {name!r} was trained on feature version {feature_version}; this package computes "
+                f"version {FEATURE_VERSION} (use the package release it was trained with)"
+            )
 
     def reset(self) -> None:
         if self.prior is not None:
@@ -52,8 +77,8 @@ class LearnedPolicy:
 
 
 def load_policy(name: str, env: Any, device: str = "cpu") -> LearnedPolicy:
-    """Load a shipped checkpoint by name (``ppo``, ``sac``, ``residual``, ``residual_robust``) or a path
-    to a checkpoint folder or .zip.
+    """Load a shipped checkpoint by name (``pure_acceleration``, ``pure_force``, ``ppo``, ``sac``,
+    ``residual``, ``residual_robust``) or a path to a checkpoint folder or .zip.
 
     The folder holds ``best_model.zip`` and ``meta.json`` (algorithm, residual settings).
     """
@@ -75,5 +100,11 @@ def load_policy(name: str, env: Any, device: str = "cpu") -> LearnedPolicy:
 
         prior = BioinspiredSMC(env)
     return LearnedPolicy(
-        model, env, prior=prior, residual_scale=meta.get("residual_scale", 0.0), name=meta.get("name", name)
+        model,
+        env,
+        prior=prior,
+        residual_scale=meta.get("residual_scale", 0.0),
+        name=meta.get("name", name),
+        action_type=meta.get("action_type", "force"),
+        feature_version=meta.get("feature_version", 1),
     )

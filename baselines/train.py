@@ -89,7 +89,9 @@ def evaluate(model: Any, cfg: dict[str, Any], seed: int = 0) -> dict[str, float]
     env = eval_env(cfg)
     residual = cfg.get("residual", {})
     prior = BioinspiredSMC(env) if residual.get("enabled") else None
-    pol = LearnedPolicy(model, env, prior=prior, residual_scale=residual.get("scale", 0.0))
+    pol = LearnedPolicy(
+        model, env, prior=prior, residual_scale=residual.get("scale", 0.0), action_type=env.task.action_type
+    )
     ep = rollout(env, pol, seed=seed)
     if ep.termination_reason is not None:  # it lost a vehicle: no steady window to measure
         keys = ("formation_pos_rms", "formation_pos_final", "force_tv")
@@ -103,6 +105,8 @@ def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, f
     """Fit the actor's mean action to the bioinspired controller on randomised fleets."""
     bc = cfg["bc"]
     env_cfg = {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "reward_weights")}
+    if "start" in bc:  # the expert's data may come from its own start distribution
+        env_cfg["start"] = bc["start"]
     venv = FormationVecEnv(num_fleets=bc.get("fleets", 32), seed=seed + 1000, **env_cfg)
     expert = BioinspiredSMC(venv)  # the training scenario's nominal model and action level
     raw = venv.reset().reshape(venv.num_fleets, venv.n_agents, -1)
@@ -123,8 +127,18 @@ def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, f
     y = th.as_tensor(np.concatenate(acts), dtype=th.float32)
     policy = model.policy
     opt = th.optim.Adam(policy.parameters(), lr=bc.get("lr", 1e-3))
+    epochs = bc.get("epochs", 20)
+    # cosine decay to 1 % of lr: the last epochs refine the small steady-state actions
+    sched = th.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs, eta_min=bc.get("lr", 1e-3) * 0.01)
+    # "symlog": compare sign(a) log(1 + |a| / scale), so that a 10 % error of a steady-state action
+    # (~0.01) costs as much as one of a saturated transient action (1): plain MSE fits the transients
+    log_scale = float(bc.get("symlog_scale", 0.0))
+
+    def transform(a: Any) -> Any:
+        return th.sign(a) * th.log1p(th.abs(a) / log_scale) if log_scale > 0 else a
+
     n = len(x)
-    for epoch in range(bc.get("epochs", 20)):
+    for epoch in range(epochs):
         perm = th.randperm(n)
         total = 0.0
         for k in range(0, n, 4096):
@@ -133,13 +147,14 @@ def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, f
                 pred = policy.actor(x[idx], deterministic=True)
             else:
                 pred = policy.get_distribution(x[idx]).distribution.mean
-            loss = ((pred - y[idx]) ** 2).mean()
+            loss = ((transform(pred) - transform(y[idx])) ** 2).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()
             total += loss.item() * len(idx)
-        print(f"  BC epoch {epoch + 1}: mse {total / n:.5f}", file=sys.stderr)
-    return {"bc_samples": n, "bc_mse": total / n}
+        sched.step()
+        print(f"  BC epoch {epoch + 1}: loss {total / n:.6f}", file=sys.stderr)
+    return {"bc_samples": n, "bc_loss": total / n, "bc_loss_kind": f"symlog({log_scale:g})" if log_scale > 0 else "mse"}
 
 
 class EvalCallback(BaseCallback):

@@ -27,7 +27,7 @@ def random_scenario(seed=3, n=5):
 
 
 def global_oracle(env, k1, robust_fn):
-    """tau from the global state with the formulas of MODEL-NOTES §3 (matrix form, no observations)."""
+    """tau from the global state with the formulas of docs/model.md §3 (matrix form, no observations)."""
     task = env.unwrapped.task
     sc = env.unwrapped.scenario
     eta, nu = task.sim.eta[0], task.sim.nu[0]

@@ -1,4 +1,4 @@
-"""Physics properties of the 6-DOF model (MODEL-NOTES §1)."""
+"""Physics properties of the 6-DOF model (docs/model.md §1)."""
 
 import numpy as np
 import pytest

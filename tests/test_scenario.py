@@ -1,4 +1,4 @@
-"""The paper preset holds exactly the numbers of MODEL-NOTES §2."""
+"""The paper preset holds exactly the numbers of docs/model.md §2."""
 
 import numpy as np
 
