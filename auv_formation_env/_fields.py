@@ -1,9 +1,11 @@
-"""The two checks every ``from_dict`` of the package shares: unknown keys, and lists read as tuples."""
+"""The checks every ``from_dict`` and options dataclass of the package shares: unknown keys, numbers, lists as tuples."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 from typing import Any
+
+import numpy as np
 
 
 def check_keys(data: dict[str, Any], known: Iterable[str], where: str) -> None:
@@ -17,3 +19,16 @@ def check_keys(data: dict[str, Any], known: Iterable[str], where: str) -> None:
 def tuples(value: Any) -> Any:
     """Lists (from TOML/YAML/JSON) as tuples, nested ones too: the frozen dataclasses hold tuples."""
     return tuple(tuples(v) for v in value) if isinstance(value, list) else value
+
+
+def check_number(value: Any, where: str, minimum: float = 0.0, strict: bool = False) -> None:
+    """Raise naming ``where`` unless ``value`` is a real, finite number >= ``minimum`` (> with ``strict``).
+
+    ``bool`` is refused: ``True`` is an int to Python, never a weight or a gain to a user.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
+    if not np.isfinite(value):
+        raise ValueError(f"{where} must be finite, got {value!r}")
+    if value < minimum or (strict and value == minimum):
+        raise ValueError(f"{where} must be {'>' if strict else '>='} {minimum:g}, got {value!r}")

@@ -1,15 +1,9 @@
-"""Version 0 of the environment in PettingZoo's module convention (``env()``, ``parallel_env()``, ``raw_env()``).
+"""Version 0 in PettingZoo's module convention: ``env()``, ``parallel_env()``, ``raw_env()``.
 
-``from auv_formation_env import auv_formation_v0``; every function takes the
-options of :class:`~auv_formation_env.parallel_env.AUVFormationParallelEnv`.
-The version fixes the defaults of that release (the reward; see the class's
-Version History), so published results stay reproducible.
+Version 0 is the first release's reward (consensus errors only, no clip,
+termination penalty 100), kept so that published results stay reproducible.
 """
-
-from __future__ import annotations
 
 from ._versioned import versioned_module
 
 parallel_env, raw_env, env = versioned_module(0)
-
-__all__ = ["env", "parallel_env", "raw_env"]

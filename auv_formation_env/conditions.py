@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from ._fields import check_keys, tuples
+from ._fields import check_keys, check_number, tuples
 from .dynamics import pose_rates
 
 _NONNEG = (
@@ -77,13 +77,7 @@ class Conditions:
 
     def __post_init__(self) -> None:
         for name in _NONNEG + _POSITIVE:
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not np.isfinite(val):
-                raise ValueError(f"Conditions.{name} must be a finite number, got {val!r}")
-            if name in _POSITIVE and val <= 0:
-                raise ValueError(f"Conditions.{name} must be > 0, got {val!r}")
-            if val < 0:
-                raise ValueError(f"Conditions.{name} must be >= 0, got {val!r}")
+            check_number(getattr(self, name), f"Conditions.{name}", strict=name in _POSITIVE)
         if self.model_uncertainty >= 1:
             raise ValueError(f"Conditions.model_uncertainty is a fraction in [0, 1), got {self.model_uncertainty}")
         if self.packet_loss >= 1:

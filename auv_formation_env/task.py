@@ -18,7 +18,7 @@ import numba as nb
 import numpy as np
 from gymnasium.utils import seeding
 
-from ._fields import check_keys
+from ._fields import check_keys, check_number
 from .conditions import ConditionState
 from .consensus import consensus_errors
 from .core import FormationSim
@@ -129,11 +129,7 @@ class RewardWeights:
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-                raise TypeError(f"reward_weights.{name}: expected a number, got {type(v).__name__}")
-            if not np.isfinite(v) or v < 0:
-                raise ValueError(f"reward_weights.{name} must be finite and >= 0, got {v}")
+            check_number(getattr(self, name), f"reward_weights.{name}")
 
     @classmethod
     def v0(cls) -> RewardWeights:
@@ -363,11 +359,7 @@ class StartDistribution:
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-                raise TypeError(f"start.{name}: expected a number, got {type(v).__name__}")
-            if not np.isfinite(v) or v < 0:
-                raise ValueError(f"start.{name} must be finite and >= 0, got {v}")
+            check_number(getattr(self, name), f"start.{name}")
         if self.scenario + self.near + self.offset <= 0:
             raise ValueError("start: at least one of the weights scenario, near, offset must be > 0")
         if self.offset_att >= 1.0 or self.near_att >= 1.0:

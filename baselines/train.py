@@ -101,35 +101,24 @@ def evaluate(model: Any, cfg: dict[str, Any], seed: int = 0) -> dict[str, float]
     return m
 
 
-def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, float]:
-    """Fit the actor's mean action to the bioinspired controller on randomised fleets."""
-    bc = cfg["bc"]
-    env_cfg = {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "reward_weights")}
-    if "start" in bc:  # the expert's data may come from its own start distribution
-        env_cfg["start"] = bc["start"]
-    venv = FormationVecEnv(num_fleets=bc.get("fleets", 32), seed=seed + 1000, **env_cfg)
-    expert = BioinspiredSMC(venv)  # the training scenario's nominal model and action level
-    raw = venv.reset().reshape(venv.num_fleets, venv.n_agents, -1)
-    feats, acts = [], []
-    rng = np.random.default_rng(seed)
-    for _ in range(bc.get("rollout_steps", 2000)):
-        a = expert.act(raw)
-        feats.append(body_features(raw).reshape(-1, FEATURE_SPACE.shape[0]))
-        acts.append(a.reshape(-1, 6))
-        # DAgger-style noise so the data covers states off the expert's path
-        noisy = np.clip(a + rng.normal(0, bc.get("noise", 0.1), a.shape), -1, 1)
-        venv.step_async(noisy.reshape(-1, 6))
-        obs, _, dones, _ = venv.step_wait()
-        raw = obs.reshape(venv.num_fleets, venv.n_agents, -1)
-        if dones.any():
-            expert.reset(env_ids=np.flatnonzero(dones.reshape(venv.num_fleets, -1)[:, 0]))
-    x = th.as_tensor(np.concatenate(feats))
-    y = th.as_tensor(np.concatenate(acts), dtype=th.float32)
+def _mean_action(model: Any, feats: np.ndarray) -> np.ndarray:
+    """The actor's deterministic action on features [M, F] (no gradient)."""
+    with th.no_grad():
+        x = th.as_tensor(feats)
+        if isinstance(model, SAC):
+            a = model.policy.actor(x, deterministic=True)
+        else:
+            a = model.policy.get_distribution(x).distribution.mean
+    return np.clip(a.numpy().astype(float), -1.0, 1.0)
+
+
+def _fit(model: Any, x: Any, y: Any, bc: dict[str, Any], epochs: int) -> float:
+    """Regress the actor's mean action on (x, y); returns the last epoch's loss."""
     policy = model.policy
-    opt = th.optim.Adam(policy.parameters(), lr=bc.get("lr", 1e-3))
-    epochs = bc.get("epochs", 20)
+    lr = bc.get("lr", 1e-3)
+    opt = th.optim.Adam(policy.parameters(), lr=lr)
     # cosine decay to 1 % of lr: the last epochs refine the small steady-state actions
-    sched = th.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs, eta_min=bc.get("lr", 1e-3) * 0.01)
+    sched = th.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(epochs, 1), eta_min=lr * 0.01)
     # "symlog": compare sign(a) log(1 + |a| / scale), so that a 10 % error of a steady-state action
     # (~0.01) costs as much as one of a saturated transient action (1): plain MSE fits the transients
     log_scale = float(bc.get("symlog_scale", 0.0))
@@ -137,7 +126,7 @@ def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, f
     def transform(a: Any) -> Any:
         return th.sign(a) * th.log1p(th.abs(a) / log_scale) if log_scale > 0 else a
 
-    n = len(x)
+    n, total = len(x), 0.0
     for epoch in range(epochs):
         perm = th.randperm(n)
         total = 0.0
@@ -154,7 +143,56 @@ def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, f
             total += loss.item() * len(idx)
         sched.step()
         print(f"  BC epoch {epoch + 1}: loss {total / n:.6f}", file=sys.stderr)
-    return {"bc_samples": n, "bc_loss": total / n, "bc_loss_kind": f"symlog({log_scale:g})" if log_scale > 0 else "mse"}
+    return total / n
+
+
+def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, Any]:
+    """Fit the actor's mean action to the bioinspired controller (DAgger).
+
+    Round 0 rolls out the expert (plus action noise, so the data covers states
+    beside its path); each further round (``bc.dagger_rounds``) rolls out the
+    current learner, labels the states it visits with the expert's action and
+    refits on everything collected: the learner's own mistakes are then in the
+    data, which plain cloning lacks (its errors compound along an episode).
+    """
+    bc = cfg["bc"]
+    env_cfg = {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "reward_weights")}
+    if "start" in bc:  # the expert's data may come from its own start distribution
+        env_cfg["start"] = bc["start"]
+    venv = FormationVecEnv(num_fleets=bc.get("fleets", 32), seed=seed + 1000, **env_cfg)
+    expert = BioinspiredSMC(venv)  # the training scenario's nominal model and action level
+    rng = np.random.default_rng(seed)
+    feats: list[np.ndarray] = []
+    acts: list[np.ndarray] = []
+    rounds = 1 + int(bc.get("dagger_rounds", 0))
+    loss = float("nan")
+    for rnd in range(rounds):
+        raw = venv.reset().reshape(venv.num_fleets, venv.n_agents, -1)
+        expert.reset()
+        for _ in range(bc.get("rollout_steps", 2000)):
+            a = expert.act(raw)
+            f = body_features(raw).reshape(-1, FEATURE_SPACE.shape[0])
+            feats.append(f)
+            acts.append(a.reshape(-1, 6))
+            act = a.reshape(-1, 6) if rnd == 0 else _mean_action(model, f)
+            noisy = np.clip(act + rng.normal(0, bc.get("noise", 0.1), act.shape), -1, 1)
+            venv.step_async(noisy)
+            obs, _, dones, _ = venv.step_wait()
+            raw = obs.reshape(venv.num_fleets, venv.n_agents, -1)
+            if dones.any():
+                expert.reset(env_ids=np.flatnonzero(dones.reshape(venv.num_fleets, -1)[:, 0]))
+        x = th.as_tensor(np.concatenate(feats))
+        y = th.as_tensor(np.concatenate(acts), dtype=th.float32)
+        epochs = bc.get("epochs", 20) if rnd == 0 else bc.get("dagger_epochs", bc.get("epochs", 20))
+        loss = _fit(model, x, y, bc, epochs)
+        print(f"  BC round {rnd}: {len(x)} samples, loss {loss:.6f}", file=sys.stderr)
+    log_scale = float(bc.get("symlog_scale", 0.0))
+    return {
+        "bc_samples": int(len(x)),
+        "bc_rounds": rounds,
+        "bc_loss": loss,
+        "bc_loss_kind": f"symlog({log_scale:g})" if log_scale > 0 else "mse",
+    }
 
 
 class EvalCallback(BaseCallback):

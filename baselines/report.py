@@ -1,0 +1,159 @@
+"""Multi-seed report of the pure learned policies: ``python -m baselines.report``.
+
+For each trained configuration (``pure_acceleration``, ``pure_force``) it reads
+every seed's run folder ``baselines/checkpoints/<name>/seed_<k>/`` (written by
+``python -m baselines.train --config baselines/configs/<name>.toml --seed k
+--out baselines/checkpoints/<name>/seed_<k>``), evaluates each seed's saved
+checkpoint on the paper scenario at its action level, and writes
+
+* ``docs/results/rl/pure.md`` / ``pure.json``: per seed and as median [min, max]
+  over seeds: the behaviour-cloning start, the checkpoint RL selected, and the
+  final model of the run, beside the bioinspired controller at the same level;
+* ``docs/results/rl/pure_curves.png``: the learning curves (median and range
+  over seeds of the periodic evaluations).
+
+The steady window is t >= 15 s of the 20 s paper episode; a run whose
+evaluation loses a vehicle counts as a failure, not as a number.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents import BioinspiredSMC
+from auv_formation_env import parallel_env
+from auv_formation_env.metrics import episode_metrics
+from auv_formation_env.rollout import rollout
+
+from .policy import CHECKPOINTS, load_policy
+
+NAMES = ("pure_acceleration", "pure_force")
+T0 = 15.0
+
+
+def _metrics(env: Any, policy: Any) -> dict[str, float]:
+    ep = rollout(env, policy, seed=0)
+    if ep.termination_reason is not None:
+        return {"formation_pos_rms": float("nan"), "force_tv": float("nan"), "survived": len(ep.t)}
+    m = episode_metrics(ep, t0=T0)
+    return {"formation_pos_rms": m["formation_pos_rms"], "force_tv": m["force_tv"], "survived": len(ep.t)}
+
+
+def _curve(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    rows = [r for r in csv.DictReader(path.open()) if r["phase"] in ("start", "rl", "final")]
+    return np.array([int(r["agent_steps"]) for r in rows]), np.array([float(r["formation_pos_rms"]) for r in rows])
+
+
+def seed_runs(name: str) -> list[Path]:
+    return sorted(p for p in (CHECKPOINTS / name).glob("seed_*") if (p / "meta.json").exists())
+
+
+def run(out: Path) -> dict[str, Any]:
+    out.mkdir(parents=True, exist_ok=True)
+    result: dict[str, Any] = {}
+    for name in NAMES:
+        runs = seed_runs(name)
+        if not runs:
+            continue
+        level = json.loads((runs[0] / "meta.json").read_text()).get("action_type", "force")
+        env = parallel_env("paper", action_type=level)
+        ref = _metrics(env, BioinspiredSMC(env))
+        seeds = []
+        for r in runs:
+            meta = json.loads((r / "meta.json").read_text())
+            m = _metrics(env, load_policy(str(r), env))
+            seeds.append(
+                {
+                    "seed": meta["seed"],
+                    "start_rms": meta.get("start_formation_pos_rms"),
+                    "checkpoint_rms": m["formation_pos_rms"],
+                    "checkpoint_tv": m["force_tv"],
+                    "checkpoint_survived": m["survived"],
+                    "checkpoint_agent_steps": meta.get("best_eval_agent_steps"),
+                    "final_rms": meta.get("final_eval_formation_pos_rms"),
+                    "agent_steps": meta["agent_steps"],
+                    "wall_s": meta["wall_s"],
+                }
+            )
+            print(f"  {name} seed {meta['seed']}: {seeds[-1]}", file=sys.stderr)
+        result[name] = {"action_type": level, "bioinspired": ref, "seeds": seeds}
+    (out / "pure.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+    (out / "pure.md").write_text(_table(result))
+    _plot(result, out / "pure_curves.png")
+    return result
+
+
+def _spread(values: list[float | None]) -> str:
+    v = np.array([np.nan if x is None else x for x in values], dtype=float)
+    ok = v[np.isfinite(v)]
+    failed = len(v) - len(ok)
+    if not len(ok):
+        return f"all {len(v)} failed"
+    s = f"{np.median(ok):.3g} [{ok.min():.3g}, {ok.max():.3g}]"
+    return s + (f", {failed} failed" if failed else "")
+
+
+def _table(result: dict[str, Any]) -> str:
+    lines = [
+        "Paper scenario, steady formation RMS [m] (t >= 15 s); median [min, max] over training seeds.",
+        "",
+        "| policy | level | seeds | BC start | checkpoint | final model | checkpoint force TV/s [N/s] | bioinspired (same level) | agent-steps per run | wall per run [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in result.items():
+        s = r["seeds"]
+        lines.append(
+            f"| {name} | {r['action_type']} | {len(s)} | {_spread([x['start_rms'] for x in s])} "
+            f"| {_spread([x['checkpoint_rms'] for x in s])} | {_spread([x['final_rms'] for x in s])} "
+            f"| {_spread([x['checkpoint_tv'] for x in s])} "
+            f"| {r['bioinspired']['formation_pos_rms']:.3g} (TV {r['bioinspired']['force_tv']:.3g}) "
+            f"| {int(np.median([x['agent_steps'] for x in s])):,} | {np.median([x['wall_s'] for x in s]):.0f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _plot(result: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, max(len(result), 1), figsize=(6 * max(len(result), 1), 4), squeeze=False)
+    for ax, (name, r) in zip(axes[0], result.items(), strict=False):
+        curves = [_curve(p / "learning_curve.csv") for p in seed_runs(name)]
+        for k, (x, y) in enumerate(curves):
+            ax.semilogy(x, np.where(np.isfinite(y), y, np.nan), "-", lw=0.8, alpha=0.6, label=f"seed {k}")
+        n = min(len(x) for x, _ in curves)
+        ys = np.array([y[:n] for _, y in curves])
+        ax.semilogy(
+            curves[0][0][:n], np.nanmedian(np.where(np.isfinite(ys), ys, np.nan), axis=0), "k-", lw=2, label="median"
+        )
+        ax.axhline(r["bioinspired"]["formation_pos_rms"], color="tab:red", ls="--", label="bioinspired (same level)")
+        ax.set_title(f"{name} ({r['action_type']} level)")
+        ax.set_xlabel("agent-steps")
+        ax.set_ylabel("steady formation RMS [m], paper scenario")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m baselines.report", description=__doc__)
+    ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
+    args = ap.parse_args(argv)
+    run(args.out)
+    print((args.out / "pure.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
