@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from auv_formation_env.dynamics import jacobian_dot, jacobian_inverse, state_derivative
-from auv_formation_env.task import split_observation
+from auv_formation_env.kernel import split_observation
 
 
 def shunting_update(x: np.ndarray, s: np.ndarray, h: float, a: float, b: float, d: float) -> np.ndarray:

@@ -14,6 +14,7 @@ from .core import FormationSim
 from .disturbance import SinusoidalDisturbance
 from .formation import Formation
 from .graph import CommGraph
+from .kernel import TERMINATION_REASONS, split_observation
 from .parallel_env import AUVFormationParallelEnv, parallel_env
 from .scenario import PRESETS, Scenario, make_scenario
 from .task import (
@@ -23,7 +24,6 @@ from .task import (
     FormationTask,
     RewardWeights,
     StartDistribution,
-    split_observation,
 )
 from .trajectory import Circle, Helix, Lawnmower, PaperTrajectory, StraightLine, Trajectory, WaypointPath
 from .vehicle import VehicleParams
@@ -36,6 +36,7 @@ __all__ = [
     "ENV_VERSION",
     "ENV_VERSIONS",
     "StartDistribution",
+    "TERMINATION_REASONS",
     "auv_formation_v0",
     "auv_formation_v1",
     "Circle",

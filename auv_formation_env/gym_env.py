@@ -15,8 +15,9 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from .kernel import OBS_BOUND, TERMINATION_REASONS
 from .scenario import ScenarioLike
-from .task import OBS_BOUND, TERMINATION_REASONS, FormationTask, reset_start
+from .task import FormationTask, reset_start
 
 
 class AUVFormationEnv(gym.Env):

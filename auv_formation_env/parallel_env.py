@@ -10,8 +10,9 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from .kernel import OBS_BOUND, TERMINATION_REASONS, split_observation
 from .scenario import ScenarioLike
-from .task import OBS_BOUND, TERMINATION_REASONS, FormationTask, reset_start, split_observation
+from .task import FormationTask, reset_start
 
 
 class AUVFormationParallelEnv(ParallelEnv):

@@ -22,8 +22,9 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from .kernel import OBS_BOUND
 from .scenario import ScenarioLike
-from .task import OBS_BOUND, FormationTask
+from .task import FormationTask
 
 
 class FormationVecEnv(VecEnv):

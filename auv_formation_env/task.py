@@ -1,4 +1,4 @@
-"""The RL layer over the simulator: observations, rewards, terminations.
+"""The RL layer over the simulator: observations, rewards, terminations (kernel in :mod:`.kernel`).
 
 One batched implementation (``FormationTask``, B environments x N agents)
 serves the PettingZoo env (B = 1), the Gymnasium env (B = 1), the Gymnasium
@@ -14,85 +14,25 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-import numba as nb
 import numpy as np
 from gymnasium.utils import seeding
 
 from ._fields import check_keys, check_number
 from .conditions import ConditionState
-from .consensus import consensus_errors
 from .core import FormationSim
 from .dynamics import jacobian_inverse, state_derivative
+from .kernel import (
+    LIMIT_NAMES,
+    OBS_BOUND,
+    WEIGHT_NAMES,
+    evaluate,
+    observation_dim,
+)
 from .scenario import Scenario, ScenarioLike, make_scenario
 
 #: Latest version of the registered envs (``AUVFormation-v1``, ``auv_formation_v1``); see CHANGELOG.md.
 ENV_VERSION = 1
 ENV_VERSIONS = (0, 1)
-
-# --------------------------------------------------------------------------
-# observation layout
-# --------------------------------------------------------------------------
-OWN_FIELDS: tuple[tuple[str, int], ...] = (
-    ("eta", 6),  # own pose (x, y, z, phi, theta, psi), Earth frame
-    ("nu", 6),  # own body velocity (u, v, w, p, q, r)
-    ("e1", 6),  # own consensus error, eq. 2
-    ("e1_dot", 6),  # its rate
-    ("ref_acc", 6),  # eta_ddot^d, common to all agents
-    ("pinning", 1),  # b_i (0 if the agent has no access to the reference)
-    ("ref_pose", 6),  # eta_i^d = eta^d + c_i if pinned, else zeros
-    ("ref_vel", 6),  # eta_dot^d if pinned, else zeros
-)
-SLOT_FIELDS: tuple[tuple[str, int], ...] = (
-    ("mask", 1),  # 1 if the slot holds a neighbour
-    ("weight", 1),  # a_ij
-    ("rel_pose", 6),  # eta_j - eta_i
-    ("vel", 6),  # eta_dot_j (Earth frame)
-    ("e1", 6),  # neighbour's shared consensus error e1_j
-)
-OWN_DIM = sum(n for _, n in OWN_FIELDS)
-#: Every observation component lies in [-OBS_BOUND, OBS_BOUND]; reaching it ends the episode (state_exploded).
-OBS_BOUND = 1e6
-SLOT_DIM = sum(n for _, n in SLOT_FIELDS)
-
-
-def observation_dim(max_degree: int) -> int:
-    return OWN_DIM + SLOT_DIM * max_degree
-
-
-def split_observation(obs: np.ndarray, max_degree: int | None = None) -> dict[str, Any]:
-    """Split flat observations [..., D] into named parts.
-
-    Returns a dict with the own fields of :data:`OWN_FIELDS` (each [..., n]) and
-    ``"neighbours"``: a dict of the :data:`SLOT_FIELDS`, each [..., K, n]
-    (``mask`` and ``weight`` as [..., K]).
-    """
-    obs = np.asarray(obs)
-    d = obs.shape[-1]
-    if max_degree is None:
-        max_degree, rem = divmod(d - OWN_DIM, SLOT_DIM)
-        if rem or max_degree < 0:
-            raise ValueError(f"split_observation: {d} is not a valid observation length")
-    if d != observation_dim(max_degree):
-        raise ValueError(
-            f"split_observation: expected length {observation_dim(max_degree)} for max_degree={max_degree}, got {d}"
-        )
-    out: dict[str, Any] = {}
-    pos = 0
-    for name, n in OWN_FIELDS:
-        out[name] = obs[..., pos : pos + n]
-        pos += n
-    slots = obs[..., OWN_DIM:].reshape(obs.shape[:-1] + (max_degree, SLOT_DIM))
-    nbr: dict[str, np.ndarray] = {}
-    p = 0
-    for name, n in SLOT_FIELDS:
-        nbr[name] = slots[..., p] if n == 1 else slots[..., p : p + n]
-        p += n
-    out["pinning"] = out["pinning"][..., 0]
-    out["neighbours"] = nbr
-    return out
-
-
-TERMINATION_REASONS = {0: None, 1: "pitch_singularity", 2: "non_finite_state", 3: "state_exploded"}
 
 
 @dataclass(frozen=True)
@@ -143,160 +83,8 @@ class RewardWeights:
         return max(0.0, 1.0 - self.clip / self.termination_penalty)
 
     def array(self) -> np.ndarray:
-        """Packed for the kernel, in the order of :data:`_W` (one name per index)."""
-        return np.array([getattr(self, name) for name in _W_NAMES])
-
-
-#: Kernel indices of the reward weights (RewardWeights.array packs them in this order).
-_W_NAMES = ("pos", "att", "vel", "effort", "smooth", "termination_penalty", "clip", "form_pos", "form_att")
-W_POS, W_ATT, W_VEL, W_EFFORT, W_SMOOTH, W_PENALTY, W_CLIP, W_FORM_POS, W_FORM_ATT = range(len(_W_NAMES))
-
-
-@nb.njit(cache=True, nogil=True)
-def _evaluate(
-    eta,
-    nu,
-    action,
-    prev_action,
-    ref_pose,
-    ref_vel,
-    ref_acc,
-    offsets,
-    nbr_idx,
-    nbr_w,
-    pin,
-    weights,
-    limits,
-    env_mask,
-    etadot,
-    xi,
-    e1,
-    e1dot,
-    seen_eta,
-    seen_nu,
-    seen_e1,
-    seen_e1dot,
-    recv,
-    use_recv,
-    obs,
-    reward,
-    code,
-):  # noqa: ANN001, ANN202 (numba kernel; shapes documented in FormationTask)
-    """Termination codes, rewards (true state) and observations (what each agent knows).
-
-    With ideal sensing and communication ``seen_*`` are the true arrays (the
-    caller passes ``e1`` and ``e1dot`` themselves, filled just above) and the
-    neighbour slots read the neighbours' states directly; otherwise (``use_recv``)
-    they are the agents' measurements and ``recv`` [B, N, K, 18] holds the
-    received (eta_j, eta_dot_j, e1_j) per slot (see :mod:`.conditions`).
-    """
-    consensus_errors(eta, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pin, env_mask, etadot, xi, e1, e1dot)
-    nb_, na, kmax = eta.shape[0], eta.shape[1], nbr_idx.shape[1]
-    own = 43
-    for b in range(nb_):
-        if not env_mask[b]:
-            continue
-        c = 0
-        for i in range(na):
-            for k in range(6):
-                if not (np.isfinite(eta[b, i, k]) and np.isfinite(nu[b, i, k])):
-                    c = 2
-            if c != 2:
-                if abs(eta[b, i, 4]) > limits[0] and c == 0:
-                    c = 1
-                for k in range(3):
-                    if abs(eta[b, i, k]) > limits[1] or abs(nu[b, i, k]) > limits[2]:
-                        c = 3
-                for k in range(3, 6):
-                    if abs(nu[b, i, k]) > limits[2]:
-                        c = 3
-        for i in range(na):
-            o = obs[b, i]
-            if c == 2:
-                o[:] = 0.0
-                continue
-            pinned = pin[i] > 0
-            for k in range(6):
-                o[k] = seen_eta[b, i, k]
-                o[6 + k] = seen_nu[b, i, k]
-                o[12 + k] = seen_e1[b, i, k]
-                o[18 + k] = seen_e1dot[b, i, k]
-                o[24 + k] = ref_acc[b, k]
-                o[31 + k] = ref_pose[b, k] + offsets[i, k] if pinned else 0.0
-                o[37 + k] = ref_vel[b, k] if pinned else 0.0
-            o[30] = pin[i]
-            for s in range(kmax):
-                base = own + 20 * s
-                j = nbr_idx[i, s]
-                if j < 0:
-                    for k in range(20):
-                        o[base + k] = 0.0
-                    continue
-                o[base] = 1.0
-                o[base + 1] = nbr_w[i, s]
-                if use_recv:
-                    for k in range(6):
-                        o[base + 2 + k] = recv[b, i, s, k] - seen_eta[b, i, k]
-                        o[base + 8 + k] = recv[b, i, s, 6 + k]
-                        o[base + 14 + k] = recv[b, i, s, 12 + k]
-                else:
-                    for k in range(6):
-                        o[base + 2 + k] = eta[b, j, k] - eta[b, i, k]
-                        o[base + 8 + k] = etadot[b, j, k]
-                        o[base + 14 + k] = e1[b, j, k]
-            # the observation space is bounded: a value beyond it means the state exploded;
-            # a NaN (e.g. from a user trajectory) is never passed on
-            for k in range(o.shape[0]):
-                if not abs(o[k]) <= limits[3]:
-                    if o[k] != o[k]:
-                        o[k] = 0.0
-                        if c == 0:
-                            c = 2
-                    else:
-                        o[k] = limits[3] if o[k] > 0 else -limits[3]
-                        if c == 0:
-                            c = 3
-        code[b] = c
-        for i in range(na):
-            if c == 2:
-                reward[b, i] = -weights[W_PENALTY]
-                continue
-            # reward
-            ep = 0.0
-            ea = 0.0
-            ev = 0.0
-            eu = 0.0
-            edu = 0.0
-            fp = 0.0
-            fa = 0.0
-            for k in range(3):
-                ep += e1[b, i, k] ** 2
-                ea += e1[b, i, 3 + k] ** 2
-                fp += xi[b, i, k] ** 2
-                fa += xi[b, i, 3 + k] ** 2
-            for k in range(6):
-                ev += e1dot[b, i, k] ** 2
-                eu += action[b, i, k] ** 2
-                edu += (action[b, i, k] - prev_action[b, i, k]) ** 2
-            r = -(
-                weights[W_POS] * np.sqrt(ep)
-                + weights[W_ATT] * np.sqrt(ea)
-                + weights[W_VEL] * np.sqrt(ev)
-                + weights[W_EFFORT] * eu / 6.0
-                + weights[W_SMOOTH] * edu / 6.0
-            )
-            # the formation terms only where weighted (0 * inf would turn an exploded step's reward to NaN)
-            if weights[W_FORM_POS] > 0:
-                r -= weights[W_FORM_POS] * np.sqrt(fp)
-            if weights[W_FORM_ATT] > 0:
-                r -= weights[W_FORM_ATT] * np.sqrt(fa)
-            if weights[W_CLIP] > 0 and r < -weights[W_CLIP]:
-                r = -weights[W_CLIP]
-            if not np.isfinite(r):
-                r = 0.0  # the episode ends (code 2 or 3): only the termination penalty counts
-            if c != 0:
-                r -= weights[W_PENALTY]
-            reward[b, i] = r
+        """Packed for the kernel, in the order of :data:`.kernel.WEIGHT_NAMES`."""
+        return np.array([getattr(self, name) for name in WEIGHT_NAMES])
 
 
 def resolve_reward_weights(
@@ -486,7 +274,9 @@ class FormationTask:
         self.n_agents = N = scenario.n_agents
         self.reward_weights = reward_weights or resolve_reward_weights(None, env_version)
         self._weights = self.reward_weights.array()
-        self._limits = np.array([pitch_limit, position_limit, velocity_limit, OBS_BOUND])
+        limits = {"pitch_limit": pitch_limit, "position_limit": position_limit, "velocity_limit": velocity_limit}
+        self._limits = np.array([limits.get(name, OBS_BOUND) for name in LIMIT_NAMES])
+        self.pitch_limit = float(pitch_limit)
         self.start_time_range = float(start_time_range)
         self.start = start or StartDistribution()
         self.action_type = action_type
@@ -555,7 +345,7 @@ class FormationTask:
                 eta[:, :3] += rng.uniform(-sc.init_pos_noise, sc.init_pos_noise, (self.n_agents, 3))
             if sc.init_att_noise > 0:
                 eta[:, 3:] += rng.uniform(-sc.init_att_noise, sc.init_att_noise, (self.n_agents, 3))
-                eta[:, 4] = np.clip(eta[:, 4], -0.5 * self._limits[0], 0.5 * self._limits[0])
+                eta[:, 4] = np.clip(eta[:, 4], -0.5 * self.pitch_limit, 0.5 * self.pitch_limit)
             return eta, np.array(sc.initial_nu, dtype=float), t0
         pose, vel, _ = (r[0] for r in sc.trajectory(np.array([t0])))
         eta = pose[None] + self._offsets
@@ -623,7 +413,7 @@ class FormationTask:
         if self.action_type == "acceleration":
             self._meas_eta[mask] = seen[0][mask]
             self._meas_nu[mask] = seen[1][mask]
-        _evaluate(
+        evaluate(
             self.sim.eta,
             self.sim.nu,
             action,

@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from auv_formation_env.dynamics import rotation_matrix
-from auv_formation_env.task import split_observation
+from auv_formation_env.kernel import split_observation
 
 FEATURE_DIM = 33
 #: Bumped whenever body_features changes: a checkpoint records the version it was trained on.

@@ -6,7 +6,7 @@ from pettingzoo.test import parallel_api_test
 
 from auv_formation_env import FormationTask, Scenario, make_scenario, parallel_env
 from auv_formation_env.conditions import Conditions
-from auv_formation_env.task import split_observation
+from auv_formation_env.kernel import split_observation
 
 ALL_ON = make_scenario("paper_rough_sea").conditions  # every condition on (the shipped preset)
 

@@ -158,3 +158,27 @@ def test_gym_matches_parallel():
 def test_registered_id():
     assert "AUVFormation-v0" in gym.registry
     assert auv_formation_env.__version__
+
+
+def test_observation_tables_come_from_the_field_table():
+    """The README's and the env docstring's observation tables list exactly the kernel's layout."""
+    from pathlib import Path
+
+    from auv_formation_env.kernel import OWN_DIM, SLOT_DIM, observation_table
+    from auv_formation_env.parallel_env import AUVFormationParallelEnv
+
+    readme = (Path(__file__).parent.parent / "README.md").read_text()
+    for row in observation_table():
+        assert row in readme, row
+    for row in observation_table(rst=True):
+        assert row in AUVFormationParallelEnv.__doc__, row
+    assert f"({OWN_DIM} + {SLOT_DIM} K," in readme and f"({OWN_DIM} + {SLOT_DIM} K," in AUVFormationParallelEnv.__doc__
+    # and split_observation reads the same offsets the kernel writes
+    env = parallel_env("paper")
+    obs, _ = env.reset(seed=0)
+    parts = env.split_observation(obs["auv_1"])
+    np.testing.assert_allclose(parts["eta"], env.task.sim.eta[0, 1], rtol=1e-6)
+    np.testing.assert_allclose(
+        parts["neighbours"]["rel_pose"][0], env.task.sim.eta[0, 0] - env.task.sim.eta[0, 1], rtol=1e-5, atol=1e-5
+    )
+    assert parts["pinning"] == 0.0 and parts["neighbours"]["mask"].tolist() == [1.0, 1.0]

@@ -1,0 +1,349 @@
+"""The task's compiled kernel: terminations, observations and rewards of a batched step.
+
+Everything the kernel reads by position is named here once:
+
+* the observation layout, derived from the field tables :data:`OWN_FIELDS` and
+  :data:`SLOT_FIELDS` (the kernel's offsets, :func:`split_observation` and the
+  documentation tables all come from them; a test compares the docs);
+* the termination codes (:data:`TERMINATION_REASONS`);
+* the limits and the reward weights, packed in the order of :data:`LIMIT_NAMES`
+  and :data:`WEIGHT_NAMES`.
+
+The kernel is split into inlined parts (termination scan, one agent's
+observation, one agent's reward) as :mod:`.dynamics` splits the physics; numba
+inlines them, so the split costs nothing at run time.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from .consensus import consensus_errors
+
+_inline = nb.njit(cache=True, nogil=True, inline="always")
+
+# --------------------------------------------------------------------------
+# observation layout: (name, size, meaning) per field, in order
+# --------------------------------------------------------------------------
+OWN_FIELDS: tuple[tuple[str, int, str], ...] = (
+    ("eta", 6, "own pose (x, y, z [m], phi, theta, psi [rad]), Earth frame"),
+    ("nu", 6, "own body velocity (u, v, w [m/s], p, q, r [rad/s])"),
+    ("e1", 6, "own consensus error e1_i (paper eq. 2)"),
+    ("e1_dot", 6, "its rate"),
+    ("ref_acc", 6, "reference acceleration eta_ddot^d (common to all)"),
+    ("pinning", 1, "b_i"),
+    ("ref_pose", 6, "own reference eta^d + c_i if pinned, else 0"),
+    ("ref_vel", 6, "eta_dot^d if pinned, else 0"),
+)
+SLOT_FIELDS: tuple[tuple[str, int, str], ...] = (
+    ("mask", 1, "1 if neighbour slot k is used"),
+    ("weight", 1, "a_ij"),
+    ("rel_pose", 6, "eta_j - eta_i"),
+    ("vel", 6, "neighbour's Earth-frame velocity eta_dot_j"),
+    ("e1", 6, "neighbour's shared consensus error e1_j"),
+)
+
+
+def _offsets(fields: tuple[tuple[str, int, str], ...]) -> dict[str, int]:
+    out, pos = {}, 0
+    for name, n, _ in fields:
+        out[name] = pos
+        pos += n
+    return out
+
+
+OWN_OFFSET = _offsets(OWN_FIELDS)
+SLOT_OFFSET = _offsets(SLOT_FIELDS)
+OWN_DIM = sum(n for _, n, _ in OWN_FIELDS)
+SLOT_DIM = sum(n for _, n, _ in SLOT_FIELDS)
+#: Every observation component lies in [-OBS_BOUND, OBS_BOUND]; reaching it ends the episode (state_exploded).
+OBS_BOUND = 1e6
+
+# the kernel's offsets (module-level ints: numba compiles them in as constants)
+O_ETA, O_NU, O_E1, O_E1_DOT = OWN_OFFSET["eta"], OWN_OFFSET["nu"], OWN_OFFSET["e1"], OWN_OFFSET["e1_dot"]
+O_REF_ACC, O_PINNING = OWN_OFFSET["ref_acc"], OWN_OFFSET["pinning"]
+O_REF_POSE, O_REF_VEL = OWN_OFFSET["ref_pose"], OWN_OFFSET["ref_vel"]
+S_MASK, S_WEIGHT, S_REL_POSE = SLOT_OFFSET["mask"], SLOT_OFFSET["weight"], SLOT_OFFSET["rel_pose"]
+S_VEL, S_E1 = SLOT_OFFSET["vel"], SLOT_OFFSET["e1"]
+
+
+def observation_dim(max_degree: int) -> int:
+    return OWN_DIM + SLOT_DIM * max_degree
+
+
+def observation_table(rst: bool = False) -> list[str]:
+    """The documentation table's rows (markdown), from the field tables; ``rst`` quotes names with double backticks."""
+    q = "``" if rst else "`"
+    rows = []
+    for name, n, meaning in OWN_FIELDS:
+        o = OWN_OFFSET[name]
+        idx = f"{o}" if n == 1 else f"{o}:{o + n}"
+        rows.append(f"| {idx} | {q}{name}{q} | {meaning} |")
+    for name, n, meaning in SLOT_FIELDS:
+        o = OWN_DIM + SLOT_OFFSET[name]
+        idx = f"{o}+{SLOT_DIM}k" if n == 1 else f"{o}+{SLOT_DIM}k : {o + n}+{SLOT_DIM}k"
+        rows.append(f"| {idx} | {q}{name}{q} | {meaning} |")
+    return rows
+
+
+def split_observation(obs: np.ndarray, max_degree: int | None = None) -> dict[str, Any]:
+    """Split flat observations [..., D] into named parts.
+
+    Returns a dict with the own fields of :data:`OWN_FIELDS` (each [..., n];
+    ``pinning`` as [...]) and ``"neighbours"``: a dict of the
+    :data:`SLOT_FIELDS`, each [..., K, n] (``mask`` and ``weight`` as [..., K]).
+    """
+    obs = np.asarray(obs)
+    d = obs.shape[-1]
+    if max_degree is None:
+        max_degree, rem = divmod(d - OWN_DIM, SLOT_DIM)
+        if rem or max_degree < 0:
+            raise ValueError(f"split_observation: {d} is not a valid observation length")
+    if d != observation_dim(max_degree):
+        raise ValueError(
+            f"split_observation: expected length {observation_dim(max_degree)} for max_degree={max_degree}, got {d}"
+        )
+    out: dict[str, Any] = {}
+    for name, n, _ in OWN_FIELDS:
+        o = OWN_OFFSET[name]
+        out[name] = obs[..., o] if n == 1 else obs[..., o : o + n]
+    slots = obs[..., OWN_DIM:].reshape(obs.shape[:-1] + (max_degree, SLOT_DIM))
+    out["neighbours"] = {
+        name: slots[..., SLOT_OFFSET[name]] if n == 1 else slots[..., SLOT_OFFSET[name] : SLOT_OFFSET[name] + n]
+        for name, n, _ in SLOT_FIELDS
+    }
+    return out
+
+
+# --------------------------------------------------------------------------
+# termination codes, limits, reward weights
+# --------------------------------------------------------------------------
+RUNNING, PITCH_SINGULARITY, NON_FINITE_STATE, STATE_EXPLODED = 0, 1, 2, 3
+TERMINATION_REASONS = {
+    RUNNING: None,
+    PITCH_SINGULARITY: "pitch_singularity",
+    NON_FINITE_STATE: "non_finite_state",
+    STATE_EXPLODED: "state_exploded",
+}
+
+#: Order of the packed limits array.
+LIMIT_NAMES = ("pitch_limit", "position_limit", "velocity_limit", "obs_bound")
+L_PITCH, L_POSITION, L_VELOCITY, L_OBS = range(len(LIMIT_NAMES))
+
+#: Order of the packed reward weights (``RewardWeights.array``).
+WEIGHT_NAMES = ("pos", "att", "vel", "effort", "smooth", "termination_penalty", "clip", "form_pos", "form_att")
+W_POS, W_ATT, W_VEL, W_EFFORT, W_SMOOTH, W_PENALTY, W_CLIP, W_FORM_POS, W_FORM_ATT = range(len(WEIGHT_NAMES))
+
+
+# --------------------------------------------------------------------------
+# the parts
+# --------------------------------------------------------------------------
+@_inline
+def _termination(eta_b: np.ndarray, nu_b: np.ndarray, limits: np.ndarray) -> int:
+    """The fleet's termination code from its true state (non-finite beats exploded beats pitch)."""
+    code = RUNNING
+    for i in range(eta_b.shape[0]):
+        for k in range(6):
+            if not (np.isfinite(eta_b[i, k]) and np.isfinite(nu_b[i, k])):
+                return NON_FINITE_STATE
+        if abs(eta_b[i, 4]) > limits[L_PITCH] and code == RUNNING:
+            code = PITCH_SINGULARITY
+        for k in range(3):
+            if abs(eta_b[i, k]) > limits[L_POSITION] or abs(nu_b[i, k]) > limits[L_VELOCITY]:
+                code = STATE_EXPLODED
+        for k in range(3, 6):
+            if abs(nu_b[i, k]) > limits[L_VELOCITY]:
+                code = STATE_EXPLODED
+    return code
+
+
+@_inline
+def _observe_agent(
+    o,
+    b,
+    i,
+    eta,
+    etadot,
+    e1,
+    ref_pose,
+    ref_vel,
+    ref_acc,
+    offsets,
+    nbr_idx,
+    nbr_w,
+    pin,
+    seen_eta,
+    seen_nu,
+    seen_e1,
+    seen_e1dot,
+    recv,
+    use_recv,
+    bound,
+    code,
+):  # noqa: ANN001, ANN202 (numba kernel)
+    """Write agent i's observation into ``o``; return the fleet's code, raised if a value is out of bounds.
+
+    A value beyond ``bound`` is clipped to it (the state exploded); a NaN is never
+    passed on (written as 0: the state is not finite).
+    """
+    pinned = pin[i] > 0
+    for k in range(6):
+        o[O_ETA + k] = seen_eta[b, i, k]
+        o[O_NU + k] = seen_nu[b, i, k]
+        o[O_E1 + k] = seen_e1[b, i, k]
+        o[O_E1_DOT + k] = seen_e1dot[b, i, k]
+        o[O_REF_ACC + k] = ref_acc[b, k]
+        o[O_REF_POSE + k] = ref_pose[b, k] + offsets[i, k] if pinned else 0.0
+        o[O_REF_VEL + k] = ref_vel[b, k] if pinned else 0.0
+    o[O_PINNING] = pin[i]
+    for s in range(nbr_idx.shape[1]):
+        base = OWN_DIM + SLOT_DIM * s
+        j = nbr_idx[i, s]
+        if j < 0:
+            for k in range(SLOT_DIM):
+                o[base + k] = 0.0
+            continue
+        o[base + S_MASK] = 1.0
+        o[base + S_WEIGHT] = nbr_w[i, s]
+        for k in range(6):
+            if use_recv:  # what arrived (delayed, possibly lost) minus the own measurement
+                o[base + S_REL_POSE + k] = recv[b, i, s, k] - seen_eta[b, i, k]
+                o[base + S_VEL + k] = recv[b, i, s, 6 + k]
+                o[base + S_E1 + k] = recv[b, i, s, 12 + k]
+            else:
+                o[base + S_REL_POSE + k] = eta[b, j, k] - eta[b, i, k]
+                o[base + S_VEL + k] = etadot[b, j, k]
+                o[base + S_E1 + k] = e1[b, j, k]
+    for k in range(o.shape[0]):
+        if not abs(o[k]) <= bound:
+            if o[k] != o[k]:
+                o[k] = 0.0
+                if code == RUNNING:
+                    code = NON_FINITE_STATE
+            else:
+                o[k] = bound if o[k] > 0 else -bound
+                if code == RUNNING:
+                    code = STATE_EXPLODED
+    return code
+
+
+@_inline
+def _agent_reward(b, i, xi, e1, e1dot, action, prev_action, weights, code):  # noqa: ANN001, ANN202
+    """Agent i's reward (true state): weighted error norms and action terms, clipped, minus the penalty."""
+    ep = 0.0
+    ea = 0.0
+    ev = 0.0
+    eu = 0.0
+    edu = 0.0
+    fp = 0.0
+    fa = 0.0
+    for k in range(3):
+        ep += e1[b, i, k] ** 2
+        ea += e1[b, i, 3 + k] ** 2
+        fp += xi[b, i, k] ** 2
+        fa += xi[b, i, 3 + k] ** 2
+    for k in range(6):
+        ev += e1dot[b, i, k] ** 2
+        eu += action[b, i, k] ** 2
+        edu += (action[b, i, k] - prev_action[b, i, k]) ** 2
+    r = -(
+        weights[W_POS] * np.sqrt(ep)
+        + weights[W_ATT] * np.sqrt(ea)
+        + weights[W_VEL] * np.sqrt(ev)
+        + weights[W_EFFORT] * eu / 6.0
+        + weights[W_SMOOTH] * edu / 6.0
+    )
+    # the formation terms only where weighted (0 * inf would turn an exploded step's reward to NaN)
+    if weights[W_FORM_POS] > 0:
+        r -= weights[W_FORM_POS] * np.sqrt(fp)
+    if weights[W_FORM_ATT] > 0:
+        r -= weights[W_FORM_ATT] * np.sqrt(fa)
+    if weights[W_CLIP] > 0 and r < -weights[W_CLIP]:
+        r = -weights[W_CLIP]
+    if not np.isfinite(r):
+        r = 0.0  # the episode ends (non-finite or exploded): only the termination penalty counts
+    if code != RUNNING:
+        r -= weights[W_PENALTY]
+    return r
+
+
+@nb.njit(cache=True, nogil=True)
+def evaluate(
+    eta,
+    nu,
+    action,
+    prev_action,
+    ref_pose,
+    ref_vel,
+    ref_acc,
+    offsets,
+    nbr_idx,
+    nbr_w,
+    pin,
+    weights,
+    limits,
+    env_mask,
+    etadot,
+    xi,
+    e1,
+    e1dot,
+    seen_eta,
+    seen_nu,
+    seen_e1,
+    seen_e1dot,
+    recv,
+    use_recv,
+    obs,
+    reward,
+    code,
+):  # noqa: ANN001, ANN202 (numba kernel; shapes documented in FormationTask)
+    """Termination codes, observations (what each agent knows) and rewards (true state) of the envs in ``env_mask``.
+
+    With ideal sensing and communication ``seen_*`` are the true arrays (the
+    caller passes ``e1`` and ``e1dot`` themselves, filled by the consensus step
+    here) and the neighbour slots read the neighbours' states directly;
+    otherwise (``use_recv``) they are the agents' measurements and ``recv``
+    [B, N, K, 18] holds the received (eta_j, eta_dot_j, e1_j) per slot (see
+    :mod:`.conditions`).
+    """
+    consensus_errors(eta, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pin, env_mask, etadot, xi, e1, e1dot)
+    for b in range(eta.shape[0]):
+        if not env_mask[b]:
+            continue
+        c = _termination(eta[b], nu[b], limits)
+        for i in range(eta.shape[1]):
+            if c == NON_FINITE_STATE:
+                obs[b, i, :] = 0.0
+                continue
+            c = _observe_agent(
+                obs[b, i],
+                b,
+                i,
+                eta,
+                etadot,
+                e1,
+                ref_pose,
+                ref_vel,
+                ref_acc,
+                offsets,
+                nbr_idx,
+                nbr_w,
+                pin,
+                seen_eta,
+                seen_nu,
+                seen_e1,
+                seen_e1dot,
+                recv,
+                use_recv,
+                limits[L_OBS],
+                c,
+            )
+        code[b] = c
+        for i in range(eta.shape[1]):
+            if c == NON_FINITE_STATE:
+                reward[b, i] = -weights[W_PENALTY]
+            else:
+                reward[b, i] = _agent_reward(b, i, xi, e1, e1dot, action, prev_action, weights, c)
