@@ -36,12 +36,16 @@ What each condition does (``h`` = control period):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ._fields import check_keys, check_number, tuples
+from .consensus import consensus_errors
 from .dynamics import pose_rates
+
+if TYPE_CHECKING:  # core imports the scenario, which imports this module
+    from .core import FormationSim
 
 _NONNEG = (
     "model_uncertainty",
@@ -135,7 +139,7 @@ class ConditionState:
     it. With every condition off each call is a no-op.
     """
 
-    def __init__(self, conditions: Conditions, sim: Any, nbr_idx: np.ndarray, nbr_w: np.ndarray) -> None:
+    def __init__(self, conditions: Conditions, sim: FormationSim, nbr_idx: np.ndarray, nbr_w: np.ndarray) -> None:
         self.c = conditions
         self.sim = sim
         self.B, self.N = sim.num_envs, sim.n_agents
@@ -250,13 +254,23 @@ class ConditionState:
             self._msg_pose[:, fresh] = msg[fresh]
         old_pose = self._msg_pose[slot_old, bi]  # [B, N, 12]
         self._recv[..., :12] = np.where(take[..., None], old_pose[:, j], self._recv[..., :12])
-        # 2) each agent's consensus errors from its measurement and what it received
-        own = eta - offsets
-        nbr_eta = self._recv[..., :6] - offsets[j]
-        w = np.where(self._slot_ok, self.nbr_w, 0.0)[None, :, :, None]
-        e1 = pin[None, :, None] * (own - ref_pose[:, None]) + np.sum(w * (own[:, :, None] - nbr_eta), axis=2)
-        e1dot = pin[None, :, None] * (etadot - ref_vel[:, None]) + np.sum(
-            w * (etadot[:, :, None] - self._recv[..., 6:12]), axis=2
+        # 2) each agent's consensus errors (the one implementation, eq. 2) from its measurement and what it received
+        e1, e1dot, xi = np.zeros_like(eta), np.zeros_like(eta), np.empty_like(eta)
+        consensus_errors(
+            eta,
+            ref_pose,
+            ref_vel,
+            offsets,
+            self.nbr_idx,
+            self.nbr_w,
+            pin,
+            mask,
+            etadot,
+            xi,
+            e1,
+            e1dot,
+            self._recv,
+            True,
         )
         # 3) share e1 (same packets, same losses)
         self._msg_e1[slot_now[mask], ids] = e1[ids]

@@ -29,10 +29,17 @@ def consensus_errors(
     xi: np.ndarray,
     e1: np.ndarray,
     e1dot: np.ndarray,
+    received: np.ndarray,
+    use_received: bool,
 ) -> None:
     """Fill xi (formation error), e1 and e1dot, all [B, N, 6], for envs in ``env_mask``.
 
     ``etadot`` = J(eta) nu [B, N, 6] is an input: the simulator keeps it with the state.
+    Neighbour j's pose and pose rate are read from the state arrays (ideal
+    communication), or, with ``use_received``, from what agent i last received
+    from its slot s: ``received[b, i, s, :6]`` (eta_j) and ``[..., 6:12]``
+    (eta_dot_j), possibly delayed or held (:mod:`.conditions`); then ``eta`` and
+    ``etadot`` are agent i's own measurements.
     """
     nb_, na, kmax = eta.shape[0], eta.shape[1], nbr_idx.shape[1]
     for b in range(nb_):
@@ -49,7 +56,13 @@ def consensus_errors(
                     j = nbr_idx[i, s]
                     if j < 0:
                         break
-                    e += nbr_w[i, s] * (xi[b, i, k] - xi[b, j, k])
-                    ed += nbr_w[i, s] * (etadot[b, i, k] - etadot[b, j, k])
+                    if use_received:
+                        xj = received[b, i, s, k] - offsets[j, k] - ref_pose[b, k]
+                        xdj = received[b, i, s, 6 + k]
+                    else:
+                        xj = xi[b, j, k]
+                        xdj = etadot[b, j, k]
+                    e += nbr_w[i, s] * (xi[b, i, k] - xj)
+                    ed += nbr_w[i, s] * (etadot[b, i, k] - xdj)
                 e1[b, i, k] = e
                 e1dot[b, i, k] = ed

@@ -309,7 +309,7 @@ def evaluate(
     [B, N, K, 18] holds the received (eta_j, eta_dot_j, e1_j) per slot (see
     :mod:`.conditions`).
     """
-    consensus_errors(eta, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pin, env_mask, etadot, xi, e1, e1dot)
+    consensus_errors(eta, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pin, env_mask, etadot, xi, e1, e1dot, recv, False)
     for b in range(eta.shape[0]):
         if not env_mask[b]:
             continue
