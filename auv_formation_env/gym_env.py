@@ -12,141 +12,220 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from .kernel import OBS_BOUND, TERMINATION_REASONS
+from .frontend import (
+    FleetView,
+    array_action,
+    check_render_mode,
+    check_seed,
+    fleet_seeds,
+    joint_info,
+    joint_spaces,
+    render_metadata,
+    vector_infos,
+)
+from .kernel import split_observation
 from .scenario import ScenarioLike
 from .task import FormationTask, reset_start
 
 
 class AUVFormationEnv(gym.Env):
-    """Centralised view of the formation task (``gymnasium.make("AUVFormation-v0")``).
+    """Centralised view of the formation task (``gymnasium.make("AUVFormation-v1")``).
+
+    ## Description
+    The same task as the PettingZoo env
+    (:class:`~auv_formation_env.parallel_env.AUVFormationParallelEnv`: N AUVs,
+    6-DOF Fossen dynamics, a communication graph, a formation to hold along a
+    reference), seen by one controller that receives every agent's
+    neighbour-local observation and commands every vehicle.
 
     ## Action Space
-    ``Box(-1, 1, (N*6,), float32)``: agent i's normalised force/moment is
-    ``action[6i:6i+6]``; ``tau = tau_max * a``.
+    ``Box(-1, 1, (N*6,), float32)``: agent i's normalised action is
+    ``action[6i:6i+6]``, at the level ``action_type`` chooses (``"force"``:
+    ``tau = tau_max a``; ``"acceleration"``: a commanded body acceleration
+    through the nominal inverse dynamics; see docs/reward.md).
 
     ## Observation Space
     ``Box(-1e6, 1e6, (N*D,), float32)``: agent i's neighbour-local observation
-    (see :class:`~auv_formation_env.parallel_env.AUVFormationParallelEnv`) is
-    ``obs[D*i : D*(i+1)]``.
+    is ``obs[D*i : D*(i+1)]``; :meth:`split_observation` names the parts.
 
     ## Rewards
     Mean over agents of the per-agent reward of the PettingZoo env.
 
+    ## Starting State
+    As the PettingZoo env (``start_time_range``, ``start``,
+    ``reset(options={"start": ...})``).
+
     ## Episode End
     As the PettingZoo env; ``info["termination_reason"]`` on termination.
+    Stepping after the episode ended raises until :meth:`reset` is called.
 
     ## Info
-    ``e1``, ``e1_dot``, ``formation_error``, ``tau``: [N, 6] arrays; ``t``.
+    ``e1``, ``e1_dot``, ``formation_error``, ``tau``, ``saturated``: [N, 6]
+    arrays; ``t``.
+
+    ## Arguments
+    ``gymnasium.make("AUVFormation-v1", scenario="paper", render_mode=None, **options)``
+    with the options of the PettingZoo env (``reward_weights``, ``pitch_limit``,
+    ``start_time_range``, ``start``, ``action_type``, ``accel_max``, scenario fields).
 
     ## Version History
-    * v0: initial release.
+    * v1 (package 0.3.0): version-1 reward (formation error, clip 10, penalty
+      2000), ``action_type`` and ``start`` options, frames at the control rate,
+      the env seeds its task with the reset seed itself (as the PettingZoo env).
+    * v0: initial release, still registered with its reward.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
 
     def __init__(self, scenario: ScenarioLike = "paper", render_mode: str | None = None, **options: Any) -> None:
-        from .parallel_env import AUVFormationParallelEnv
+        self.render_mode = check_render_mode(render_mode)
+        self.task = FormationTask.build(scenario, 1, autoreset=False, **options)
+        self.metadata = {**self.metadata, **render_metadata(self.task)}
+        self.scenario = self.task.scenario
+        self.n_agents = self.scenario.n_agents
+        self.observation_space, self.action_space = joint_spaces(self.task)
+        self._view = FleetView(self.task, render_mode)
+        self._running = False
 
-        # the PettingZoo env owns rendering and bookkeeping; this view flattens it
-        self._penv = AUVFormationParallelEnv(scenario, render_mode=render_mode, **options)
-        self.render_mode = render_mode
-        self.scenario = self._penv.scenario
-        self.task = self._penv.task
-        n, d = self.scenario.n_agents, self.task.obs_dim
-        self.n_agents = n
-        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (n * d,), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (n * 6,), np.float32)
+    def split_observation(self, obs: np.ndarray) -> dict[str, Any]:
+        """Named parts of a joint observation [..., N*D]: each part gets an agent axis [..., N, ...]."""
+        obs = np.asarray(obs)
+        return split_observation(obs.reshape(obs.shape[:-1] + (self.n_agents, self.task.obs_dim)), self.task.max_degree)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
-        # one seeded stream: the task's generator is derived from the env's np_random
-        task_seed = int(self.np_random.integers(2**63 - 1)) if seed is not None else None
-        obs = self.task.reset(seeds=[task_seed], start=reset_start(options))
-        self._penv.agents = list(self._penv.possible_agents)
+        super().reset(seed=check_seed(seed))
+        obs = self.task.reset(seeds=[seed], start=reset_start(options))
+        self._running = True
+        self._view.restart()
         return obs[0].reshape(-1), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        a = np.asarray(action, dtype=float)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action contains a non-finite value at index {int(np.argwhere(~np.isfinite(a))[0, 0])}")
+        if not self._running:
+            raise RuntimeError("step() called before reset() or after the episode ended; call reset() first")
+        a = array_action(action, self.action_space.shape)
         r = self.task.step(a.reshape(1, self.n_agents, 6))
         term, trunc = bool(r.terminated[0]), bool(r.truncated[0])
-        info: dict[str, Any] = {
-            "e1": r.e1[0],
-            "e1_dot": r.e1_dot[0],
-            "formation_error": r.formation_error[0],
-            "tau": r.tau[0],
-            "saturated": r.saturated[0],
-            "t": float(r.t[0]),
-        }
-        if term:
-            info["termination_reason"] = TERMINATION_REASONS[int(r.code[0])]
-        if self.render_mode is not None:
-            self._penv._trail.append(self.task.sim.eta[0, :, :3].copy())
-            if self.render_mode == "human":
-                self._penv.render()
-        return r.obs[0].reshape(-1), float(r.reward[0].mean()), term, trunc, info
+        self._running = not (term or trunc)
+        self._view.after_step()
+        return r.obs[0].reshape(-1), float(r.reward[0].mean()), term, trunc, joint_info(r, 0)
 
     def render(self) -> np.ndarray | None:
-        return self._penv.render()
+        return self._view.render()
 
     def close(self) -> None:
-        self._penv.close()
+        self._view.close()
 
 
 class AUVFormationVectorEnv(VectorEnv):
     """``B`` centralised envs stepped in one call (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``).
 
+    ## Description
     Sub-environment ``b`` behaves exactly like ``AUVFormationEnv`` reset with
-    seed ``seed + b``. Autoreset is same-step: when an episode ends, the
-    returned observation is the first of the next episode and the last one is in
-    ``infos["final_obs"]`` (masked by ``infos["_final_obs"]``).
+    seed ``seed + b``; all of them run in one batched task.
+
+    ## Arguments
+    ``num_envs``, ``scenario``, ``autoreset_mode`` (Gymnasium's
+    ``AutoresetMode`` or its name; default ``NEXT_STEP``, Gymnasium's default,
+    which its vector wrappers expect; ``SAME_STEP`` puts the last observation of
+    an ended episode in ``infos["final_obs"]`` and returns the next episode's
+    first), ``render_mode`` (draws the first sub-environment), and the options of
+    the single env.
+
+    ## Info
+    The keys of the sync and async vector modes: ``e1``, ``e1_dot``,
+    ``formation_error``, ``tau``, ``saturated`` [B, N, 6], ``t`` [B],
+    ``termination_reason`` where an episode terminated, each with its ``_key`` mask.
+
+    ## Version History
+    * v1 (package 0.3.0): ``autoreset_mode`` (default next-step), rendering,
+      infos as the sync mode's; seeds as the single env's.
+    * v0: same-step autoreset only.
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["human", "rgb_array"], "render_fps": 100}
 
-    def __init__(self, num_envs: int = 1, scenario: ScenarioLike = "paper", **options: Any) -> None:
-        self.task = FormationTask.build(scenario, num_envs, autoreset=True, **options)
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scenario: ScenarioLike = "paper",
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **options: Any,
+    ) -> None:
+        mode = _autoreset_mode(autoreset_mode)
+        self.task = FormationTask.build(scenario, num_envs, autoreset=mode == AutoresetMode.SAME_STEP, **options)
+        self.metadata = {**self.metadata, **render_metadata(self.task), "autoreset_mode": mode}
+        self.autoreset_mode = mode
+        self.render_mode = check_render_mode(render_mode)
         self.scenario = self.task.scenario
         self.num_envs = num_envs
-        n, d = self.scenario.n_agents, self.task.obs_dim
-        self.n_agents = n
-        self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (n * d,), np.float32)
-        self.single_action_space = spaces.Box(-1.0, 1.0, (n * 6,), np.float32)
+        self.n_agents = self.scenario.n_agents
+        self.single_observation_space, self.single_action_space = joint_spaces(self.task)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
+        self._view = FleetView(self.task, render_mode)
+        self._needs_reset = np.zeros(num_envs, dtype=bool)  # next-step autoreset: ended at the last step
+        self._started = False
 
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict]:
-        B = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * B
-        elif isinstance(seed, int):
-            seeds = [seed + b for b in range(B)]
-        else:
-            seeds = list(seed)
-        # match AUVFormationEnv: its task seed is drawn from np_random(seed)
-        task_seeds = [None if s is None else int(gym.utils.seeding.np_random(s)[0].integers(2**63 - 1)) for s in seeds]
-        obs = self.task.reset(seeds=task_seeds, start=reset_start(options))
-        return obs.reshape(B, -1), {}
+        obs = self.task.reset(seeds=fleet_seeds(seed, self.num_envs), start=reset_start(options))
+        self._needs_reset[:] = False
+        self._started = True
+        self._view.restart()
+        return obs.reshape(self.num_envs, -1), {}
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if not self._started:
+            raise RuntimeError("step() called before reset(); call reset() first")
         B = self.num_envs
-        a = np.asarray(actions, dtype=float)
-        if a.shape != (B, self.n_agents * 6):
-            raise ValueError(f"actions must have shape {(B, self.n_agents * 6)}, got {a.shape}")
+        a = array_action(actions, (B, self.n_agents * 6), "actions")
         r = self.task.step(a.reshape(B, self.n_agents, 6))
-        infos: dict[str, Any] = {"formation_error": r.formation_error, "t": r.t}
-        if r.final_ids is not None:
+        infos = vector_infos(r)
+        obs, reward = r.obs, r.reward.mean(axis=1)
+        term, trunc = r.terminated, r.truncated
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and r.final_ids is not None:
             final = np.zeros((B, self.n_agents * self.task.obs_dim), dtype=np.float32)
             final[r.final_ids] = r.final_obs.reshape(len(r.final_ids), -1)
             mask = np.zeros(B, dtype=bool)
             mask[r.final_ids] = True
             infos["final_obs"], infos["_final_obs"] = final, mask
-        return r.obs.reshape(B, -1), r.reward.mean(axis=1), r.terminated, r.truncated, infos
+        elif self.autoreset_mode == AutoresetMode.NEXT_STEP and self._needs_reset.any():
+            # the envs that ended at the last step start their next episode now (this step's action ignored)
+            ids = np.flatnonzero(self._needs_reset)
+            obs = self.task.reset(env_ids=ids)
+            reward, term, trunc = reward.copy(), term.copy(), trunc.copy()
+            reward[ids], term[ids], trunc[ids] = 0.0, False, False
+            # their infos are a reset's (none), as in Gymnasium's sync mode: masked out
+            for k in [k for k in infos if not k.startswith("_")]:
+                infos["_" + k][ids] = False
+            if "termination_reason" in infos:
+                infos["termination_reason"][ids] = None
+        self._needs_reset = term | trunc
+        if self._needs_reset[0] and self.autoreset_mode == AutoresetMode.SAME_STEP:
+            self._view.restart()
+        self._view.after_step()
+        return obs.reshape(B, -1), reward, term, trunc, infos
+
+    def render(self) -> np.ndarray | None:
+        """A frame of the first sub-environment (``render_mode`` of the constructor)."""
+        return self._view.render()
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self._view.close()
+
+
+def _autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:
+    if isinstance(mode, AutoresetMode):
+        mode_ = mode
+    else:
+        names = {m.name: m for m in AutoresetMode} | {m.value: m for m in AutoresetMode}
+        if mode not in names:
+            raise ValueError(f"autoreset_mode must be one of {[m.name for m in AutoresetMode]}, got {mode!r}")
+        mode_ = names[mode]
+    if mode_ == AutoresetMode.DISABLED:
+        raise ValueError("autoreset_mode DISABLED is not supported: every sub-environment resets itself")
+    return mode_

@@ -2,15 +2,24 @@
 
 from __future__ import annotations
 
-import functools
-from collections import deque
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from .kernel import OBS_BOUND, TERMINATION_REASONS, split_observation
+from .frontend import (
+    FleetView,
+    agent_action_space,
+    agent_actions,
+    agent_infos,
+    agent_observation_space,
+    check_render_mode,
+    check_seed,
+    render_metadata,
+    state_space,
+)
+from .kernel import split_observation
 from .scenario import ScenarioLike
 from .task import FormationTask, reset_start
 
@@ -116,35 +125,36 @@ class AUVFormationParallelEnv(ParallelEnv):
 
     metadata = {
         "render_modes": ["human", "rgb_array"],
-        "name": "auv_formation_v0",
-        "render_fps": 20,
+        "name": "auv_formation_v1",
+        "render_fps": 100,
         "is_parallelizable": True,
     }
 
     def __init__(self, scenario: ScenarioLike = "paper", render_mode: str | None = None, **options: Any) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        check_render_mode(render_mode)
         self.task = FormationTask.build(scenario, 1, autoreset=False, **options)
-        self.metadata = {**self.metadata, "name": f"auv_formation_v{self.task.env_version}"}
+        self.metadata = {
+            **self.metadata,
+            **render_metadata(self.task),
+            "name": f"auv_formation_v{self.task.env_version}",
+        }
         self.scenario = self.task.scenario
         self.render_mode = render_mode
-        n = self.scenario.n_agents
-        self.possible_agents = [f"auv_{i}" for i in range(n)]
+        self.possible_agents = [f"auv_{i}" for i in range(self.scenario.n_agents)]
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
-        self._obs_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.task.obs_dim,), np.float32)
-        self._act_space = spaces.Box(-1.0, 1.0, (6,), np.float32)
-        self.state_space = spaces.Box(-np.inf, np.inf, (self.task.state_dim,), np.float32)  # diagnostics, not bounded
-        self._renderer: Any = None
-        self._trail: deque[np.ndarray] = deque(maxlen=400)
+        self._obs_space = agent_observation_space(self.task)
+        self._act_space = agent_action_space()
+        self.state_space = state_space(self.task)
+        self._view = FleetView(self.task, render_mode)
 
     # ------------------------------------------------------------------
-    @functools.cache  # noqa: B019 (same space object on every call, as PettingZoo asks)
+    # one space object per env (PettingZoo asks for the same object on every call); plain
+    # attributes, so a dropped env is garbage-collected (a functools.cache would keep it alive)
     def observation_space(self, agent: str) -> spaces.Box:
         self._check_agent(agent)
         return self._obs_space
 
-    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Box:
         self._check_agent(agent)
         return self._act_space
@@ -167,69 +177,25 @@ class AUVFormationParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
-        obs = self.task.reset(seeds=[seed], start=reset_start(options))
+        obs = self.task.reset(seeds=[check_seed(seed)], start=reset_start(options))
         self.agents = list(self.possible_agents)
-        self._trail.clear()
-        self._trail.append(self.task.sim.eta[0, :, :3].copy())
+        self._view.restart()
         o = obs[0]
-        infos = {a: {} for a in self.agents}
-        return {a: o[i] for i, a in enumerate(self.agents)}, infos
+        return {a: o[i] for i, a in enumerate(self.agents)}, {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
             raise RuntimeError("step() called on an ended episode (no live agents); call reset() first")
-        if not isinstance(actions, dict):
-            raise TypeError(f"actions must be a dict agent -> action, got {type(actions).__name__}")
-        if len(actions) != len(self.agents) or actions.keys() != set(self.agents):
-            missing = sorted(set(self.agents) - set(actions))
-            extra = sorted(set(actions) - set(self.agents))
-            raise ValueError(f"actions must name every live agent exactly once; missing {missing}, unknown {extra}")
-        try:
-            a = np.array([actions[ag] for ag in self.agents], dtype=float)
-        except (ValueError, TypeError):
-            a = None  # ragged or non-numeric: name the offending agent below
-        if a is None or a.shape != (len(self.agents), 6):
-            for ag in self.agents:
-                try:
-                    shape = np.asarray(actions[ag], dtype=float).shape
-                except (ValueError, TypeError):
-                    raise ValueError(f"action of {ag} must be 6 numbers, got {actions[ag]!r}") from None
-                if shape != (6,):
-                    raise ValueError(f"action of {ag} must have shape (6,), got {shape}")
-        if not np.isfinite(a).all():
-            bad = self.agents[int(np.argwhere(~np.isfinite(a))[0, 0])]
-            raise ValueError(f"action of {bad} contains a non-finite value: {actions[bad]}")
-        r = self.task.step(a[None])
+        r = self.task.step(agent_actions(actions, self.agents)[None])
         term, trunc = bool(r.terminated[0]), bool(r.truncated[0])
-        o, rew = r.obs[0], r.reward[0]
-        t = float(r.t[0])
         agents = self.agents
-        obs = {ag: o[i] for i, ag in enumerate(agents)}
-        rewards = {ag: float(rew[i]) for i, ag in enumerate(agents)}
-        infos = {
-            ag: {
-                "e1": r.e1[0, i],
-                "e1_dot": r.e1_dot[0, i],
-                "formation_error": r.formation_error[0, i],
-                "tau": r.tau[0, i],
-                "saturated": r.saturated[0, i],
-                "t": t,
-            }
-            for i, ag in enumerate(agents)
-        }
-        if term:
-            reason = TERMINATION_REASONS[int(r.code[0])]
-            for ag in agents:
-                infos[ag]["termination_reason"] = reason
-        terminations = {ag: term for ag in agents}
-        truncations = {ag: trunc for ag in agents}
-        if self.render_mode is not None:
-            self._trail.append(self.task.sim.eta[0, :, :3].copy())
+        obs = {ag: r.obs[0, i] for i, ag in enumerate(agents)}
+        rewards = {ag: float(r.reward[0, i]) for i, ag in enumerate(agents)}
+        infos = agent_infos(r, 0, agents)
         if term or trunc:
             self.agents = []
-        if self.render_mode == "human":
-            self.render()
-        return obs, rewards, terminations, truncations, infos
+        self._view.after_step()
+        return obs, rewards, dict.fromkeys(agents, term), dict.fromkeys(agents, trunc), infos
 
     def state(self) -> np.ndarray:
         """Global state: per agent [eta (6), nu (6)] (first N*12 values), then t and the reference pose, velocity, acceleration."""
@@ -237,20 +203,10 @@ class AUVFormationParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------
     def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            return None
-        from .render import FormationRenderer  # matplotlib only when rendering
-
-        if self._renderer is None:
-            self._renderer = FormationRenderer(self.scenario, human=self.render_mode == "human")
-        ref = self.task.sim.reference()[0][0]
-        frame = self._renderer.draw(self.task.sim.eta[0], np.array(self._trail), ref, float(self.task.sim.t[0]))
-        return frame if self.render_mode == "rgb_array" else None
+        return self._view.render()
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._view.close()
 
 
 def parallel_env(scenario: ScenarioLike = "paper", **options: Any) -> AUVFormationParallelEnv:

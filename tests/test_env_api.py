@@ -123,7 +123,7 @@ def test_rgb_array_frame():
 def test_gymnasium_check_env():
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make("AUVFormation-v0")
+    env = gym.make("AUVFormation-v1")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped)
@@ -137,17 +137,15 @@ def test_sb3_check_env():
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(gym.make("AUVFormation-v0").unwrapped, warn=True)
+        check_env(gym.make("AUVFormation-v1").unwrapped, warn=True)
 
 
 def test_gym_matches_parallel():
-    genv = gym.make("AUVFormation-v0", init_pos_noise=1.0)
+    genv = gym.make("AUVFormation-v1", init_pos_noise=1.0)
     penv = parallel_env(init_pos_noise=1.0)
     go, _ = genv.reset(seed=5)
-    penv.reset(seed=0)
-    # the gym env derives the task seed from its np_random: same noise as that seed in the task
-    po = penv.unwrapped.task.reset(seeds=[int(gym.utils.seeding.np_random(5)[0].integers(2**63 - 1))])[0]
-    np.testing.assert_array_equal(go, po.reshape(-1))
+    po, _ = penv.reset(seed=5)  # one seed, one episode, whichever front end
+    np.testing.assert_array_equal(go, np.concatenate([po[f"auv_{i}"] for i in range(4)]))
     a = np.linspace(-1, 1, 24).astype(np.float32)
     go, gr, *_ = genv.step(a)
     ps = penv.step({f"auv_{i}": a[6 * i : 6 * i + 6] for i in range(4)})
@@ -156,7 +154,7 @@ def test_gym_matches_parallel():
 
 
 def test_registered_id():
-    assert "AUVFormation-v0" in gym.registry
+    assert "AUVFormation-v1" in gym.registry
     assert auv_formation_env.__version__
 
 

@@ -11,15 +11,17 @@ KW = dict(init_pos_noise=2.0, init_att_noise=0.1, duration=0.8)  # short: severa
 
 
 def test_make_vec_returns_batched_env():
-    venv = gym.make_vec("AUVFormation-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec("AUVFormation-v1", num_envs=3, vectorization_mode="vector_entry_point")
     assert isinstance(venv.unwrapped, AUVFormationVectorEnv)
     assert venv.observation_space.shape == (3, 4 * 83)
 
 
-def test_vector_env_matches_single_envs_over_many_steps():
+def test_vector_env_matches_single_envs_over_many_steps_same_step_autoreset():
     B, steps = 3, 250
-    venv = gym.make_vec("AUVFormation-v0", num_envs=B, vectorization_mode="vector_entry_point", **KW)
-    singles = [gym.make("AUVFormation-v0", **KW) for _ in range(B)]
+    venv = gym.make_vec(
+        "AUVFormation-v1", num_envs=B, vectorization_mode="vector_entry_point", autoreset_mode="SAME_STEP", **KW
+    )
+    singles = [gym.make("AUVFormation-v1", **KW) for _ in range(B)]
     rng = np.random.default_rng(1)
     acts = rng.uniform(-0.5, 0.5, (steps, B, 24)).astype(np.float32)
     vo, _ = venv.reset(seed=10)
@@ -38,6 +40,56 @@ def test_vector_env_matches_single_envs_over_many_steps():
                 o, _ = e.reset()
             np.testing.assert_array_equal(vo[b], o)
     assert resets == 3 * B  # 0.8 s episodes over 2.5 s
+
+
+def test_next_step_autoreset_matches_gymnasium_sync_mode():
+    """The default (next-step) mode steps like Gymnasium's own SyncVectorEnv over the single env, infos included."""
+    B, steps = 2, 200
+    venv = gym.make_vec("AUVFormation-v1", num_envs=B, vectorization_mode="vector_entry_point", **KW)
+    sync = gym.make_vec("AUVFormation-v1", num_envs=B, vectorization_mode="sync", **KW)
+    assert venv.metadata["autoreset_mode"] == sync.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
+    rng = np.random.default_rng(3)
+    vo, _ = venv.reset(seed=7)
+    so, _ = sync.reset(seed=7)
+    np.testing.assert_array_equal(vo, so)
+    ended = 0
+    for _ in range(steps):
+        a = rng.uniform(-0.5, 0.5, (B, 24)).astype(np.float32)
+        vo, vr, vt, vtr, vi = venv.step(a)
+        so, sr, st, stru, si = sync.step(a)
+        np.testing.assert_array_equal(vo, so)
+        np.testing.assert_allclose(vr, sr, atol=1e-12)
+        np.testing.assert_array_equal(vt, st)
+        np.testing.assert_array_equal(vtr, stru)
+        ended += int((vt | vtr).sum())
+        assert set(si) <= set(vi)
+        for k in [k for k in si if k.startswith("_") and k != "_final_obs"]:
+            np.testing.assert_array_equal(vi[k], si[k], err_msg=k)
+        for k in ("e1", "tau", "formation_error"):
+            if k in si:
+                np.testing.assert_allclose(vi[k][si["_" + k]], si[k][si["_" + k]], atol=1e-12)
+    assert ended == 2 * B
+
+
+def test_vector_env_works_with_gymnasium_vector_wrappers():
+    venv = gym.make_vec("AUVFormation-v1", num_envs=3, vectorization_mode="vector_entry_point", **KW)
+    venv = gym.wrappers.vector.NormalizeObservation(gym.wrappers.vector.RecordEpisodeStatistics(venv))
+    venv.reset(seed=0)
+    for _ in range(100):
+        obs, *_ = venv.step(venv.action_space.sample() * 0.1)
+    assert np.isfinite(obs).all() and abs(float(obs.mean())) < 5
+
+
+def test_vector_env_renders_its_first_fleet_and_seeds_with_numpy_ints():
+    venv = gym.make_vec("AUVFormation-v1", num_envs=2, vectorization_mode="vector_entry_point", render_mode="rgb_array")
+    venv.reset(seed=np.int64(5))
+    venv.step(np.zeros((2, 24), dtype=np.float32))
+    frame = venv.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 0
+    with pytest.raises(TypeError, match="seed must be an int"):
+        venv.reset(seed=1.5)
+    with pytest.raises(ValueError, match="autoreset_mode must be one of"):
+        gym.make_vec("AUVFormation-v1", num_envs=2, vectorization_mode="vector_entry_point", autoreset_mode="LATER")
 
 
 def test_sb3_vec_env_matches_parallel_env():

@@ -1,0 +1,226 @@
+"""What every front end shares: spaces, action checks, infos, seeds, reset options, rendering.
+
+The four front ends (PettingZoo parallel, Gymnasium single, Gymnasium vector,
+SB3 VecEnv) are thin views on one :class:`~auv_formation_env.task.FormationTask`;
+each of them calls the helpers here instead of writing its own, so a space, a
+check or an info key is defined once.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from .kernel import OBS_BOUND, TERMINATION_REASONS
+from .task import FormationTask, StepResult
+
+RENDER_MODES = ("human", "rgb_array")
+
+
+# --------------------------------------------------------------------------
+# spaces
+# --------------------------------------------------------------------------
+def agent_observation_space(task: FormationTask) -> spaces.Box:
+    """One agent's neighbour-local observation."""
+    return spaces.Box(-OBS_BOUND, OBS_BOUND, (task.obs_dim,), np.float32)
+
+
+def agent_action_space() -> spaces.Box:
+    """One agent's normalised action (force or commanded acceleration, see the env docstring)."""
+    return spaces.Box(-1.0, 1.0, (6,), np.float32)
+
+
+def joint_spaces(task: FormationTask) -> tuple[spaces.Box, spaces.Box]:
+    """The centralised view's (observation, action) spaces: the agents' concatenated."""
+    n, d = task.n_agents, task.obs_dim
+    return (
+        spaces.Box(-OBS_BOUND, OBS_BOUND, (n * d,), np.float32),
+        spaces.Box(-1.0, 1.0, (n * 6,), np.float32),
+    )
+
+
+def state_space(task: FormationTask) -> spaces.Box:
+    """The global state for centralised critics (diagnostic: not bounded)."""
+    return spaces.Box(-np.inf, np.inf, (task.state_dim,), np.float32)
+
+
+# --------------------------------------------------------------------------
+# actions
+# --------------------------------------------------------------------------
+def _numeric(value: Any, where: str) -> np.ndarray:
+    """``value`` as a float array, refusing what would be silently coerced (strings, complex, objects)."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "biuf":
+        raise ValueError(f"{where} must be real numbers, got {arr.dtype} ({value!r:.80})")
+    return arr.astype(float)
+
+
+def agent_actions(actions: Any, agents: list[str]) -> np.ndarray:
+    """A PettingZoo action dict -> [N, 6], every problem named by agent."""
+    if not isinstance(actions, dict):
+        raise TypeError(f"actions must be a dict agent -> action, got {type(actions).__name__}")
+    if len(actions) != len(agents) or actions.keys() != set(agents):
+        missing = sorted(set(agents) - set(actions))
+        extra = sorted(set(actions) - set(agents), key=str)
+        raise ValueError(f"actions must name every live agent exactly once; missing {missing}, unknown {extra}")
+    out = np.empty((len(agents), 6))
+    for k, ag in enumerate(agents):
+        try:
+            a = _numeric(actions[ag], f"action of {ag}")
+        except (TypeError, ValueError) as exc:
+            raise ValueError(
+                str(exc) if "must be real" in str(exc) else f"action of {ag} must be 6 numbers, got {actions[ag]!r}"
+            ) from None
+        if a.shape != (6,):
+            raise ValueError(f"action of {ag} must have shape (6,), got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action of {ag} contains a non-finite value: {actions[ag]}")
+        out[k] = a
+    return out
+
+
+def array_action(action: Any, shape: tuple[int, ...], where: str = "action") -> np.ndarray:
+    """A Gymnasium (single or batched) action -> float array of ``shape``, checked."""
+    try:
+        a = _numeric(action, where)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            str(exc) if "must be real" in str(exc) else f"{where} must be numbers, got {action!r:.80}"
+        ) from None
+    if a.shape != shape:
+        raise ValueError(f"{where} must have shape {shape}, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(
+            f"{where} contains a non-finite value at index {tuple(np.argwhere(~np.isfinite(a))[0].tolist())}"
+        )
+    return a
+
+
+# --------------------------------------------------------------------------
+# infos
+# --------------------------------------------------------------------------
+INFO_KEYS = ("e1", "e1_dot", "formation_error", "tau", "saturated")
+
+
+def joint_info(r: StepResult, b: int) -> dict[str, Any]:
+    """Fleet ``b``'s info: [N, 6] arrays of :data:`INFO_KEYS`, ``t``, and ``termination_reason`` on termination."""
+    info: dict[str, Any] = {k: getattr(r, k)[b] for k in INFO_KEYS}
+    info["t"] = float(r.t[b])
+    if r.terminated[b]:
+        info["termination_reason"] = TERMINATION_REASONS[int(r.code[b])]
+    return info
+
+
+def agent_infos(r: StepResult, b: int, agents: list[str]) -> dict[str, dict[str, Any]]:
+    """Fleet ``b``'s info per agent: each of :data:`INFO_KEYS` as 6 values, ``t``, and ``termination_reason``."""
+    fleet = joint_info(r, b)
+    return {ag: {k: (v[i] if k in INFO_KEYS else v) for k, v in fleet.items()} for i, ag in enumerate(agents)}
+
+
+def vector_infos(r: StepResult) -> dict[str, Any]:
+    """Batched infos in Gymnasium's vector convention (each key [B, ...] with its ``_key`` mask): the keys
+    the sync and async vector modes give, so wrappers see one format whatever the mode."""
+    B = len(r.t)
+    infos: dict[str, Any] = {}
+    for k in INFO_KEYS:
+        infos[k], infos[f"_{k}"] = getattr(r, k), np.ones(B, dtype=bool)
+    infos["t"], infos["_t"] = r.t, np.ones(B, dtype=bool)
+    if r.terminated.any():
+        reasons = np.full(B, None, dtype=object)
+        for b in np.flatnonzero(r.terminated):
+            reasons[b] = TERMINATION_REASONS[int(r.code[b])]
+        infos["termination_reason"], infos["_termination_reason"] = reasons, r.terminated.copy()
+    return infos
+
+
+# --------------------------------------------------------------------------
+# seeds and reset options
+# --------------------------------------------------------------------------
+def check_seed(seed: Any, where: str = "seed") -> int | None:
+    """A reset seed: None or an integer (numpy integers too); 1.5, "7" or True are refused, not coerced."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"{where} must be an int or None, got {type(seed).__name__} {seed!r}")
+    if seed < 0:
+        raise ValueError(f"{where} must be >= 0, got {seed}")
+    return int(seed)
+
+
+def fleet_seeds(seed: Any, num_fleets: int) -> list[int | None]:
+    """Seeds of ``num_fleets`` fleets: None, one int (fleet b gets seed + b), or one per fleet."""
+    if not isinstance(seed, (list, tuple, np.ndarray)):
+        s = check_seed(seed)
+        return [None if s is None else s + b for b in range(num_fleets)]
+    seeds = list(seed)
+    if len(seeds) != num_fleets:
+        raise ValueError(f"seed: {len(seeds)} seeds for {num_fleets} environments")
+    return [check_seed(x, f"seed[{k}]") for k, x in enumerate(seeds)]
+
+
+# --------------------------------------------------------------------------
+# rendering
+# --------------------------------------------------------------------------
+def check_render_mode(render_mode: str | None) -> str | None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be one of {list(RENDER_MODES)} or None, got {render_mode!r}")
+    return render_mode
+
+
+class FleetView:
+    """Rendering of one fleet of a task (its trail, the matplotlib renderer): shared by every front end.
+
+    The renderer is created on the first frame and dropped when pickled or
+    copied (it holds matplotlib objects), so an env that has rendered can be
+    pickled and deep-copied; the copy makes its own renderer when it draws.
+    """
+
+    def __init__(self, task: FormationTask, render_mode: str | None, fleet: int = 0) -> None:
+        self.task = task
+        self.render_mode = check_render_mode(render_mode)
+        self.fleet = fleet
+        self.trail: deque[np.ndarray] = deque(maxlen=400)
+        self._renderer: Any = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_renderer"] = None
+        return state
+
+    def restart(self) -> None:
+        """A new episode: the trail starts at the first pose."""
+        self.trail.clear()
+        self.trail.append(self.task.sim.eta[self.fleet, :, :3].copy())
+
+    def after_step(self) -> None:
+        """Record the pose (when rendering) and draw a frame in human mode."""
+        if self.render_mode is not None:
+            self.trail.append(self.task.sim.eta[self.fleet, :, :3].copy())
+        if self.render_mode == "human":
+            self.render()
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            return None
+        if not self.trail:
+            raise RuntimeError("render() called before reset(): there is no state to draw yet")
+        from .render import FormationRenderer  # matplotlib only when rendering
+
+        if self._renderer is None:
+            self._renderer = FormationRenderer(self.task.scenario, human=self.render_mode == "human")
+        sim, b = self.task.sim, self.fleet
+        frame = self._renderer.draw(sim.eta[b], np.array(self.trail), sim.reference()[0][b], float(sim.t[b]))
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def render_metadata(task: FormationTask) -> dict[str, Any]:
+    """Render metadata with frames at the control rate, so recorded videos play in real time."""
+    return {"render_modes": list(RENDER_MODES), "render_fps": int(round(1.0 / task.scenario.dt))}
