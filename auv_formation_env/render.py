@@ -15,7 +15,8 @@ from .scenario import Scenario
 COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray"]
 
 
-def _mpl(headless: bool = True) -> Any:
+def pyplot(headless: bool = True) -> Any:
+    """matplotlib.pyplot, on the Agg backend unless a window is wanted (imported only when something is drawn)."""
     import matplotlib
 
     if headless:
@@ -31,7 +32,7 @@ class FormationRenderer:
     def __init__(self, scenario: Scenario, human: bool = False, size: tuple[int, int] = (480, 480)) -> None:
         self.scenario = scenario
         self.human = human
-        plt = _mpl(headless=not human)
+        plt = pyplot(headless=not human)
         self.plt = plt
         dpi = 80
         self.fig = plt.figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)

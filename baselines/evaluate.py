@@ -17,10 +17,11 @@ from typing import Any
 
 import numpy as np
 
+from agents import make_policy
 from auv_formation_env import parallel_env
 from auv_formation_env.metrics import episode_metrics
-from auv_formation_env.robustness import make_policy
 from auv_formation_env.rollout import Episode, rollout
+from studies.reporting import fmt, pyplot
 
 from .policy import ALGOS, CHECKPOINTS
 
@@ -77,7 +78,7 @@ def run(out: Path, names: list[str], n_random: int = 4, t0: float = 15.0) -> dic
         cells = []
         for k, _ in COLUMNS:
             mu, sd = summary[n][k]
-            cells.append(f"{_fmt(paper[n][k])} ({_fmt(mu)} ± {_fmt(sd)})")
+            cells.append(f"{fmt(paper[n][k])} ({fmt(mu)} ± {fmt(sd)})")
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
     (out / "comparison.md").write_text("\n".join(lines) + "\n")
     (out / "comparison.json").write_text(
@@ -87,18 +88,8 @@ def run(out: Path, names: list[str], n_random: int = 4, t0: float = 15.0) -> dic
     return {"paper": paper, "summary": summary}
 
 
-def _fmt(v: float) -> str:
-    if v != v:
-        return "—"
-    return f"{v:,.0f}" if abs(v) >= 100 else f"{v:.3g}"
-
-
 def overlay(eps: dict[str, Episode], out: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
     for name, ep in eps.items():
         worst = np.linalg.norm(ep.formation_error[..., :3], axis=-1).max(axis=1)
@@ -121,11 +112,7 @@ def learning_curves(names: list[str], out: Path) -> None:
     """Steady formation RMS of the periodic evaluations (paper scenario, seed 0) against agent-steps."""
     import csv
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for n in names:
         path = CHECKPOINTS / n / "learning_curve.csv"

@@ -31,6 +31,7 @@ from agents import BioinspiredSMC
 from auv_formation_env import parallel_env
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout
+from studies.reporting import pyplot
 
 from .policy import CHECKPOINTS, load_policy
 
@@ -120,11 +121,7 @@ def _table(result: dict[str, Any]) -> str:
 
 
 def _plot(result: dict[str, Any], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, axes = plt.subplots(1, max(len(result), 1), figsize=(6 * max(len(result), 1), 4), squeeze=False)
     for ax, (name, r) in zip(axes[0], result.items(), strict=False):
         curves = [_curve(p / "learning_curve.csv") for p in seed_runs(name)]

@@ -180,3 +180,50 @@ def test_observation_tables_come_from_the_field_table():
         parts["neighbours"]["rel_pose"][0], env.task.sim.eta[0, 0] - env.task.sim.eta[0, 1], rtol=1e-5, atol=1e-5
     )
     assert parts["pinning"] == 0.0 and parts["neighbours"]["mask"].tolist() == [1.0, 1.0]
+
+
+def test_environment_package_imports_no_policy_package():
+    """Layering: the environment knows nothing of the policies, the RL layer or the studies above it."""
+    import subprocess
+    import sys
+
+    for modules, banned in (
+        ("auv_formation_env, auv_formation_env.gym_env", "'agents', 'baselines', 'studies', 'torch'"),
+        ("auv_formation_env.sb3_vec_env", "'agents', 'baselines', 'studies'"),  # SB3 itself brings torch
+    ):
+        code = f"import sys, {modules}; print(sorted(m for m in ({banned}) if m in sys.modules))"
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+def test_dropped_envs_are_garbage_collected():
+    import gc
+    import weakref
+
+    refs = []
+    for _ in range(5):
+        env = parallel_env("paper")
+        env.reset(seed=0)
+        env.observation_space("auv_0")
+        env.action_space("auv_1")
+        refs.append(weakref.ref(env))
+        del env
+    gc.collect()
+    assert all(r() is None for r in refs)
+
+
+def test_env_that_rendered_pickles_and_deep_copies():
+    import copy
+    import pickle
+
+    env = parallel_env("paper", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.render()
+    clone = pickle.loads(pickle.dumps(env))
+    twin = copy.deepcopy(env)
+    a = {ag: np.full(6, 0.1, dtype=np.float32) for ag in env.agents}
+    o1 = env.step(a)[0]
+    for other in (clone, twin):
+        np.testing.assert_array_equal(other.step(a)[0]["auv_2"], o1["auv_2"])
+        assert other.render().shape == env.render().shape
+    assert env.metadata["render_fps"] == 100  # one frame per control step: videos play in real time

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from auv_formation_env.cli import gallery, main
-from auv_formation_env.robustness import CONDITION_LEVELS, run_robustness, summarise
+from studies.cli import gallery, main
+from studies.robustness import CONDITION_LEVELS, run_robustness, summarise
 
 SHORT = """
 n_agents = 4

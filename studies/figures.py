@@ -7,7 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from .render import COLORS, _mpl
+from auv_formation_env.render import COLORS
+
+from .reporting import pyplot
 
 AXES = {
     "consensus_position": (("e1_x [m]", "e1_y [m]", "e1_z [m]"), "e1", slice(0, 3)),
@@ -31,7 +33,7 @@ def trajectory_figure(
     ``links`` draws the formation along the communication graph's edges (else as
     the closed polygon of the agents in index order, as the paper's Figs. 3 and 8).
     """
-    plt = _mpl()
+    plt = pyplot()
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     eta = ep.eta  # [T+1, N, 6], eta[0] initial
@@ -70,7 +72,7 @@ def trajectory_figure(
 
 def signal_figure(ep: Any, kind: str, title: str, path: Path) -> None:
     """Three stacked panels (one per component), one line per AUV."""
-    plt = _mpl()
+    plt = pyplot()
     labels, key, sl = AXES[kind]
     data = getattr(ep, key)[..., sl]
     fig, axs = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
@@ -91,7 +93,7 @@ def chattering_map(
     phis: list[float], hs: list[float], smc_tv: np.ndarray, bio_tv: np.ndarray, lam_max: float, beta0: float, path: Path
 ) -> None:
     """Heat map of log10 total variation per second of the force (SMC over phi x h; bioinspired over h)."""
-    plt = _mpl()
+    plt = pyplot()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4.2), gridspec_kw={"width_ratios": [len(phis), 1.6]})
     vmin = np.log10(max(min(np.nanmin(smc_tv), np.nanmin(bio_tv)), 1e-3))
     vmax = np.log10(np.nanmax(smc_tv))

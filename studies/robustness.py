@@ -19,7 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from .conditions import Conditions
+from agents import make_policy
+from auv_formation_env.conditions import Conditions
+
+from .reporting import fmt_pm, pyplot
 
 #: named condition levels of the robustness table (each switches one imperfection on)
 CONDITION_LEVELS: dict[str, tuple[str, Conditions]] = {
@@ -43,25 +46,6 @@ REFERENCE_POLICIES = ("bioinspired", "smc", "smc_phi3")
 METRICS = ("formation_pos_rms", "formation_pos_final", "consensus_pos_rms", "force_tv", "force_effort")
 
 
-def make_policy(name: str, env: Any) -> Any:
-    """A policy by name: bioinspired, smc (phi = 1, the paper), smc_phi3, zero, or an RL checkpoint."""
-    from agents import BioinspiredSMC, ConventionalSMC, ZeroPolicy
-
-    if name == "bioinspired":
-        return BioinspiredSMC(env)
-    if name == "smc":
-        return ConventionalSMC(env, phi=1.0)
-    if name == "smc_phi3":
-        return ConventionalSMC(env, phi=3.0)
-    if name == "zero":
-        return ZeroPolicy(env)
-    try:
-        from baselines.policy import load_policy
-    except ImportError as exc:  # pragma: no cover - baselines needs the rl extra
-        raise ValueError(f"policy {name!r}: RL checkpoints need the 'rl' extra ({exc})") from None
-    return load_policy(name, env)
-
-
 def _one_thread() -> None:
     """Worker initialiser: one process per core, so torch (RL policies) must not spawn threads of its own.
 
@@ -76,10 +60,10 @@ def _one_thread() -> None:
 
 def _run_one(job: tuple[Any, ...]) -> dict[str, Any]:
     """One episode (in a worker process)."""
-    from .metrics import episode_metrics
-    from .parallel_env import parallel_env
-    from .rollout import rollout
-    from .scenario import make_scenario
+    from auv_formation_env.metrics import episode_metrics
+    from auv_formation_env.parallel_env import parallel_env
+    from auv_formation_env.rollout import rollout
+    from auv_formation_env.scenario import make_scenario
 
     scenario, cond_name, cond, policy, seed, init_pos, init_att = job
     sc = make_scenario(scenario)
@@ -170,15 +154,6 @@ def summarise(rows: list[dict[str, Any]], policies: list[str], conditions: list[
     return out
 
 
-def _pm(v: list[float]) -> str:
-    m, s = v
-    if m != m:
-        return "—"
-    if abs(m) >= 1000:
-        return f"{m:,.0f} ± {s:,.0f}"
-    return f"{m:.3g} ± {s:.2g}"
-
-
 def robustness_markdown(
     summary: dict[str, Any], policies: list[str], conditions: list[str], settings: dict[str, Any]
 ) -> str:
@@ -194,16 +169,14 @@ def robustness_markdown(
         for p in policies:
             e = summary[f"{c}/{p}"]
             lines.append(
-                f"| {c} | {CONDITION_LEVELS[c][0]} | {p} | {_pm(e['formation_pos_rms'])} | "
-                f"{_pm(e['formation_pos_final'])} | {_pm(e['force_tv'])} | {e['failed']}/{e['runs']} |"
+                f"| {c} | {CONDITION_LEVELS[c][0]} | {p} | {fmt_pm(e['formation_pos_rms'])} | "
+                f"{fmt_pm(e['formation_pos_final'])} | {fmt_pm(e['force_tv'])} | {e['failed']}/{e['runs']} |"
             )
     return "\n".join(lines) + "\n"
 
 
 def robustness_figure(summary: dict[str, Any], policies: list[str], conditions: list[str], path: Path) -> None:
-    from .render import _mpl
-
-    plt = _mpl()
+    plt = pyplot()
     fig, axes = plt.subplots(
         2, 1, figsize=(min(12.0, max(7.0, 0.3 * len(conditions) * len(policies))), 6.5), sharex=True
     )

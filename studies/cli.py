@@ -17,9 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from .metrics import episode_metrics
-from .parallel_env import parallel_env
-from .rollout import rollout
+from auv_formation_env.metrics import episode_metrics
+from auv_formation_env.parallel_env import parallel_env
+from auv_formation_env.rollout import rollout
+
+from .reporting import Progress, fmt
 
 TABLE_COLUMNS = [
     ("formation_pos_final", "final formation error, worst AUV [m]"),
@@ -38,36 +40,12 @@ TABLE_COLUMNS = [
 ]
 
 
-class Progress:
-    """Minimal progress line on stderr (no dependency)."""
-
-    def __init__(self, label: str) -> None:
-        self.label = label
-        self.last = -1
-
-    def __call__(self, k: int, n: int) -> None:
-        pct = int(100 * k / n)
-        if pct != self.last and (pct % 10 == 0 or k == n):
-            self.last = pct
-            print(f"\r  {self.label}: {pct:3d}%", end="" if k < n else "\n", file=sys.stderr, flush=True)
-
-
-def _fmt(v: float) -> str:
-    if v != v:  # NaN
-        return "not settled"
-    if abs(v) >= 1000:
-        return f"{v:,.0f}"
-    if abs(v) >= 1:
-        return f"{v:.2f}"
-    return f"{v:.3g}"
-
-
 def metrics_markdown(rows: dict[str, dict[str, float]], note: str = "") -> str:
     names = list(rows)
     lines = ["| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for key, label in TABLE_COLUMNS:
         if all(key in rows[n] for n in names):
-            lines.append(f"| {label} | " + " | ".join(_fmt(rows[n][key]) for n in names) + " |")
+            lines.append(f"| {label} | " + " | ".join(fmt(rows[n][key], nan="not settled") for n in names) + " |")
     return "\n".join(lines) + ("\n\n" + note if note else "") + "\n"
 
 
@@ -77,7 +55,7 @@ def reproduce(
     """Paper scenario, both controllers: Figs. 3-12 and metrics (Markdown + JSON) in ``out``."""
     from agents import BioinspiredSMC, ConventionalSMC
 
-    from .plots import signal_figure, trajectory_figure
+    from .figures import signal_figure, trajectory_figure
 
     out.mkdir(parents=True, exist_ok=True)
     env = parallel_env("paper", dt=dt)
@@ -113,7 +91,7 @@ def sweep(out: Path, phis: list[float], hs: list[float], t0: float = 10.0, quiet
     """Chattering map: SMC over phi x h, the bioinspired controller over h (force TV/s in the steady window)."""
     from agents import BioinspiredSMC, ConventionalSMC
 
-    from .plots import chattering_map
+    from .figures import chattering_map
 
     out.mkdir(parents=True, exist_ok=True)
     smc = np.zeros((len(hs), len(phis)))
@@ -163,9 +141,9 @@ def sweep(out: Path, phis: list[float], hs: list[float], t0: float = 10.0, quiet
 def gallery(out: Path, presets: list[str] | None = None, quiet: bool = False) -> dict[str, dict[str, float]]:
     """Bioinspired SMC on each scenario preset (seed 0): a 3-D figure each and a table (gallery.md)."""
     from agents import BioinspiredSMC
+    from auv_formation_env.scenario import PRESETS
 
-    from .plots import trajectory_figure
-    from .scenario import PRESETS
+    from .figures import trajectory_figure
 
     out.mkdir(parents=True, exist_ok=True)
     rows: dict[str, dict[str, float]] = {}

@@ -1,0 +1,45 @@
+"""Reporting helpers every study and table of the project shares: number formats, progress, headless plots."""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+from auv_formation_env.render import pyplot
+
+__all__ = ["Progress", "fmt", "fmt_pm", "pyplot"]
+
+
+def fmt(v: float, nan: str = "—") -> str:
+    """A table cell: thousands separated, two decimals from 1 on, three significant digits below."""
+    if v != v:  # NaN
+        return nan
+    if abs(v) >= 1000:
+        return f"{v:,.0f}"
+    if abs(v) >= 1:
+        return f"{v:.2f}"
+    return f"{v:.3g}"
+
+
+def fmt_pm(mean_std: Any, nan: str = "—") -> str:
+    """``mean ± std`` of a (mean, std) pair."""
+    m, s = mean_std
+    if m != m:
+        return nan
+    if abs(m) >= 1000:
+        return f"{m:,.0f} ± {s:,.0f}"
+    return f"{m:.3g} ± {s:.2g}"
+
+
+class Progress:
+    """Minimal progress line on stderr (no dependency)."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.last = -1
+
+    def __call__(self, k: int, n: int) -> None:
+        pct = int(100 * k / n)
+        if pct != self.last and (pct % 10 == 0 or k == n):
+            self.last = pct
+            print(f"\r  {self.label}: {pct:3d}%", end="" if k < n else "\n", file=sys.stderr, flush=True)
