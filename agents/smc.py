@@ -2,8 +2,8 @@
 
 Per agent i, from its own observation only (docs/model.md §3)::
 
-    s_i    = k1 [ (deg_i + b_i) e1_i - sum_j a_ij e1_j ] + e1dot_i
-    tau'_i = -k1 e1dot_i + etaddot^d - beta0 * { sat(s_i / phi) | x_i }
+    s_i    = k1 [ (deg_i + b_i) e1_i - sum_j a_ij e1_j ] + e1_dot_i
+    tau'_i = -k1 e1_dot_i + etaddot^d - beta0 * { sat(s_i / phi) | x_i }
     tau_i  = M_i J_i^-1 (tau'_i - Jdot_i v_i) + C_i(v_i) v_i + D_i(v_i) v_i
 
 (the computed-torque form of ``[J B]^-1 (-A v + tau')``), using the
@@ -90,14 +90,14 @@ class _ConsensusSMCBase:
             agent_ids = np.broadcast_to(np.arange(len(self.agents)), obs.shape[:-1])
         agent_ids = np.asarray(agent_ids)
         p = split_observation(obs, self.max_degree)
-        nb = p["neighbours"]
-        w = nb["weight"] * nb["mask"]
+        nbrs = p["neighbours"]
+        w = nbrs["weight"] * nbrs["mask"]
         deg = w.sum(axis=-1)
-        sum_e1j = np.einsum("...k,...kj->...j", w, nb["e1"])
-        e1, e1dot = p["e1"], p["e1_dot"]
-        s = self.k1 * ((deg + p["pinning"])[..., None] * e1 - sum_e1j) + e1dot
+        sum_e1j = np.einsum("...k,...kj->...j", w, nbrs["e1"])
+        e1, e1_dot = p["e1"], p["e1_dot"]
+        s = self.k1 * ((deg + p["pinning"])[..., None] * e1 - sum_e1j) + e1_dot
         robust = self._robust(s, agent_ids)
-        tau_prime = -self.k1 * e1dot + p["ref_acc"] - self.beta0 * robust
+        tau_prime = -self.k1 * e1_dot + p["ref_acc"] - self.beta0 * robust
         self.last_s = s
         nudot_cmd = self._body_acceleration(p["eta"], p["nu"], tau_prime)
         if self.action_type == "acceleration":

@@ -215,7 +215,7 @@ class ConditionState:
         ref_pose: np.ndarray,
         ref_vel: np.ndarray,
         offsets: np.ndarray,
-        pin: np.ndarray,
+        pinning: np.ndarray,
         mask: np.ndarray,
         rngs: list[np.random.Generator],
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -236,10 +236,10 @@ class ConditionState:
             if draw:
                 lost[draw] = np.stack([rngs[b].random((N, self.K)) for b in draw]) < self.c.packet_loss
         if self._noisy:  # the pose rates the vehicle computes from its measurement
-            etadot = np.empty_like(eta)
-            pose_rates(eta.reshape(-1, 6), nu.reshape(-1, 6), etadot.reshape(-1, 6))
+            eta_dot = np.empty_like(eta)
+            pose_rates(eta.reshape(-1, 6), nu.reshape(-1, 6), eta_dot.reshape(-1, 6))
         else:  # read only below
-            etadot = sim.etadot
+            eta_dot = sim.eta_dot
         D = self._depth
         slot_now = steps % D
         slot_old = (steps - self.c.delay_steps) % D
@@ -248,14 +248,14 @@ class ConditionState:
         j = self._safe_idx
         bi = np.arange(B)
         # 1) share (eta, eta_dot); a freshly reset env fills its whole history with the first message
-        msg = np.concatenate([eta, etadot], -1)
+        msg = np.concatenate([eta, eta_dot], -1)
         self._msg_pose[slot_now[mask], ids] = msg[ids]
         if fresh.any():
             self._msg_pose[:, fresh] = msg[fresh]
         old_pose = self._msg_pose[slot_old, bi]  # [B, N, 12]
         self._recv[..., :12] = np.where(take[..., None], old_pose[:, j], self._recv[..., :12])
         # 2) each agent's consensus errors (the one implementation, eq. 2) from its measurement and what it received
-        e1, e1dot, xi = np.zeros_like(eta), np.zeros_like(eta), np.empty_like(eta)
+        e1, e1_dot, formation_error = np.zeros_like(eta), np.zeros_like(eta), np.empty_like(eta)
         consensus_errors(
             eta,
             ref_pose,
@@ -263,12 +263,12 @@ class ConditionState:
             offsets,
             self.nbr_idx,
             self.nbr_w,
-            pin,
+            pinning,
             mask,
-            etadot,
-            xi,
+            eta_dot,
+            formation_error,
             e1,
-            e1dot,
+            e1_dot,
             self._recv,
             True,
         )
@@ -279,4 +279,4 @@ class ConditionState:
         old_e1 = self._msg_e1[slot_old, bi]
         self._recv[..., 12:] = np.where(take[..., None], old_e1[:, j], self._recv[..., 12:])
         self._fresh[mask] = False
-        return eta, nu, e1, e1dot, self._recv
+        return eta, nu, e1, e1_dot, self._recv

@@ -31,7 +31,7 @@ class FormationSim:
         self.n_agents = N = scenario.n_agents
         self.eta = np.zeros((B, N, 6))
         self.nu = np.zeros((B, N, 6))
-        self.etadot = np.zeros((B, N, 6))  # J(eta) nu, kept consistent with (eta, nu)
+        self.eta_dot = np.zeros((B, N, 6))  # J(eta) nu, kept consistent with (eta, nu)
         # Earth-frame ocean current, held over each step (the mean; ConditionState adds any variation)
         self.current = np.tile(np.asarray(scenario.conditions.current, dtype=float), (B, 1))
         self.t = np.zeros(B)
@@ -53,14 +53,14 @@ class FormationSim:
         self.eta[env_id] = eta
         self.nu[env_id] = nu
         self.t[env_id] = t
-        pose_rates(self.eta[env_id], self.nu[env_id], self.etadot[env_id])
+        pose_rates(self.eta[env_id], self.nu[env_id], self.eta_dot[env_id])
 
     def step(self, tau: np.ndarray) -> None:
         """Hold ``tau`` [B, N, 6] (already saturated) for one control period."""
         rk4_step(
             self.eta,
             self.nu,
-            self.etadot,
+            self.eta_dot,
             self.t,
             tau,
             self.params,

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
+import numba
 import numpy as np
 
 from .vehicle import PARAM_SIZE, VehicleParams
@@ -42,11 +42,11 @@ __all__ = [
     "transform_matrix",
 ]
 
-_jit = nb.njit(cache=True, fastmath=False, nogil=True)
+_jit = numba.njit(cache=True, fastmath=False, nogil=True)
 # The per-vehicle kernels are inlined into their loops at numba-IR level: as
 # separate calls their argument arrays are rebuilt per call and nothing is
 # optimised across the call (benchmarks/profile_step.py times the kernel).
-_inline = nb.njit(cache=True, nogil=True, inline="always")
+_inline = numba.njit(cache=True, nogil=True, inline="always")
 
 
 # --------------------------------------------------------------------------
@@ -97,32 +97,32 @@ def _cos_sin_shifted(c: float, s: float, d: float) -> tuple[float, float]:
 
 
 @_inline
-def _deriv(x: np.ndarray, f: np.ndarray, prm: np.ndarray, dx: np.ndarray) -> None:
+def _deriv(x: np.ndarray, f: np.ndarray, params: np.ndarray, dx: np.ndarray) -> None:
     """dx = d/dt [eta, v] for one vehicle; f = tau + d (body frame, 6)."""
     _kinematics(x[:6], x[6:], dx)
-    _dynamics(x, f, prm, dx)
+    _dynamics(x, f, params, dx)
 
 
 @_inline
-def _dynamics(x: np.ndarray, f: np.ndarray, prm: np.ndarray, dx: np.ndarray) -> None:
+def _dynamics(x: np.ndarray, f: np.ndarray, params: np.ndarray, dx: np.ndarray) -> None:
     """dx[6:] = v_dot = M^-1 (f - C(v) v - D(v) v) for one vehicle (paper eq. 1)."""
     u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
     # (C_RB + C_A) v, expanded: force = w x ((m+Ma) v1); moment = v1 x (Ma v1) + w x ((I+Ia) w)
-    a0, a1, a2 = prm[18] * u, prm[19] * v, prm[20] * w
-    b0, b1, b2 = prm[21] * u, prm[22] * v, prm[23] * w
-    c0, c1, c2 = prm[24] * p, prm[25] * q, prm[26] * r
+    a0, a1, a2 = params[18] * u, params[19] * v, params[20] * w
+    b0, b1, b2 = params[21] * u, params[22] * v, params[23] * w
+    c0, c1, c2 = params[24] * p, params[25] * q, params[26] * r
     cf0 = q * a2 - r * a1
     cf1 = r * a0 - p * a2
     cf2 = p * a1 - q * a0
     cm0 = (v * b2 - w * b1) + (q * c2 - r * c1)
     cm1 = (w * b0 - u * b2) + (r * c0 - p * c2)
     cm2 = (u * b1 - v * b0) + (p * c1 - q * c0)
-    dx[6] = prm[0] * (f[0] - cf0 - (prm[6] + prm[12] * abs(u)) * u)
-    dx[7] = prm[1] * (f[1] - cf1 - (prm[7] + prm[13] * abs(v)) * v)
-    dx[8] = prm[2] * (f[2] - cf2 - (prm[8] + prm[14] * abs(w)) * w)
-    dx[9] = prm[3] * (f[3] - cm0 - (prm[9] + prm[15] * abs(p)) * p)
-    dx[10] = prm[4] * (f[4] - cm1 - (prm[10] + prm[16] * abs(q)) * q)
-    dx[11] = prm[5] * (f[5] - cm2 - (prm[11] + prm[17] * abs(r)) * r)
+    dx[6] = params[0] * (f[0] - cf0 - (params[6] + params[12] * abs(u)) * u)
+    dx[7] = params[1] * (f[1] - cf1 - (params[7] + params[13] * abs(v)) * v)
+    dx[8] = params[2] * (f[2] - cf2 - (params[8] + params[14] * abs(w)) * w)
+    dx[9] = params[3] * (f[3] - cm0 - (params[9] + params[15] * abs(p)) * p)
+    dx[10] = params[4] * (f[4] - cm1 - (params[10] + params[16] * abs(q)) * q)
+    dx[11] = params[5] * (f[5] - cm2 - (params[11] + params[17] * abs(r)) * r)
 
 
 @_inline
@@ -133,7 +133,7 @@ def _disturbance(dist: np.ndarray, t: float, out: np.ndarray) -> None:
 
 
 @_inline
-def _stage(xs, cph, sph, cth, sth, cps, sps, f, prm, has_cur, cu0, cu1, cu2, xr, dx):  # noqa: ANN001, ANN202
+def _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx):  # noqa: ANN001, ANN202
     """One RK4 stage: dx = d/dt [eta, v] at xs, given the cos/sin of its three angles.
 
     With a current (cu0, cu1, cu2) [Earth frame, m/s], Fossen (2011, §10.3) for an
@@ -152,39 +152,41 @@ def _stage(xs, cph, sph, cth, sth, cps, sps, f, prm, has_cur, cu0, cu1, cu2, xr,
         xr[6] -= vb0
         xr[7] -= vb1
         xr[8] -= vb2
-        _dynamics(xr, f, prm, dx)
+        _dynamics(xr, f, params, dx)
         p, q, r = xs[9], xs[10], xs[11]
         dx[6] -= q * vb2 - r * vb1
         dx[7] -= r * vb0 - p * vb2
         dx[8] -= p * vb1 - q * vb0
     else:
-        _dynamics(xs, f, prm, dx)
+        _dynamics(xs, f, params, dx)
 
 
 @_inline
-def _shifted_trig(t0, t1, t2, t3, t4, t5, d0, d1, d2):  # noqa: ANN001, ANN202
-    """cos/sin of the three angles (cos/sin t0..t5) shifted by (d0, d1, d2)."""
-    cph, sph = _cos_sin_shifted(t0, t1, d0)
-    cth, sth = _cos_sin_shifted(t2, t3, d1)
-    cps, sps = _cos_sin_shifted(t4, t5, d2)
+def _shifted_trig(cph0, sph0, cth0, sth0, cps0, sps0, d0, d1, d2):  # noqa: ANN001, ANN202
+    """cos/sin of the three angles (cos/sin cph0..sps0) shifted by (d0, d1, d2)."""
+    cph, sph = _cos_sin_shifted(cph0, sph0, d0)
+    cth, sth = _cos_sin_shifted(cth0, sth0, d1)
+    cps, sps = _cos_sin_shifted(cps0, sps0, d2)
     return cph, sph, cth, sth, cps, sps
 
 
 @_inline
-def _shifted_stage(xs, x, t0, t1, t2, t3, t4, t5, f, prm, has_cur, cu0, cu1, cu2, xr, dx):  # noqa: ANN001, ANN202
-    """:func:`_stage` at xs, whose angles are x's (cos/sin t0..t5) shifted by a small step."""
-    cph, sph, cth, sth, cps, sps = _shifted_trig(t0, t1, t2, t3, t4, t5, xs[3] - x[3], xs[4] - x[4], xs[5] - x[5])
-    _stage(xs, cph, sph, cth, sth, cps, sps, f, prm, has_cur, cu0, cu1, cu2, xr, dx)
+def _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f, params, has_cur, cu0, cu1, cu2, xr, dx):  # noqa: ANN001, ANN202
+    """:func:`_stage` at xs, whose angles are x's (cos/sin cph0..sps0) shifted by a small step."""
+    cph, sph, cth, sth, cps, sps = _shifted_trig(
+        cph0, sph0, cth0, sth0, cps0, sps0, xs[3] - x[3], xs[4] - x[4], xs[5] - x[5]
+    )
+    _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx)
 
 
 @_jit
 def rk4_step(
     eta: np.ndarray,
     nu: np.ndarray,
-    etadot: np.ndarray,
+    eta_dot: np.ndarray,
     t: np.ndarray,
     tau: np.ndarray,
-    prm: np.ndarray,
+    params: np.ndarray,
     dist: np.ndarray,
     d_extra: np.ndarray,
     current: np.ndarray,
@@ -193,11 +195,11 @@ def rk4_step(
 ) -> None:
     """Advance every vehicle of every environment by ``dt`` in place (classic RK4).
 
-    Shapes: ``eta, nu, etadot, tau, d_extra: [B, N, 6]``; ``t: [B]``;
-    ``prm: [B, N, P]``; ``dist: [N, 4, 6]``; ``current: [B, 3]`` (Earth frame).
+    Shapes: ``eta, nu, eta_dot, tau, d_extra: [B, N, 6]``; ``t: [B]``;
+    ``params: [B, N, P]``; ``dist: [N, 4, 6]``; ``current: [B, 3]`` (Earth frame).
     ``tau``, ``d_extra`` and ``current`` are held over the step (zero-order
     hold, as a sampled controller would apply them); the sinusoidal disturbance
-    is evaluated at each RK4 stage time. On return ``etadot`` = J(eta) nu at the
+    is evaluated at each RK4 stage time. On return ``eta_dot`` = J(eta) nu at the
     new state (the consensus errors need it; computed here from the trig the
     step already has). ``t`` is not advanced here.
     """
@@ -215,7 +217,7 @@ def rk4_step(
     d0 = np.empty(6)
     dh = np.empty(6)
     d1 = np.empty(6)
-    p = np.empty(prm.shape[2])
+    p = np.empty(params.shape[2])
     xr = np.empty(12)
     shared_dist = True
     for i in range(1, na):
@@ -227,8 +229,8 @@ def rk4_step(
         cu0, cu1, cu2 = current[b, 0], current[b, 1], current[b, 2]
         has_cur = cu0 != 0.0 or cu1 != 0.0 or cu2 != 0.0
         for i in range(na):
-            for k in range(prm.shape[2]):  # contiguous copy (prm may be a stride-0 view)
-                p[k] = prm[b, i, k]
+            for k in range(params.shape[2]):  # contiguous copy (params may be a stride-0 view)
+                p[k] = params[b, i, k]
             for k in range(6):
                 x[k] = eta[b, i, k]
                 x[6 + k] = nu[b, i, k]
@@ -246,26 +248,26 @@ def rk4_step(
                     fh[k] = dh[k] + base
                     f1[k] = d1[k] + base
                 # libm trig once per substep; later stages shift the angles by the addition theorem
-                t0, t1 = math.cos(x[3]), math.sin(x[3])
-                t2, t3 = math.cos(x[4]), math.sin(x[4])
-                t4, t5 = math.cos(x[5]), math.sin(x[5])
-                _stage(x, t0, t1, t2, t3, t4, t5, f0, p, has_cur, cu0, cu1, cu2, xr, k1)
+                cph0, sph0 = math.cos(x[3]), math.sin(x[3])
+                cth0, sth0 = math.cos(x[4]), math.sin(x[4])
+                cps0, sps0 = math.cos(x[5]), math.sin(x[5])
+                _stage(x, cph0, sph0, cth0, sth0, cps0, sps0, f0, p, has_cur, cu0, cu1, cu2, xr, k1)
                 for k in range(12):
                     xs[k] = x[k] + 0.5 * h * k1[k]
-                _shifted_stage(xs, x, t0, t1, t2, t3, t4, t5, fh, p, has_cur, cu0, cu1, cu2, xr, k2)
+                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fh, p, has_cur, cu0, cu1, cu2, xr, k2)
                 for k in range(12):
                     xs[k] = x[k] + 0.5 * h * k2[k]
-                _shifted_stage(xs, x, t0, t1, t2, t3, t4, t5, fh, p, has_cur, cu0, cu1, cu2, xr, k3)
+                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fh, p, has_cur, cu0, cu1, cu2, xr, k3)
                 for k in range(12):
                     xs[k] = x[k] + h * k3[k]
-                _shifted_stage(xs, x, t0, t1, t2, t3, t4, t5, f1, p, has_cur, cu0, cu1, cu2, xr, k4)
+                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f1, p, has_cur, cu0, cu1, cu2, xr, k4)
                 for k in range(12):
                     xs[k] = h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
                 for k in range(12):
                     x[k] += xs[k]
             # pose rates at the new state, by the same addition theorem (xs holds the last increment)
-            cph, sph, cth, sth, cps, sps = _shifted_trig(t0, t1, t2, t3, t4, t5, xs[3], xs[4], xs[5])
-            _kinematics_cs(x[6:], cph, sph, cth, sth, cps, sps, etadot[b, i])
+            cph, sph, cth, sth, cps, sps = _shifted_trig(cph0, sph0, cth0, sth0, cps0, sps0, xs[3], xs[4], xs[5])
+            _kinematics_cs(x[6:], cph, sph, cth, sth, cps, sps, eta_dot[b, i])
             for k in range(6):
                 eta[b, i, k] = x[k]
                 nu[b, i, k] = x[6 + k]

@@ -110,7 +110,7 @@ def joint_info(r: StepResult, b: int) -> dict[str, Any]:
     info: dict[str, Any] = {k: getattr(r, k)[b] for k in INFO_KEYS}
     info["t"] = float(r.t[b])
     if r.terminated[b]:
-        info["termination_reason"] = TERMINATION_REASONS[int(r.code[b])]
+        info["termination_reason"] = TERMINATION_REASONS[int(r.termination_code[b])]
     return info
 
 
@@ -131,7 +131,7 @@ def vector_infos(r: StepResult) -> dict[str, Any]:
     if r.terminated.any():
         reasons = np.full(B, None, dtype=object)
         for b in np.flatnonzero(r.terminated):
-            reasons[b] = TERMINATION_REASONS[int(r.code[b])]
+            reasons[b] = TERMINATION_REASONS[int(r.termination_code[b])]
         infos["termination_reason"], infos["_termination_reason"] = reasons, r.terminated.copy()
     return infos
 

@@ -94,9 +94,9 @@ class CommGraph:
         idx = -np.ones((n, k), dtype=np.int64)
         w = np.zeros((n, k))
         for i in range(n):
-            nb = self.neighbours(i)
-            idx[i, : len(nb)] = nb
-            w[i, : len(nb)] = self.adjacency[i, nb]
+            nbrs = self.neighbours(i)
+            idx[i, : len(nbrs)] = nbrs
+            w[i, : len(nbrs)] = self.adjacency[i, nbrs]
         return idx, w
 
     def edges(self) -> list[tuple[int, int, float]]:

@@ -18,12 +18,12 @@ from __future__ import annotations
 
 from typing import Any
 
-import numba as nb
+import numba
 import numpy as np
 
 from .consensus import consensus_errors
 
-_inline = nb.njit(cache=True, nogil=True, inline="always")
+_inline = numba.njit(cache=True, nogil=True, inline="always")
 
 # --------------------------------------------------------------------------
 # observation layout: (name, size, meaning) per field, in order
@@ -42,7 +42,7 @@ SLOT_FIELDS: tuple[tuple[str, int, str], ...] = (
     ("mask", 1, "1 if neighbour slot k is used"),
     ("weight", 1, "a_ij"),
     ("rel_pose", 6, "eta_j - eta_i"),
-    ("vel", 6, "neighbour's Earth-frame velocity eta_dot_j"),
+    ("eta_dot", 6, "neighbour's Earth-frame pose rate eta_dot_j"),
     ("e1", 6, "neighbour's shared consensus error e1_j"),
 )
 
@@ -67,7 +67,7 @@ O_ETA, O_NU, O_E1, O_E1_DOT = OWN_OFFSET["eta"], OWN_OFFSET["nu"], OWN_OFFSET["e
 O_REF_ACC, O_PINNING = OWN_OFFSET["ref_acc"], OWN_OFFSET["pinning"]
 O_REF_POSE, O_REF_VEL = OWN_OFFSET["ref_pose"], OWN_OFFSET["ref_vel"]
 S_MASK, S_WEIGHT, S_REL_POSE = SLOT_OFFSET["mask"], SLOT_OFFSET["weight"], SLOT_OFFSET["rel_pose"]
-S_VEL, S_E1 = SLOT_OFFSET["vel"], SLOT_OFFSET["e1"]
+S_ETA_DOT, S_E1 = SLOT_OFFSET["eta_dot"], SLOT_OFFSET["e1"]
 
 
 def observation_dim(max_degree: int) -> int:
@@ -166,7 +166,7 @@ def _observe_agent(
     b,
     i,
     eta,
-    etadot,
+    eta_dot,
     e1,
     ref_pose,
     ref_vel,
@@ -174,11 +174,11 @@ def _observe_agent(
     offsets,
     nbr_idx,
     nbr_w,
-    pin,
+    pinning,
     seen_eta,
     seen_nu,
     seen_e1,
-    seen_e1dot,
+    seen_e1_dot,
     recv,
     use_recv,
     bound,
@@ -189,16 +189,16 @@ def _observe_agent(
     A value beyond ``bound`` is clipped to it (the state exploded); a NaN is never
     passed on (written as 0: the state is not finite).
     """
-    pinned = pin[i] > 0
+    pinned = pinning[i] > 0
     for k in range(6):
         o[O_ETA + k] = seen_eta[b, i, k]
         o[O_NU + k] = seen_nu[b, i, k]
         o[O_E1 + k] = seen_e1[b, i, k]
-        o[O_E1_DOT + k] = seen_e1dot[b, i, k]
+        o[O_E1_DOT + k] = seen_e1_dot[b, i, k]
         o[O_REF_ACC + k] = ref_acc[b, k]
         o[O_REF_POSE + k] = ref_pose[b, k] + offsets[i, k] if pinned else 0.0
         o[O_REF_VEL + k] = ref_vel[b, k] if pinned else 0.0
-    o[O_PINNING] = pin[i]
+    o[O_PINNING] = pinning[i]
     for s in range(nbr_idx.shape[1]):
         base = OWN_DIM + SLOT_DIM * s
         j = nbr_idx[i, s]
@@ -211,11 +211,11 @@ def _observe_agent(
         for k in range(6):
             if use_recv:  # what arrived (delayed, possibly lost) minus the own measurement
                 o[base + S_REL_POSE + k] = recv[b, i, s, k] - seen_eta[b, i, k]
-                o[base + S_VEL + k] = recv[b, i, s, 6 + k]
+                o[base + S_ETA_DOT + k] = recv[b, i, s, 6 + k]
                 o[base + S_E1 + k] = recv[b, i, s, 12 + k]
             else:
                 o[base + S_REL_POSE + k] = eta[b, j, k] - eta[b, i, k]
-                o[base + S_VEL + k] = etadot[b, j, k]
+                o[base + S_ETA_DOT + k] = eta_dot[b, j, k]
                 o[base + S_E1 + k] = e1[b, j, k]
     for k in range(o.shape[0]):
         if not abs(o[k]) <= bound:
@@ -231,7 +231,7 @@ def _observe_agent(
 
 
 @_inline
-def _agent_reward(b, i, xi, e1, e1dot, action, prev_action, weights, code):  # noqa: ANN001, ANN202
+def _agent_reward(b, i, formation_error, e1, e1_dot, action, prev_action, weights, code):  # noqa: ANN001, ANN202
     """Agent i's reward (true state): weighted error norms and action terms, clipped, minus the penalty."""
     ep = 0.0
     ea = 0.0
@@ -243,10 +243,10 @@ def _agent_reward(b, i, xi, e1, e1dot, action, prev_action, weights, code):  # n
     for k in range(3):
         ep += e1[b, i, k] ** 2
         ea += e1[b, i, 3 + k] ** 2
-        fp += xi[b, i, k] ** 2
-        fa += xi[b, i, 3 + k] ** 2
+        fp += formation_error[b, i, k] ** 2
+        fa += formation_error[b, i, 3 + k] ** 2
     for k in range(6):
-        ev += e1dot[b, i, k] ** 2
+        ev += e1_dot[b, i, k] ** 2
         eu += action[b, i, k] ** 2
         edu += (action[b, i, k] - prev_action[b, i, k]) ** 2
     r = -(
@@ -270,7 +270,7 @@ def _agent_reward(b, i, xi, e1, e1dot, action, prev_action, weights, code):  # n
     return r
 
 
-@nb.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True)
 def evaluate(
     eta,
     nu,
@@ -282,48 +282,63 @@ def evaluate(
     offsets,
     nbr_idx,
     nbr_w,
-    pin,
+    pinning,
     weights,
     limits,
     env_mask,
-    etadot,
-    xi,
+    eta_dot,
+    formation_error,
     e1,
-    e1dot,
+    e1_dot,
     seen_eta,
     seen_nu,
     seen_e1,
-    seen_e1dot,
+    seen_e1_dot,
     recv,
     use_recv,
     obs,
     reward,
-    code,
+    termination_code,
 ):  # noqa: ANN001, ANN202 (numba kernel; shapes documented in FormationTask)
     """Termination codes, observations (what each agent knows) and rewards (true state) of the envs in ``env_mask``.
 
     With ideal sensing and communication ``seen_*`` are the true arrays (the
-    caller passes ``e1`` and ``e1dot`` themselves, filled by the consensus step
+    caller passes ``e1`` and ``e1_dot`` themselves, filled by the consensus step
     here) and the neighbour slots read the neighbours' states directly;
     otherwise (``use_recv``) they are the agents' measurements and ``recv``
     [B, N, K, 18] holds the received (eta_j, eta_dot_j, e1_j) per slot (see
     :mod:`.conditions`).
     """
-    consensus_errors(eta, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pin, env_mask, etadot, xi, e1, e1dot, recv, False)
+    consensus_errors(
+        eta,
+        ref_pose,
+        ref_vel,
+        offsets,
+        nbr_idx,
+        nbr_w,
+        pinning,
+        env_mask,
+        eta_dot,
+        formation_error,
+        e1,
+        e1_dot,
+        recv,
+        False,
+    )
     for b in range(eta.shape[0]):
         if not env_mask[b]:
             continue
-        c = _termination(eta[b], nu[b], limits)
+        code = _termination(eta[b], nu[b], limits)
         for i in range(eta.shape[1]):
-            if c == NON_FINITE_STATE:
+            if code == NON_FINITE_STATE:
                 obs[b, i, :] = 0.0
                 continue
-            c = _observe_agent(
+            code = _observe_agent(
                 obs[b, i],
                 b,
                 i,
                 eta,
-                etadot,
+                eta_dot,
                 e1,
                 ref_pose,
                 ref_vel,
@@ -331,19 +346,19 @@ def evaluate(
                 offsets,
                 nbr_idx,
                 nbr_w,
-                pin,
+                pinning,
                 seen_eta,
                 seen_nu,
                 seen_e1,
-                seen_e1dot,
+                seen_e1_dot,
                 recv,
                 use_recv,
                 limits[L_OBS],
-                c,
+                code,
             )
-        code[b] = c
+        termination_code[b] = code
         for i in range(eta.shape[1]):
-            if c == NON_FINITE_STATE:
+            if code == NON_FINITE_STATE:
                 reward[b, i] = -weights[W_PENALTY]
             else:
-                reward[b, i] = _agent_reward(b, i, xi, e1, e1dot, action, prev_action, weights, c)
+                reward[b, i] = _agent_reward(b, i, formation_error, e1, e1_dot, action, prev_action, weights, code)

@@ -67,7 +67,7 @@ class AUVFormationParallelEnv(ParallelEnv):
     | 43+20k | ``mask`` | 1 if neighbour slot k is used |
     | 44+20k | ``weight`` | a_ij |
     | 45+20k : 51+20k | ``rel_pose`` | eta_j - eta_i |
-    | 51+20k : 57+20k | ``vel`` | neighbour's Earth-frame velocity eta_dot_j |
+    | 51+20k : 57+20k | ``eta_dot`` | neighbour's Earth-frame pose rate eta_dot_j |
     | 57+20k : 63+20k | ``e1`` | neighbour's shared consensus error e1_j |
 
     Neighbours fill slots in increasing index order; unused slots are zeros.

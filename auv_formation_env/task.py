@@ -191,7 +191,7 @@ class StepResult:
     reward: np.ndarray  # [B, N]
     terminated: np.ndarray  # [B] bool
     truncated: np.ndarray  # [B] bool
-    code: np.ndarray  # [B] int (TERMINATION_REASONS)
+    termination_code: np.ndarray  # [B] int (TERMINATION_REASONS)
     e1: np.ndarray  # [B, N, 6]
     e1_dot: np.ndarray  # [B, N, 6]
     formation_error: np.ndarray  # [B, N, 6]
@@ -285,7 +285,7 @@ class FormationTask:
         self.max_degree = max(scenario.graph.max_degree, 1)
         self.obs_dim = observation_dim(self.max_degree)
         self._nbr_idx, self._nbr_w = scenario.graph.neighbour_table()
-        self._pin = np.ascontiguousarray(scenario.graph.pinning, dtype=float)
+        self._pinning = np.ascontiguousarray(scenario.graph.pinning, dtype=float)
         self._offsets = np.ascontiguousarray(scenario.formation.offsets)
         self.tau_max = float(scenario.tau_max)
         self.max_steps = scenario.max_steps
@@ -396,20 +396,20 @@ class FormationTask:
     def _evaluate(self, action: np.ndarray, mask: np.ndarray, in_place: bool = False) -> StepResult:
         B, N = self.num_envs, self.n_agents
         ref_pose, ref_vel, ref_acc = self.sim.reference()
-        xi = np.empty((B, N, 6))
+        formation_error = np.empty((B, N, 6))
         e1 = np.empty((B, N, 6))
-        e1dot = np.empty((B, N, 6))
+        e1_dot = np.empty((B, N, 6))
         reward = np.zeros((B, N))
-        code = np.zeros(B, dtype=np.int64)
+        termination_code = np.zeros(B, dtype=np.int64)
         # never write into an array already handed out: fresh for a full step, a copy for a partial reset
         if in_place:
             obs = self.obs
         else:
             obs = np.empty_like(self.obs) if mask.all() else self.obs.copy()
         if self._imperfect_obs:
-            seen = self.conditions.observe(self.steps, ref_pose, ref_vel, self._offsets, self._pin, mask, self.rngs)
+            seen = self.conditions.observe(self.steps, ref_pose, ref_vel, self._offsets, self._pinning, mask, self.rngs)
         else:
-            seen = (self.sim.eta, self.sim.nu, e1, e1dot, self._no_recv)
+            seen = (self.sim.eta, self.sim.nu, e1, e1_dot, self._no_recv)
         if self.action_type == "acceleration":
             self._meas_eta[mask] = seen[0][mask]
             self._meas_nu[mask] = seen[1][mask]
@@ -424,30 +424,30 @@ class FormationTask:
             self._offsets,
             self._nbr_idx,
             self._nbr_w,
-            self._pin,
+            self._pinning,
             self._weights,
             self._limits,
             mask,
-            self.sim.etadot,
-            xi,
+            self.sim.eta_dot,
+            formation_error,
             e1,
-            e1dot,
+            e1_dot,
             *seen,
             self._imperfect_obs,
             obs,
             reward,
-            code,
+            termination_code,
         )
         self.obs = obs
         return StepResult(
             obs=obs,
             reward=reward,
-            terminated=code != 0,
+            terminated=termination_code != 0,
             truncated=np.zeros(B, dtype=bool),
-            code=code,
+            termination_code=termination_code,
             e1=e1,
-            e1_dot=e1dot,
-            formation_error=xi,
+            e1_dot=e1_dot,
+            formation_error=formation_error,
             tau=np.zeros((B, N, 6)),
             t=self.sim.t.copy(),
         )

@@ -31,10 +31,10 @@ def symlog(x: np.ndarray, scale: float) -> np.ndarray:
 def body_features(obs: np.ndarray) -> np.ndarray:
     """[..., D] observations -> [..., 33] features (float32, clipped to +-10)."""
     p = split_observation(np.asarray(obs, dtype=float))
-    nb = p["neighbours"]
+    nbrs = p["neighbours"]
     R_T = np.swapaxes(rotation_matrix(p["eta"][..., 3:]), -1, -2)
-    w = nb["weight"] * nb["mask"]
-    z = (w.sum(-1) + p["pinning"])[..., None] * p["e1"] - np.einsum("...k,...kj->...j", w, nb["e1"])
+    w = nbrs["weight"] * nbrs["mask"]
+    z = (w.sum(-1) + p["pinning"])[..., None] * p["e1"] - np.einsum("...k,...kj->...j", w, nbrs["e1"])
     att = p["eta"][..., 3:]
     f = np.concatenate(
         [

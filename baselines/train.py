@@ -258,7 +258,8 @@ class EvalCallback(BaseCallback):
             m = self.evaluate_now(phase)
             for k in ("formation_pos_rms", "formation_pos_final", "force_tv", "return"):
                 self.logger.record(f"eval/{k}", m[k])
-            score = m["formation_pos_rms"] if m["steps_survived"] >= 2000 else np.inf
+            smooth_enough = m["force_tv"] <= self.cfg.get("eval_max_force_tv", np.inf)
+            score = m["formation_pos_rms"] if m["steps_survived"] >= 2000 and smooth_enough else np.inf
             if changed and score < self.best:
                 self.best = score
                 self.best_steps = int(self.num_timesteps)

@@ -43,12 +43,12 @@ def main() -> None:
     tau = acts[0] * task.tau_max
     sim = task.sim
     # scratch copies, so the timed physics does not move the task's own state
-    eta, nu, etadot = sim.eta.copy(), sim.nu.copy(), sim.etadot.copy()
+    eta, nu, eta_dot = sim.eta.copy(), sim.nu.copy(), sim.eta_dot.copy()
 
     def physics(_: int) -> None:
         from auv_formation_env.dynamics import rk4_step
 
-        rk4_step(eta, nu, etadot, sim.t, tau, sim.params, sim.dist, sim.d_extra, sim.current, sim.dt, sim.substeps)
+        rk4_step(eta, nu, eta_dot, sim.t, tau, sim.params, sim.dist, sim.d_extra, sim.current, sim.dt, sim.substeps)
 
     parts = {
         "RK4 physics kernel (rk4_step)": physics,

@@ -221,6 +221,6 @@ def test_near_start_moves_with_the_reference():
     env = parallel_env("paper", start={"scenario": 0.0, "near": 1.0, "near_pos": 0.0, "near_att": 0.0, "near_vel": 0.0})
     env.reset(seed=0)
     ref_vel = env.task.sim.reference()[1][0]
-    np.testing.assert_allclose(env.task.sim.etadot[0], np.tile(ref_vel, (4, 1)), atol=1e-9)
+    np.testing.assert_allclose(env.task.sim.eta_dot[0], np.tile(ref_vel, (4, 1)), atol=1e-9)
     _, _, _, _, infos = _step_all(env, BioinspiredSMC(env)(env.reset(seed=0)[0])["auv_0"])
     assert max(np.linalg.norm(infos[a]["formation_error"][:3]) for a in infos) < 0.05

@@ -34,11 +34,11 @@ def global_oracle(env, k1, robust_fn):
     ref, ref_v, ref_a = (r[0] for r in task.sim.reference())
     H = sc.graph.H
     xi = eta - sc.formation.offsets - ref
-    etadot = np.einsum("nij,nj->ni", jacobian(eta), nu)
+    eta_dot = np.einsum("nij,nj->ni", jacobian(eta), nu)
     e1 = H @ xi
-    e1dot = H @ (etadot - ref_v)
-    s = k1 * H @ e1 + e1dot
-    tau_p = -k1 * e1dot + ref_a - robust_fn(s)
+    e1_dot = H @ (eta_dot - ref_v)
+    s = k1 * H @ e1 + e1_dot
+    tau_p = -k1 * e1_dot + ref_a - robust_fn(s)
     taus = []
     for i, v in enumerate(sc.nominal):
         J = jacobian(eta[i])

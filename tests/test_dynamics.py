@@ -52,8 +52,8 @@ def test_jacobian_dot_matches_finite_differences(rng):
         eta = random_poses(rng, 1)[0]
         nu = rng.normal(size=6)
         h = 1e-6
-        etadot = jacobian(eta) @ nu
-        fd = (jacobian(eta + h * etadot) - jacobian(eta - h * etadot)) / (2 * h)
+        eta_dot = jacobian(eta) @ nu
+        fd = (jacobian(eta + h * eta_dot) - jacobian(eta - h * eta_dot)) / (2 * h)
         np.testing.assert_allclose(jacobian_dot(eta, nu), fd, atol=1e-7)
 
 
@@ -156,7 +156,7 @@ def test_shifted_trig_matches_libm(rng):
 
 
 def test_pose_rates_kept_with_state(rng):
-    """sim.etadot = J(eta) nu after set_state and after every step (the consensus errors read it)."""
+    """sim.eta_dot = J(eta) nu after set_state and after every step (the consensus errors read it)."""
     sc = Scenario.paper()
     sim = FormationSim(sc, num_envs=2)
     sim.set_state(0, random_poses(rng, 4), rng.normal(size=(4, 6)))
@@ -165,7 +165,7 @@ def test_pose_rates_kept_with_state(rng):
 
     def check() -> None:
         expect = np.einsum("bnij,bnj->bni", jacobian(sim.eta), sim.nu)
-        np.testing.assert_allclose(sim.etadot, expect, atol=1e-12)
+        np.testing.assert_allclose(sim.eta_dot, expect, atol=1e-12)
 
     check()
     for _ in range(30):
@@ -182,7 +182,7 @@ def test_vehicle_drifts_with_the_current(rng):
     sim.set_state(0, random_poses(rng, 4) * 0.3, np.zeros((4, 6)))
     for _ in range(6000):
         sim.step(np.zeros((1, 4, 6)))
-    np.testing.assert_allclose(sim.etadot[0, :, :3], np.broadcast_to(vc, (4, 3)), atol=1e-3)
+    np.testing.assert_allclose(sim.eta_dot[0, :, :3], np.broadcast_to(vc, (4, 3)), atol=1e-3)
     # the relative velocity, not the absolute one, is what decayed
     v_rel = sim.nu[0, :, :3] - np.einsum("nji,j->ni", rotation_matrix(sim.eta[0, :, 3:]), vc)
     assert np.abs(v_rel).max() < 1e-3

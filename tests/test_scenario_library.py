@@ -305,7 +305,7 @@ def test_non_finite_reference_is_refused_and_never_observed():
     task.reset(seeds=[0])
     task.sim.t[:] = 25.5
     res = task.step(np.zeros((1, 4, 6)))
-    assert res.code[0] == 2 and np.isfinite(res.obs).all() and np.isfinite(res.reward).all()
+    assert res.termination_code[0] == 2 and np.isfinite(res.obs).all() and np.isfinite(res.reward).all()
 
 
 def test_every_key_and_condition_is_documented():
