@@ -393,6 +393,11 @@ class FormationTask:
         res = self._evaluate(self.prev_action, mask, in_place=_in_place)
         return res.obs
 
+    def observe(self) -> np.ndarray:
+        """Observations of the current state of every env [B, N, D], without stepping (for analysis:
+        change ``sim``'s state, then look at what each agent would observe)."""
+        return self._evaluate(self.prev_action, self._all).obs
+
     def _evaluate(self, action: np.ndarray, mask: np.ndarray, in_place: bool = False) -> StepResult:
         B, N = self.num_envs, self.n_agents
         ref_pose, ref_vel, ref_acc = self.sim.reference()

@@ -46,7 +46,7 @@ def test_delay_shares_neighbour_data_k_steps_old(k):
     task, obs, eta, _ = run_task(Conditions(delay_steps=k), 30)
     nbrs = split_observation(obs[:, 0], task.max_degree)["neighbours"]
     # agent 1 (index 1) has neighbours 0 and 2 on the path graph; slot 0 is agent 0
-    j = task._nbr_idx[1, 0]
+    j = task.scenario.graph.neighbour_table()[0][1, 0]
     for t in range(k, 30):
         np.testing.assert_allclose(nbrs["rel_pose"][t, 1, 0], eta[t - k, 0, j] - eta[t, 0, 1], atol=1e-4)
     # before k steps have passed the first message is held
@@ -58,7 +58,7 @@ def test_packet_loss_holds_the_last_value_at_the_given_rate():
     task, obs, eta, _ = run_task(Conditions(packet_loss=p), 400)
     nbrs = split_observation(obs[:, 0], task.max_degree)["neighbours"]
     i, s = 1, 0
-    j = task._nbr_idx[i, s]
+    j = task.scenario.graph.neighbour_table()[0][i, s]
     shared = nbrs["rel_pose"][:, i, s] + eta[:, 0, i]  # what agent i holds of agent j's pose
     fresh = np.all(np.abs(shared - eta[:, 0, j]) < 1e-4, axis=-1)[1:]
     held = np.all(np.abs(shared[1:] - shared[:-1]) < 1e-4, axis=-1)

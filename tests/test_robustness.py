@@ -72,3 +72,26 @@ def test_gallery_and_cli(tmp_path, capsys):
     assert (tmp_path / "star5_wedge_line.png").stat().st_size > 10_000
     assert main(["gallery", "--out", str(tmp_path / "g"), "--presets", "star5_wedge_line", "--quiet"]) == 0
     assert "star5_wedge_line" in capsys.readouterr().out
+
+
+def test_every_console_command_in_a_small_setting(tmp_path, capsys):
+    """auv-formation reproduce / sweep / robust run end to end on small settings and write their files."""
+    assert main(["reproduce", "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    assert "RMS formation error" in (tmp_path / "r" / "metrics.md").read_text()
+    assert len(list((tmp_path / "r").glob("fig*.png"))) == 10
+    assert main(["sweep", "--out", str(tmp_path / "s"), "--phis", "1", "3", "--hs", "0.01", "--quiet"]) == 0
+    assert (tmp_path / "s" / "chattering_map.png").exists()
+    args = ["robust", "--out", str(tmp_path / "b"), "--policies", "bioinspired", "--conditions", "ideal"]
+    assert main([*args, "--seeds", "1", "--workers", "1", "--quiet"]) == 0
+    assert "bioinspired" in (tmp_path / "b" / "robustness.md").read_text()
+    capsys.readouterr()
+
+
+def test_rl_comparison_command_in_a_small_setting(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from baselines.evaluate import main as evaluate_main
+
+    assert evaluate_main(["--out", str(tmp_path), "--checkpoints", "residual", "--random", "0"]) == 0
+    table = (tmp_path / "comparison.md").read_text()
+    assert "| residual |" in table and "| bioinspired |" in table
+    assert (tmp_path / "comparison_overlay.png").exists()

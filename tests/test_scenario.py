@@ -62,9 +62,7 @@ def test_observation_is_neighbour_local():
     task = env.unwrapped.task
     base = task.obs.copy()
     task.sim.eta[0, 3, :3] += 5.0  # agent 3 (neighbour of 2 only)
-    mask = np.ones(1, dtype=bool)
-    task._evaluate(task.prev_action, mask)
-    after = task.obs
+    after = task.observe()
     # agent 0 is two hops from 3: its observation is unchanged
     np.testing.assert_array_equal(after[0, 0], base[0, 0])
     # agent 1 sees agent 3 only through agent 2's shared e1

@@ -263,6 +263,7 @@ def test_all_condition_combinations_construct():
 
 def test_conditions_as_a_table_of_overrides():
     """Training configs pass [env.conditions] as a plain table."""
+    pytest.importorskip("stable_baselines3")
     from auv_formation_env.sb3_vec_env import FormationVecEnv
 
     venv = FormationVecEnv(num_fleets=2, conditions={"packet_loss": 0.2, "delay_steps": 1}, seed=0)
