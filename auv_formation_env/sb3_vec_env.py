@@ -22,12 +22,47 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from .kernel import OBS_BOUND
+from .frontend import agent_action_space, agent_observation_space, array_action, fleet_seeds
 from .scenario import ScenarioLike
 from .task import FormationTask
 
 
 class FormationVecEnv(VecEnv):
+    """SB3 VecEnv with one sub-environment per agent of ``num_fleets`` fleets (parameter sharing).
+
+    ## Description
+    The formation task of :class:`~auv_formation_env.parallel_env.AUVFormationParallelEnv`
+    seen by SB3: row ``b * N + i`` is agent i of fleet b, acting on its own
+    neighbour-local observation (or the features ``obs_transform`` computes from it).
+
+    ## Action Space
+    ``Box(-1, 1, (6,), float32)`` per row, at the level ``action_type`` chooses.
+
+    ## Observation Space
+    The agent's observation ``Box(-1e6, 1e6, (43 + 20 K,), float32)``, or ``observation_space``
+    with ``obs_transform``.
+
+    ## Rewards
+    The agent's own reward (the env version's :class:`~auv_formation_env.task.RewardWeights`).
+
+    ## Starting State
+    As the PettingZoo env; fleet b is seeded with ``seed + b`` (``seed=`` or ``VecEnv.seed``).
+
+    ## Episode End
+    A fleet ends as a whole: every agent row gets ``terminal_observation`` and
+    ``TimeLimit.truncated`` in its info, and the fleet resets in the same step.
+
+    ## Arguments
+    ``num_fleets``, ``scenario``, ``obs_transform`` / ``observation_space``,
+    ``prior`` / ``residual_scale`` (the residual formulation), ``seed``, and the
+    options of the PettingZoo env (``reward_weights``, ``start``, ``action_type`` ...).
+
+    ## Version History
+    * v1 (package 0.3.0): every env option passes through (one list, ``TASK_OPTIONS``);
+      actions checked like the other front ends'.
+    * v0: initial release.
+    """
+
     def __init__(
         self,
         num_fleets: int = 8,
@@ -46,8 +81,8 @@ class FormationVecEnv(VecEnv):
             raise ValueError("obs_transform and observation_space go together")
         self.obs_transform = obs_transform
         self.render_mode = None
-        obs_space = observation_space or spaces.Box(-OBS_BOUND, OBS_BOUND, (self.task.obs_dim,), np.float32)
-        super().__init__(num_fleets * self.n_agents, obs_space, spaces.Box(-1.0, 1.0, (6,), np.float32))
+        obs_space = observation_space or agent_observation_space(self.task)
+        super().__init__(num_fleets * self.n_agents, obs_space, agent_action_space())
         self.prior = prior
         self.residual_scale = float(residual_scale)
         self._actions: np.ndarray | None = None
@@ -63,20 +98,19 @@ class FormationVecEnv(VecEnv):
     def reset(self) -> np.ndarray:
         seeds = getattr(self, "_seeds", None) or []
         if seeds and seeds[0] is not None:
-            fleet_seeds = [seeds[b * self.n_agents] for b in range(self.num_fleets)]
-        elif self._next_seed is not None:
-            fleet_seeds = [self._next_seed + b for b in range(self.num_fleets)]
+            seeds_ = [seeds[b * self.n_agents] for b in range(self.num_fleets)]
         else:
-            fleet_seeds = None
+            seeds_ = fleet_seeds(self._next_seed, self.num_fleets)
         self._next_seed = None
         self._seeds = []
-        self._raw = self.task.reset(seeds=fleet_seeds)
+        self._raw = self.task.reset(seeds=seeds_)
         if self.prior is not None:
             self.prior.reset()
         return self._out(self._raw)
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=float).reshape(self.num_fleets, self.n_agents, 6)
+        a = array_action(actions, (self.num_envs, 6), "actions")  # one row per agent sub-environment
+        self._actions = a.reshape(self.num_fleets, self.n_agents, 6)
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         a = self._actions
