@@ -27,6 +27,7 @@ from .task import FormationTask, reset_start
 class AUVFormationParallelEnv(ParallelEnv):
     """Multi-AUV consensus formation tracking (Yan, Xu, Yang 2022) as a PettingZoo ParallelEnv.
 
+    ## Description
     N fully actuated AUVs with Fossen's 6-DOF nonlinear dynamics track a
     reference trajectory of the formation centre while holding a formation,
     under disturbances. Agents ``auv_0 ... auv_{N-1}`` communicate over an

@@ -39,12 +39,26 @@ NAMES = ("pure_acceleration", "pure_force")
 T0 = 15.0
 
 
-def _metrics(env: Any, policy: Any) -> dict[str, float]:
-    ep = rollout(env, policy, seed=0)
+#: held-out episodes: the paper scenario with randomised initial poses (+-3 m, +-0.1 rad), seeds 1..4,
+#: none of which the training's checkpoint selection saw (it evaluates the paper episode, seed 0)
+HELD_OUT = {"init_pos_noise": 3.0, "init_att_noise": 0.1}
+HELD_OUT_SEEDS = (1, 2, 3, 4)
+
+
+def _metrics(env: Any, policy: Any, seed: int = 0) -> dict[str, float]:
+    ep = rollout(env, policy, seed=seed)
     if ep.termination_reason is not None:
         return {"formation_pos_rms": float("nan"), "force_tv": float("nan"), "survived": len(ep.t)}
     m = episode_metrics(ep, t0=T0)
     return {"formation_pos_rms": m["formation_pos_rms"], "force_tv": m["force_tv"], "survived": len(ep.t)}
+
+
+def _held_out(level: str, make: Any) -> dict[str, float]:
+    """Mean steady RMS over the held-out episodes (NaN if any episode lost a vehicle) and the failures."""
+    env = parallel_env("paper", action_type=level, **HELD_OUT)
+    rows = [_metrics(env, make(env), seed=s) for s in HELD_OUT_SEEDS]
+    rms = [r["formation_pos_rms"] for r in rows]
+    return {"formation_pos_rms": float(np.mean(rms)), "failed": int(np.sum(~np.isfinite(rms)))}
 
 
 def _curve(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -66,10 +80,12 @@ def run(out: Path) -> dict[str, Any]:
         level = json.loads((runs[0] / "meta.json").read_text()).get("action_type", "force")
         env = parallel_env("paper", action_type=level)
         ref = _metrics(env, BioinspiredSMC(env))
+        ref["held_out_rms"] = _held_out(level, BioinspiredSMC)["formation_pos_rms"]
         seeds = []
         for r in runs:
             meta = json.loads((r / "meta.json").read_text())
             m = _metrics(env, load_policy(str(r), env))
+            held = _held_out(level, lambda e, r=r: load_policy(str(r), e))
             seeds.append(
                 {
                     "seed": meta["seed"],
@@ -77,6 +93,8 @@ def run(out: Path) -> dict[str, Any]:
                     "checkpoint_rms": m["formation_pos_rms"],
                     "checkpoint_tv": m["force_tv"],
                     "checkpoint_survived": m["survived"],
+                    "held_out_rms": held["formation_pos_rms"],
+                    "held_out_failed": held["failed"],
                     "checkpoint_agent_steps": meta.get("best_eval_agent_steps"),
                     "final_rms": meta.get("final_eval_formation_pos_rms"),
                     "agent_steps": meta["agent_steps"],
@@ -103,18 +121,23 @@ def _spread(values: list[float | None]) -> str:
 
 def _table(result: dict[str, Any]) -> str:
     lines = [
-        "Paper scenario, steady formation RMS [m] (t >= 15 s); median [min, max] over training seeds.",
+        "Steady formation RMS [m] (t >= 15 s); median [min, max] over training seeds. Paper: the paper",
+        "episode (seed 0), on which training selected its checkpoint; held out: mean over the paper scenario",
+        "with randomised initial poses (+-3 m, +-0.1 rad, seeds 1-4), which no selection saw.",
         "",
-        "| policy | level | seeds | BC start | checkpoint | final model | checkpoint force TV/s [N/s] | bioinspired (same level) | agent-steps per run | wall per run [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| policy | level | seeds | BC start (paper) | checkpoint (paper) | checkpoint (held out) | final model (paper) "
+        "| checkpoint force TV/s [N/s] | bioinspired, same level (paper / held out) | agent-steps per run | wall per run [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in result.items():
         s = r["seeds"]
         lines.append(
             f"| {name} | {r['action_type']} | {len(s)} | {_spread([x['start_rms'] for x in s])} "
-            f"| {_spread([x['checkpoint_rms'] for x in s])} | {_spread([x['final_rms'] for x in s])} "
+            f"| {_spread([x['checkpoint_rms'] for x in s])} | {_spread([x['held_out_rms'] for x in s])} "
+            f"| {_spread([x['final_rms'] for x in s])} "
             f"| {_spread([x['checkpoint_tv'] for x in s])} "
-            f"| {r['bioinspired']['formation_pos_rms']:.3g} (TV {r['bioinspired']['force_tv']:.3g}) "
+            f"| {r['bioinspired']['formation_pos_rms']:.3g} / {r['bioinspired']['held_out_rms']:.3g} "
+            f"(TV {r['bioinspired']['force_tv']:.3g}) "
             f"| {int(np.median([x['agent_steps'] for x in s])):,} | {np.median([x['wall_s'] for x in s]):.0f} |"
         )
     return "\n".join(lines) + "\n"

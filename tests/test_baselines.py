@@ -136,3 +136,21 @@ def test_shipped_residual_beats_bioinspired():
     mb = episode_metrics(rollout(env, BioinspiredSMC(env), seed=0), t0=15)
     assert mr["formation_pos_rms"] < 0.95 * mb["formation_pos_rms"]
     assert mr["force_tv"] < 1.05 * mb["force_tv"]
+
+
+@pytest.mark.slow
+def test_acceleration_recipe_improves_on_its_start(tmp_path):
+    """The shipped acceleration-level recipe, shortened (1.5 M agent-steps): RL moves the policy and
+    keeps every evaluation alive and smooth (minutes; pytest -m slow)."""
+    import csv
+
+    out = tmp_path / "run"
+    cfg = CHECKPOINTS.parent / "configs" / "pure_acceleration.toml"
+    assert train_main(["--config", str(cfg), "--out", str(out), "--steps", "1500000", "--no-progress"]) == 0
+    rows = list(csv.DictReader((out / "learning_curve.csv").open()))
+    start = float(rows[0]["formation_pos_rms"])
+    rl = [float(r["formation_pos_rms"]) for r in rows if r["phase"] == "rl"]
+    assert rl and all(np.isfinite(rl))
+    assert min(rl) < start  # some RL-updated policy beats the behaviour-cloning start
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["best_eval_agent_steps"] > 500_000  # the checkpoint was changed by RL (after the warm-up)
