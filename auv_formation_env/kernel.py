@@ -161,34 +161,17 @@ def _termination(eta_b: np.ndarray, nu_b: np.ndarray, limits: np.ndarray) -> int
 
 
 @_inline
-def _observe_agent(
-    o,
-    b,
-    i,
-    eta,
-    eta_dot,
-    e1,
-    ref_pose,
-    ref_vel,
-    ref_acc,
-    offsets,
-    nbr_idx,
-    nbr_w,
-    pinning,
-    seen_eta,
-    seen_nu,
-    seen_e1,
-    seen_e1_dot,
-    recv,
-    use_recv,
-    bound,
-    code,
-):  # noqa: ANN001, ANN202 (numba kernel)
+def _observe_agent(o, b, i, state, errors, refs, graph, seen, use_recv, bound, code):  # noqa: ANN001, ANN202
     """Write agent i's observation into ``o``; return the fleet's code, raised if a value is out of bounds.
 
     A value beyond ``bound`` is clipped to it (the state exploded); a NaN is never
-    passed on (written as 0: the state is not finite).
+    passed on (written as 0: the state is not finite). The tuples are those of :func:`evaluate`.
     """
+    eta, _, eta_dot = state
+    e1 = errors[1]
+    ref_pose, ref_vel, ref_acc = refs
+    offsets, nbr_idx, nbr_w, pinning = graph
+    seen_eta, seen_nu, seen_e1, seen_e1_dot, recv = seen
     pinned = pinning[i] > 0
     for k in range(6):
         o[O_ETA + k] = seen_eta[b, i, k]
@@ -271,60 +254,32 @@ def _agent_reward(b, i, formation_error, e1, e1_dot, action, prev_action, weight
 
 
 @numba.njit(cache=True, nogil=True)
-def evaluate(
-    eta,
-    nu,
-    action,
-    prev_action,
-    ref_pose,
-    ref_vel,
-    ref_acc,
-    offsets,
-    nbr_idx,
-    nbr_w,
-    pinning,
-    weights,
-    limits,
-    env_mask,
-    eta_dot,
-    formation_error,
-    e1,
-    e1_dot,
-    seen_eta,
-    seen_nu,
-    seen_e1,
-    seen_e1_dot,
-    recv,
-    use_recv,
-    obs,
-    reward,
-    termination_code,
-):  # noqa: ANN001, ANN202 (numba kernel; shapes documented in FormationTask)
+def evaluate(state, actions, refs, graph, weights, limits, env_mask, errors, seen, use_recv, out):  # noqa: ANN001, ANN202
     """Termination codes, observations (what each agent knows) and rewards (true state) of the envs in ``env_mask``.
 
-    With ideal sensing and communication ``seen_*`` are the true arrays (the
-    caller passes ``e1`` and ``e1_dot`` themselves, filled by the consensus step
-    here) and the neighbour slots read the neighbours' states directly;
-    otherwise (``use_recv``) they are the agents' measurements and ``recv``
-    [B, N, K, 18] holds the received (eta_j, eta_dot_j, e1_j) per slot (see
-    :mod:`.conditions`).
+    Arguments are grouped in tuples of arrays (shapes in :class:`~.task.FormationTask`):
+
+    * ``state = (eta, nu, eta_dot)`` [B, N, 6] each, the true state;
+    * ``actions = (action, prev_action)`` [B, N, 6];
+    * ``refs = (ref_pose, ref_vel, ref_acc)`` [B, 6], the formation centre's reference;
+    * ``graph = (offsets [N, 6], nbr_idx [N, K], nbr_w [N, K], pinning [N])``;
+    * ``errors = (formation_error, e1, e1_dot)`` [B, N, 6], outputs of the consensus step here;
+    * ``seen = (seen_eta, seen_nu, seen_e1, seen_e1_dot, recv)``: what each agent knows of itself
+      and, with ``use_recv``, the received (eta_j, eta_dot_j, e1_j) per slot [B, N, K, 18]
+      (:mod:`.conditions`). With ideal sensing and communication the caller passes the true arrays
+      (``e1`` and ``e1_dot`` of ``errors`` themselves) and the slots read the neighbours directly;
+    * ``out = (obs [B, N, D] float32, reward [B, N], termination_code [B])``, written.
     """
+    eta, nu, eta_dot = state
+    action, prev_action = actions
+    ref_pose, ref_vel, _ = refs
+    offsets, nbr_idx, nbr_w, pinning = graph
+    formation_error, e1, e1_dot = errors
+    obs, reward, termination_code = out
     consensus_errors(
-        eta,
-        ref_pose,
-        ref_vel,
-        offsets,
-        nbr_idx,
-        nbr_w,
-        pinning,
-        env_mask,
-        eta_dot,
-        formation_error,
-        e1,
-        e1_dot,
-        recv,
-        False,
-    )
+        eta, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pinning, env_mask, eta_dot, formation_error, e1, e1_dot,
+        seen[4], False,
+    )  # fmt: skip
     for b in range(eta.shape[0]):
         if not env_mask[b]:
             continue
@@ -333,29 +288,7 @@ def evaluate(
             if code == NON_FINITE_STATE:
                 obs[b, i, :] = 0.0
                 continue
-            code = _observe_agent(
-                obs[b, i],
-                b,
-                i,
-                eta,
-                eta_dot,
-                e1,
-                ref_pose,
-                ref_vel,
-                ref_acc,
-                offsets,
-                nbr_idx,
-                nbr_w,
-                pinning,
-                seen_eta,
-                seen_nu,
-                seen_e1,
-                seen_e1_dot,
-                recv,
-                use_recv,
-                limits[L_OBS],
-                code,
-            )
+            code = _observe_agent(obs[b, i], b, i, state, errors, refs, graph, seen, use_recv, limits[L_OBS], code)
         termination_code[b] = code
         for i in range(eta.shape[1]):
             if code == NON_FINITE_STATE:

@@ -287,6 +287,7 @@ class FormationTask:
         self._nbr_idx, self._nbr_w = scenario.graph.neighbour_table()
         self._pinning = np.ascontiguousarray(scenario.graph.pinning, dtype=float)
         self._offsets = np.ascontiguousarray(scenario.formation.offsets)
+        self._graph = (self._offsets, self._nbr_idx, self._nbr_w, self._pinning)  # the kernel's graph tuple
         self.tau_max = float(scenario.tau_max)
         self.max_steps = scenario.max_steps
         self.steps = np.zeros(B, dtype=np.int64)
@@ -419,29 +420,17 @@ class FormationTask:
             self._meas_eta[mask] = seen[0][mask]
             self._meas_nu[mask] = seen[1][mask]
         evaluate(
-            self.sim.eta,
-            self.sim.nu,
-            action,
-            self.prev_action,
-            ref_pose,
-            ref_vel,
-            ref_acc,
-            self._offsets,
-            self._nbr_idx,
-            self._nbr_w,
-            self._pinning,
+            (self.sim.eta, self.sim.nu, self.sim.eta_dot),
+            (action, self.prev_action),
+            (ref_pose, ref_vel, ref_acc),
+            self._graph,
             self._weights,
             self._limits,
             mask,
-            self.sim.eta_dot,
-            formation_error,
-            e1,
-            e1_dot,
-            *seen,
+            (formation_error, e1, e1_dot),
+            seen,
             self._imperfect_obs,
-            obs,
-            reward,
-            termination_code,
+            (obs, reward, termination_code),
         )
         self.obs = obs
         return StepResult(
