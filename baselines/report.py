@@ -67,7 +67,8 @@ def _curve(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def seed_runs(name: str) -> list[Path]:
-    return sorted(p for p in (CHECKPOINTS / name).glob("seed_*") if (p / "meta.json").exists())
+    done = (p for p in (CHECKPOINTS / name).glob("seed_*") if (p / "meta.json").exists())
+    return sorted(p for p in done if json.loads((p / "meta.json").read_text()).get("status", "done") == "done")
 
 
 def run(out: Path) -> dict[str, Any]:

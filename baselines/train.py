@@ -274,70 +274,53 @@ def actor_parameters(model: Any) -> list[Any]:
     return list(pol.mlp_extractor.policy_net.parameters()) + list(pol.action_net.parameters()) + [pol.log_std]
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m baselines.train", description=__doc__)
-    ap.add_argument("--config", type=Path, required=True)
-    ap.add_argument("--out", type=Path, default=None, help="checkpoint folder (default baselines/checkpoints/<name>)")
-    ap.add_argument("--seed", type=int, default=None)
-    ap.add_argument("--steps", type=int, default=None, help="override total agent-steps")
-    ap.add_argument("--resume", type=Path, default=None, help="continue from a saved model .zip")
-    ap.add_argument("--no-progress", action="store_true")
-    args = ap.parse_args(argv)
-    cfg = tomllib.loads(args.config.read_text())
-    name = cfg.get("name", args.config.stem)
-    seed = args.seed if args.seed is not None else cfg.get("seed", 0)
-    steps = args.steps or cfg["total_steps"]
-    out = args.out or Path(__file__).parent / "checkpoints" / name
-    out.mkdir(parents=True, exist_ok=True)
-    th.manual_seed(seed)
-    th.set_num_threads(cfg.get("torch_threads", 2))
-    venv = VecMonitor(make_vec_env(cfg, seed))
-    algo = cfg["algo"]
-    cls = ALGOS[algo]
+def with_overrides(cfg: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """``cfg`` with ``section.key=value`` entries replaced (values in TOML syntax), for ablations from one config."""
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE")
+        try:
+            parsed = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            parsed = value  # a bare string
+        *path, last = key.strip().split(".")
+        node = cfg
+        for part in path:
+            node = node.setdefault(part, {})
+        node[last] = parsed
+    return cfg
+
+
+def _make_model(
+    cfg: dict[str, Any], venv: Any, seed: int, out: Path, resume: Path | None
+) -> tuple[Any, dict[str, Any]]:
+    """A fresh model (behaviour-cloned if the config says so) or the one to resume; and what BC reported."""
+    cls = ALGOS[cfg["algo"]]
+    if resume:
+        return cls.load(str(resume), env=venv, device="cpu", tensorboard_log=str(out / "tb")), {}
     hp = dict(cfg.get("hyperparameters", {}))
     pk = hp.pop("policy_kwargs", {})
-    start = time.perf_counter()
-    info: dict[str, Any] = {}
-    if args.resume:
-        model = cls.load(str(args.resume), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
-    else:
-        model = cls(
-            "MlpPolicy",
-            venv,
-            seed=seed,
-            device="cpu",
-            tensorboard_log=str(out / "tb"),
-            policy_kwargs=pk,
-            verbose=0,
-            **hp,
-        )
-        if cfg.get("bc", {}).get("enabled"):
-            info.update(behaviour_cloning(model, cfg, seed))
-    cb = EvalCallback(cfg, out, cfg.get("eval_freq", 100_000))
-    cb.t0 = start
-    if args.resume is None:
-        m0 = cb.evaluate_now("start", model)  # the curve's first point: what RL starts from
-        info["start_formation_pos_rms"] = m0["formation_pos_rms"]
-        info["start_formation_pos_final"] = m0["formation_pos_final"]
-        info["start_force_tv"] = m0["force_tv"]
-        info["start_steps_survived"] = m0["steps_survived"]
-    else:
-        cb.updates_before_rl = -1
-    warmup = int(cfg.get("critic_warmup_steps", 0)) if args.resume is None else 0
+    model = cls(
+        "MlpPolicy", venv, seed=seed, device="cpu", tensorboard_log=str(out / "tb"), policy_kwargs=pk, verbose=0, **hp
+    )
+    info = behaviour_cloning(model, cfg, seed) if cfg.get("bc", {}).get("enabled") else {}
+    return model, info
+
+
+def _learn(
+    model: Any, cfg: dict[str, Any], cb: EvalCallback, steps: int, name: str, fresh: bool, progress: bool
+) -> None:
+    """PPO/SAC learning, after an optional critic warm-up with the actor frozen (a fresh PPO run only)."""
+    warmup = int(cfg.get("critic_warmup_steps", 0)) if fresh else 0
     if warmup:  # fit the value function to the start's returns before the actor moves
-        if algo != "ppo":
+        if cfg["algo"] != "ppo":
             raise ValueError("critic_warmup_steps needs algo = 'ppo'")
         frozen = actor_parameters(model)
         for p in frozen:
             p.requires_grad_(False)
         cb.phase = "critic_warmup"
-        model.learn(
-            total_timesteps=warmup,
-            callback=cb,
-            progress_bar=not args.no_progress,
-            reset_num_timesteps=True,
-            tb_log_name=name,
-        )
+        model.learn(total_timesteps=warmup, callback=cb, progress_bar=progress, tb_log_name=name)
         for p in frozen:
             p.requires_grad_(True)
         cb.phase = "rl"
@@ -345,20 +328,17 @@ def main(argv: list[str] | None = None) -> int:
     model.learn(
         total_timesteps=max(steps - model.num_timesteps, 0) if warmup else steps,
         callback=cb,
-        progress_bar=not args.no_progress,
-        reset_num_timesteps=args.resume is None and not warmup,
+        progress_bar=progress,
+        reset_num_timesteps=fresh and not warmup,
         tb_log_name=name,
     )
-    cb.evaluate_now("final", model)
-    wall = time.perf_counter() - start
-    if not (out / "best_model.zip").exists():
-        model.save(out / "best_model.zip")
-        cb.best_steps = int(model.num_timesteps)
-    final = cb.last
-    task = venv.venv.task
-    meta = {
-        "name": name,
-        "algo": algo,
+
+
+def _meta(cfg: dict[str, Any], task: Any, model: Any, cb: EvalCallback, **fields: Any) -> dict[str, Any]:
+    """What a checkpoint records: its interface (action level, features), reward, starts, budget and result."""
+    return {
+        "name": fields.pop("name"),
+        "algo": cfg["algo"],
         "residual": bool(cfg.get("residual", {}).get("enabled")),
         "residual_scale": cfg.get("residual", {}).get("scale", 0.0),
         "action_type": task.action_type,
@@ -368,18 +348,82 @@ def main(argv: list[str] | None = None) -> int:
         "reward_weights": dataclasses.asdict(task.reward_weights),
         "start": dataclasses.asdict(task.start),
         "start_time_range": task.start_time_range,
-        "seed": seed,
         "agent_steps": int(model.num_timesteps),
-        "wall_s": round(wall, 1),
-        "agent_steps_per_s": round(model.num_timesteps / wall, 1),
         "best_eval_formation_pos_rms": cb.best,
         "best_eval_agent_steps": cb.best_steps,
-        "final_eval_formation_pos_rms": final.get("formation_pos_rms"),
-        "final_eval_steps_survived": final.get("steps_survived"),
-        "command": "python -m baselines.train " + " ".join(sys.argv[1:] if argv is None else argv),
+        "final_eval_formation_pos_rms": cb.last.get("formation_pos_rms"),
+        "final_eval_steps_survived": cb.last.get("steps_survived"),
         "commit": _git_commit(),
-        **info,
+        **fields,
     }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m baselines.train", description=__doc__)
+    ap.add_argument("--config", type=Path, required=True)
+    ap.add_argument("--out", type=Path, default=None, help="checkpoint folder (default baselines/checkpoints/<name>)")
+    ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument("--steps", type=int, default=None, help="override total agent-steps")
+    ap.add_argument("--resume", type=Path, default=None, help="continue from a saved model .zip")
+    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config entry, e.g. --set bc.symlog_scale=0 --set 'env.start={near = 1.0}' (TOML values)",
+    )
+    ap.add_argument("--bc-only", action="store_true", help="stop after behaviour cloning and the start's evaluation")
+    args = ap.parse_args(argv)
+    cfg = with_overrides(tomllib.loads(args.config.read_text()), args.set)
+    name = cfg.get("name", args.config.stem)
+    seed = args.seed if args.seed is not None else cfg.get("seed", 0)
+    steps = args.steps or cfg["total_steps"]
+    out = args.out or Path(__file__).parent / "checkpoints" / name
+    out.mkdir(parents=True, exist_ok=True)
+    command = "python -m baselines.train " + " ".join(sys.argv[1:] if argv is None else argv)
+    th.manual_seed(seed)
+    th.set_num_threads(cfg.get("torch_threads", 2))
+    venv = VecMonitor(make_vec_env(cfg, seed))
+    start = time.perf_counter()
+    model, info = _make_model(cfg, venv, seed, out, args.resume)
+    cb = EvalCallback(cfg, out, cfg.get("eval_freq", 100_000))
+    cb.t0 = start
+    if args.resume is None:
+        m0 = cb.evaluate_now("start", model)  # the curve's first point: what RL starts from
+        info.update(
+            {f"start_{k}": m0[k] for k in ("formation_pos_rms", "formation_pos_final", "force_tv", "steps_survived")}
+        )
+    else:
+        cb.updates_before_rl = -1
+    if args.bc_only:
+        model.save(out / "best_model.zip")
+        meta = _meta(cfg, venv.venv.task, model, cb, name=name, seed=seed, status="bc_only", command=command, **info)
+        (out / "meta.json").write_text(json.dumps(meta, indent=2))
+        print(json.dumps(meta, indent=2))
+        return 0
+    # a run stopped midway still says what it was (the curve and the best checkpoint are written as they come)
+    running = _meta(cfg, venv.venv.task, model, cb, name=name, seed=seed, status="running", command=command, **info)
+    (out / "meta.json").write_text(json.dumps(running, indent=2))
+    _learn(model, cfg, cb, steps, name, fresh=args.resume is None, progress=not args.no_progress)
+    cb.evaluate_now("final", model)
+    wall = time.perf_counter() - start
+    if not (out / "best_model.zip").exists():
+        model.save(out / "best_model.zip")
+        cb.best_steps = int(model.num_timesteps)
+    meta = _meta(
+        cfg,
+        venv.venv.task,
+        model,
+        cb,
+        name=name,
+        seed=seed,
+        status="done",
+        wall_s=round(wall, 1),
+        agent_steps_per_s=round(model.num_timesteps / wall, 1),
+        command=command,
+        **info,
+    )
     (out / "meta.json").write_text(json.dumps(meta, indent=2))
     (out / "last_model.zip").unlink(missing_ok=True)
     print(json.dumps(meta, indent=2))
