@@ -80,11 +80,16 @@ def load_policy(name: str, env: Any, device: str = "cpu") -> LearnedPolicy:
     """Load a shipped checkpoint by name (``pure_acceleration``, ``pure_force``, ``ppo``, ``sac``,
     ``residual``, ``residual_robust``) or a path to a checkpoint folder or .zip.
 
-    The folder holds ``best_model.zip`` and ``meta.json`` (algorithm, residual settings).
+    The folder holds ``best_model.zip`` and ``meta.json`` (algorithm, action level, feature
+    version, residual settings). A multi-seed folder (``seed_0``, ``seed_1``, ...) names the seed it
+    ships in ``selected.json`` (written by ``python -m baselines.report``: the seed with the median
+    held-out error, a representative run rather than the best one).
     """
     from stable_baselines3 import PPO, SAC
 
     path = CHECKPOINTS / name if (CHECKPOINTS / name).is_dir() else Path(name)
+    if (path / "selected.json").exists():
+        path = path / json.loads((path / "selected.json").read_text())["seed_folder"]
     folder = path.parent if path.suffix == ".zip" else path
     zip_path = path if path.suffix == ".zip" else folder / "best_model.zip"
     meta_path = folder / "meta.json"

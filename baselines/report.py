@@ -104,6 +104,12 @@ def run(out: Path) -> dict[str, Any]:
             )
             print(f"  {name} seed {meta['seed']}: {seeds[-1]}", file=sys.stderr)
         result[name] = {"action_type": level, "bioinspired": ref, "seeds": seeds}
+        # ship the seed with the median held-out error (a representative run, not the best one)
+        held = np.array([x["held_out_rms"] if np.isfinite(x["held_out_rms"]) else np.inf for x in seeds])
+        pick = int(np.argsort(held)[(len(held) - 1) // 2])
+        selected = {"seed_folder": runs[pick].name, "rule": "median held-out steady formation RMS over seeds"}
+        (CHECKPOINTS / name / "selected.json").write_text(json.dumps(selected, indent=2) + "\n")
+        result[name]["shipped"] = runs[pick].name
     (out / "pure.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     (out / "pure.md").write_text(_table(result))
     _plot(result, out / "pure_curves.png")
