@@ -23,7 +23,7 @@ from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import Episode, rollout
 from studies.reporting import fmt, pyplot
 
-from .policy import ALGOS, CHECKPOINTS
+from .policy import ALGOS, checkpoint_meta, checkpoint_path
 
 COLUMNS = [
     ("formation_pos_rms", "steady formation RMS [m]"),
@@ -36,11 +36,19 @@ COLUMNS = [
 ]
 
 
-def policies(env: Any, names: list[str]) -> dict[str, Any]:
-    """The reference controllers and the checkpoints ``names``, built by the one policy factory."""
-    labels = {"zero": "zero", "smc (phi=1)": "smc", "smc (phi=3)": "smc_phi3", "bioinspired": "bioinspired"}
-    labels.update({n: n for n in names})
-    return {label: make_policy(name, env) for label, name in labels.items()}
+REFERENCE = {
+    "zero": ("zero", "force"),
+    "smc (phi=1)": ("smc", "force"),
+    "smc (phi=3)": ("smc_phi3", "force"),
+    "bioinspired": ("bioinspired", "force"),
+    "bioinspired (acceleration level)": ("bioinspired", "acceleration"),
+}
+
+
+def policies(names: list[str]) -> dict[str, tuple[str, str]]:
+    """label -> (policy name, action level): the reference controllers and the checkpoints ``names``,
+    each at the level it acts at (a checkpoint's is in its meta.json)."""
+    return REFERENCE | {n: (n, checkpoint_meta(n).get("action_type", "force")) for n in names}
 
 
 def run(out: Path, names: list[str], n_random: int = 4, t0: float = 15.0) -> dict[str, Any]:
@@ -51,9 +59,10 @@ def run(out: Path, names: list[str], n_random: int = 4, t0: float = 15.0) -> dic
     results: dict[str, dict[str, list[float]]] = {}
     paper_eps: dict[str, Episode] = {}
     for case, kw, seed in cases:
-        env = parallel_env("paper", **kw)
-        for name, pol in policies(env, names).items():
-            ep = rollout(env, pol, seed=seed)
+        envs = {level: parallel_env("paper", action_type=level, **kw) for level in ("force", "acceleration")}
+        for name, (policy, level) in policies(names).items():
+            env = envs[level]
+            ep = rollout(env, make_policy(policy, env), seed=seed)
             if ep.termination_reason is not None:  # ended early: no steady window
                 m = {k: float("nan") for k, _ in COLUMNS} | {"return": ep.episode_return}
             else:
@@ -70,6 +79,7 @@ def run(out: Path, names: list[str], n_random: int = 4, t0: float = 15.0) -> dic
     paper = {n: {k: v[0] for k, v in r.items()} for n, r in results.items()}
     lines = [
         f"Paper scenario (seed 0); in brackets mean ± std over it and {n_random} randomised initial poses. Steady window t >= {t0:g} s.",
+        "A multi-seed checkpoint (pure_*) is its shipped seed (selected.json); `python -m baselines.report` gives every seed.",
         "",
         "| policy | " + " | ".join(lab for _, lab in COLUMNS) + " |",
         "|---|" + "---|" * len(COLUMNS),
@@ -115,7 +125,7 @@ def learning_curves(names: list[str], out: Path) -> None:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for n in names:
-        path = CHECKPOINTS / n / "learning_curve.csv"
+        path = checkpoint_path(n) / "learning_curve.csv"
         if not path.exists():
             continue
         rows = list(csv.DictReader(path.open()))
@@ -135,9 +145,7 @@ def learning_curves(names: list[str], out: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m baselines.evaluate", description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
-    ap.add_argument(
-        "--checkpoints", nargs="*", default=[a for a in ALGOS if (CHECKPOINTS / a / "best_model.zip").exists()]
-    )
+    ap.add_argument("--checkpoints", nargs="*", default=[a for a in ALGOS if checkpoint_meta(a)])
     ap.add_argument("--random", type=int, default=4, help="number of randomised-initial-pose seeds")
     args = ap.parse_args(argv)
     run(args.out, args.checkpoints, args.random)

@@ -11,7 +11,8 @@ import numpy as np
 from .features import FEATURE_VERSION, body_features
 
 CHECKPOINTS = Path(__file__).parent / "checkpoints"
-ALGOS = ("ppo", "sac", "residual")
+#: the shipped checkpoints the comparison shows by default
+ALGOS = ("pure_acceleration", "pure_force", "ppo", "sac", "residual")
 
 
 class LearnedPolicy:
@@ -76,6 +77,21 @@ class LearnedPolicy:
         return {n: a[k].astype(np.float32) for k, n in enumerate(names)}
 
 
+def checkpoint_path(name: str) -> Path:
+    """A checkpoint name or path -> its folder or .zip (a multi-seed folder -> its selected seed)."""
+    path = CHECKPOINTS / name if (CHECKPOINTS / name).is_dir() else Path(name)
+    if (path / "selected.json").exists():
+        path = path / json.loads((path / "selected.json").read_text())["seed_folder"]
+    return path
+
+
+def checkpoint_meta(name: str) -> dict[str, Any]:
+    """The meta.json of a checkpoint (``{}`` if there is none)."""
+    path = checkpoint_path(name)
+    meta = (path.parent if path.suffix == ".zip" else path) / "meta.json"
+    return json.loads(meta.read_text()) if meta.exists() else {}
+
+
 def load_policy(name: str, env: Any, device: str = "cpu") -> LearnedPolicy:
     """Load a shipped checkpoint by name (``pure_acceleration``, ``pure_force``, ``ppo``, ``sac``,
     ``residual``, ``residual_robust``) or a path to a checkpoint folder or .zip.
@@ -87,9 +103,7 @@ def load_policy(name: str, env: Any, device: str = "cpu") -> LearnedPolicy:
     """
     from stable_baselines3 import PPO, SAC
 
-    path = CHECKPOINTS / name if (CHECKPOINTS / name).is_dir() else Path(name)
-    if (path / "selected.json").exists():
-        path = path / json.loads((path / "selected.json").read_text())["seed_folder"]
+    path = checkpoint_path(name)
     folder = path.parent if path.suffix == ".zip" else path
     zip_path = path if path.suffix == ".zip" else folder / "best_model.zip"
     meta_path = folder / "meta.json"
