@@ -154,3 +154,40 @@ def test_acceleration_recipe_improves_on_its_start(tmp_path):
     assert min(rl) < start  # some RL-updated policy beats the behaviour-cloning start
     meta = json.loads((out / "meta.json").read_text())
     assert meta["best_eval_agent_steps"] > 500_000  # the checkpoint was changed by RL (after the warm-up)
+
+
+def test_pure_checkpoints_refuse_another_action_level():
+    for name, level in (("pure_acceleration", "acceleration"), ("pure_force", "force")):
+        if not (CHECKPOINTS / name / "selected.json").exists():
+            pytest.fail(f"{name} has no shipped seed (run python -m baselines.report)")
+        other = "force" if level == "acceleration" else "acceleration"
+        with pytest.raises(ValueError, match=f"trained at the '{level}' action level"):
+            load_policy(name, parallel_env("paper", action_type=other))
+        meta = json.loads(
+            (
+                CHECKPOINTS
+                / name
+                / json.loads((CHECKPOINTS / name / "selected.json").read_text())["seed_folder"]
+                / "meta.json"
+            ).read_text()
+        )
+        assert meta["action_type"] == level and meta["status"] == "done"
+        assert {"command", "commit", "seed", "agent_steps", "wall_s", "reward_weights", "start"} <= set(meta)
+        # the shipped model is not the cloned start: RL changed it (after the critic warm-up)
+        assert meta["best_eval_agent_steps"] > 500_000
+
+
+def test_pure_acceleration_shipped_result():
+    """The shipped acceleration-level policy, with no controller at run time, tracks the paper scenario
+    as its report says (locks the committed checkpoint's behaviour; docs/results/rl/pure.json)."""
+    from auv_formation_env.metrics import episode_metrics
+
+    env = parallel_env("paper", action_type="acceleration")
+    ep = rollout(env, load_policy("pure_acceleration", env), seed=0)
+    assert ep.termination_reason is None
+    m = episode_metrics(ep, t0=15)
+    report = json.loads((CHECKPOINTS.parent.parent / "docs" / "results" / "rl" / "pure.json").read_text())
+    r = report["pure_acceleration"]
+    shipped = next(s for s in r["seeds"] if f"seed_{s['seed']}" == r["shipped"])
+    assert m["formation_pos_rms"] == pytest.approx(shipped["checkpoint_rms"], rel=1e-6)
+    assert m["force_tv"] < 10 * r["bioinspired"]["force_tv"]
