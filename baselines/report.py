@@ -163,6 +163,14 @@ def _plot(result: dict[str, Any], path: Path) -> None:
             curves[0][0][:n], np.nanmedian(np.where(np.isfinite(ys), ys, np.nan), axis=0), "k-", lw=2, label="median"
         )
         ax.axhline(r["bioinspired"]["formation_pos_rms"], color="tab:red", ls="--", label="bioinspired (same level)")
+        scratch = CHECKPOINTS / f"scratch_{r['action_type']}" / "learning_curve.csv"
+        if scratch.exists():  # PPO from scratch, same setup without cloning: where its evaluations survived
+            rows = list(csv.DictReader(scratch.open()))
+            x = np.array([int(q["agent_steps"]) for q in rows])
+            y = np.array([float(q["formation_pos_rms"]) for q in rows])
+            alive = int(sum(int(q["steps_survived"]) >= 2000 for q in rows))
+            ax.semilogy(x, np.where(np.isfinite(y), y, np.nan), "x", color="grey",
+                        label=f"from scratch ({alive} of {len(rows)} evaluations survived)")  # fmt: skip
         ax.set_title(f"{name} ({r['action_type']} level)")
         ax.set_xlabel("agent-steps")
         ax.set_ylabel("steady formation RMS [m], paper scenario")
