@@ -22,7 +22,7 @@ def test_pettingzoo_suites_on_every_preset(preset):
     parallel_seed_test(partial(auv_formation_v1.parallel_env, preset, init_pos_noise=0.5), num_cycles=30)
 
 
-@pytest.mark.parametrize("preset", ["paper", "random8_cube_waypoints"])
+@pytest.mark.parametrize("preset", PRESETS)
 def test_pettingzoo_render_test(preset):
     render_test(partial(auv_formation_v1.env, preset))
 
