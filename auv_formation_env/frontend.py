@@ -50,12 +50,23 @@ def state_space(task: FormationTask) -> spaces.Box:
 # --------------------------------------------------------------------------
 # actions
 # --------------------------------------------------------------------------
-def _numeric(value: Any, where: str) -> np.ndarray:
-    """``value`` as a float array, refusing what would be silently coerced (strings, complex, objects)."""
-    arr = np.asarray(value)
+def array_action(action: Any, shape: tuple[int, ...], where: str = "action") -> np.ndarray:
+    """An action (one agent's, joint or batched) -> float array of ``shape``; refuses, naming ``where``,
+    what numpy would silently coerce (strings, complex, objects, ragged lists), a wrong shape and
+    non-finite values."""
+    try:
+        arr = np.asarray(action)
+    except ValueError:  # ragged nesting
+        arr = np.asarray(None)
     if arr.dtype.kind not in "biuf":
-        raise ValueError(f"{where} must be real numbers, got {arr.dtype} ({value!r:.80})")
-    return arr.astype(float)
+        raise ValueError(f"{where} must be real numbers, got {arr.dtype} ({action!r:.80})")
+    if arr.shape != shape:
+        raise ValueError(f"{where} must have shape {shape}, got {arr.shape}")
+    a = arr.astype(float)
+    if not np.isfinite(a).all():
+        bad = tuple(np.argwhere(~np.isfinite(a))[0].tolist())
+        raise ValueError(f"{where} contains a non-finite value at index {bad}")
+    return a
 
 
 def agent_actions(actions: Any, agents: list[str]) -> np.ndarray:
@@ -66,37 +77,7 @@ def agent_actions(actions: Any, agents: list[str]) -> np.ndarray:
         missing = sorted(set(agents) - set(actions))
         extra = sorted(set(actions) - set(agents), key=str)
         raise ValueError(f"actions must name every live agent exactly once; missing {missing}, unknown {extra}")
-    out = np.empty((len(agents), 6))
-    for k, ag in enumerate(agents):
-        try:
-            a = _numeric(actions[ag], f"action of {ag}")
-        except (TypeError, ValueError) as exc:
-            raise ValueError(
-                str(exc) if "must be real" in str(exc) else f"action of {ag} must be 6 numbers, got {actions[ag]!r}"
-            ) from None
-        if a.shape != (6,):
-            raise ValueError(f"action of {ag} must have shape (6,), got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action of {ag} contains a non-finite value: {actions[ag]}")
-        out[k] = a
-    return out
-
-
-def array_action(action: Any, shape: tuple[int, ...], where: str = "action") -> np.ndarray:
-    """A Gymnasium (single or batched) action -> float array of ``shape``, checked."""
-    try:
-        a = _numeric(action, where)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(
-            str(exc) if "must be real" in str(exc) else f"{where} must be numbers, got {action!r:.80}"
-        ) from None
-    if a.shape != shape:
-        raise ValueError(f"{where} must have shape {shape}, got {a.shape}")
-    if not np.isfinite(a).all():
-        raise ValueError(
-            f"{where} contains a non-finite value at index {tuple(np.argwhere(~np.isfinite(a))[0].tolist())}"
-        )
-    return a
+    return np.stack([array_action(actions[ag], (6,), f"action of {ag}") for ag in agents])
 
 
 # --------------------------------------------------------------------------

@@ -131,7 +131,12 @@ class AUVFormationVectorEnv(VectorEnv):
     which its vector wrappers expect; ``SAME_STEP`` puts the last observation of
     an ended episode in ``infos["final_obs"]`` and returns the next episode's
     first), ``render_mode`` (draws the first sub-environment), and the options of
-    the single env.
+    the single env. In ``NEXT_STEP`` mode an ended sub-environment is still
+    advanced once with the batch (its result discarded) before it resets, so
+    with random conditions (noise, loss, random loads) its next episodes draw
+    from its generator a step later than Gymnasium's sync mode would: other,
+    equally seeded episodes. Without random conditions the two are equal step
+    for step (tested).
 
     ## Info
     The keys of the sync and async vector modes: ``e1``, ``e1_dot``,
