@@ -8,7 +8,7 @@ Both act from the PettingZoo env's neighbour-local observations only::
     actions = policy(observations)
 """
 
-from .registry import make_policy
+from .registry import action_level, make_policy
 from .smc import BioinspiredSMC, ConventionalSMC, ZeroPolicy, shunting_update
 
-__all__ = ["BioinspiredSMC", "ConventionalSMC", "ZeroPolicy", "make_policy", "shunting_update"]
+__all__ = ["BioinspiredSMC", "ConventionalSMC", "ZeroPolicy", "action_level", "make_policy", "shunting_update"]

@@ -24,3 +24,15 @@ def make_policy(name: str, env: Any) -> Any:
     except ImportError as exc:  # pragma: no cover - baselines needs the rl extra
         raise ValueError(f"policy {name!r}: RL checkpoints need the 'rl' extra ({exc})") from None
     return load_policy(name, env)
+
+
+def action_level(name: str) -> str:
+    """The action level a named policy acts at: ``"force"`` for the reference controllers here (they
+    act at either level), a checkpoint's own level (its meta.json) otherwise."""
+    if name in REFERENCE:
+        return "force"
+    try:
+        from baselines.policy import checkpoint_meta
+    except ImportError:  # pragma: no cover - baselines needs the rl extra
+        return "force"
+    return checkpoint_meta(name).get("action_type", "force")

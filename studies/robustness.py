@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from agents import make_policy
+from agents import action_level, make_policy
 from auv_formation_env.conditions import Conditions
 
 from .reporting import fmt_pm, pyplot
@@ -68,7 +68,7 @@ def _run_one(job: tuple[Any, ...]) -> dict[str, Any]:
     scenario, cond_name, cond, policy, seed, init_pos, init_att = job
     sc = make_scenario(scenario)
     sc = sc.replace(conditions=cond, init_pos_noise=init_pos, init_att_noise=init_att)
-    env = parallel_env(sc)
+    env = parallel_env(sc, action_type=action_level(policy))  # each policy at its own action level
     start = time.perf_counter()
     ep = rollout(env, make_policy(policy, env), seed=seed)
     row: dict[str, Any] = {"condition": cond_name, "policy": policy, "seed": seed}

@@ -95,3 +95,14 @@ def test_rl_comparison_command_in_a_small_setting(tmp_path):
     table = (tmp_path / "comparison.md").read_text()
     assert "| residual |" in table and "| bioinspired |" in table
     assert (tmp_path / "comparison_overlay.png").exists()
+
+
+def test_robustness_runs_each_policy_at_its_action_level(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from agents import action_level
+
+    assert action_level("bioinspired") == "force" and action_level("pure_acceleration") == "acceleration"
+    res = run_robustness(tmp_path, ["pure_acceleration"], ["ideal"], seeds=1, workers=1, quiet=True)
+    assert res is not None
+    assert "pure_acceleration" in (tmp_path / "robustness.md").read_text()
+    assert "0/1" in (tmp_path / "robustness.md").read_text()  # the episode survived at its own level
