@@ -312,9 +312,8 @@ class FormationTask:
         (:data:`TASK_OPTIONS`) and scenario-field overrides, resolve the scenario (preset name,
         file, dict or Scenario), the reward weights and the start distribution, then build."""
         task_opts = {k: options.pop(k) for k in TASK_OPTIONS if k in options}
+        # (an unknown env_version is refused by the constructor)
         version = task_opts.get("env_version", ENV_VERSION)
-        if version not in ENV_VERSIONS:
-            raise ValueError(f"env_version must be one of {ENV_VERSIONS}, got {version!r}")
         task_opts["reward_weights"] = resolve_reward_weights(task_opts.get("reward_weights"), version)
         task_opts["start"] = resolve_start(task_opts.get("start"))
         return cls(make_scenario(scenario, **options), num_envs=num_envs, autoreset=autoreset, **task_opts)
@@ -396,7 +395,8 @@ class FormationTask:
 
     def observe(self) -> np.ndarray:
         """Observations of the current state of every env [B, N, D], without stepping (for analysis:
-        change ``sim``'s state, then look at what each agent would observe)."""
+        change ``sim``'s state, then look at what each agent would observe). Under imperfect sensing
+        or communication this is one more observation of the conditions (noise drawn, messages passed)."""
         return self._evaluate(self.prev_action, self._all).obs
 
     def _evaluate(self, action: np.ndarray, mask: np.ndarray, in_place: bool = False) -> StepResult:

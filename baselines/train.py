@@ -219,9 +219,7 @@ class EvalCallback(BaseCallback):
         self.last: dict[str, float] = {}
 
     def _on_training_start(self) -> None:
-        self.next = self.num_timesteps
-        if not self.curve.exists():
-            self.curve.write_text(self.HEADER)
+        self.next = self.num_timesteps  # (evaluate_now writes the curve's header when the file is new)
 
     def evaluate_now(self, phase: str, model: Any = None) -> dict[str, float]:
         model = model or self.model
