@@ -224,3 +224,17 @@ def test_near_start_moves_with_the_reference():
     np.testing.assert_allclose(env.task.sim.eta_dot[0], np.tile(ref_vel, (4, 1)), atol=1e-9)
     _, _, _, _, infos = _step_all(env, BioinspiredSMC(env)(env.reset(seed=0)[0])["auv_0"])
     assert max(np.linalg.norm(infos[a]["formation_error"][:3]) for a in infos) < 0.05
+
+
+def test_small_accel_max_cannot_follow_the_paper_reference():
+    """Why accel_max defaults to tau_max / diag(M): at 3 m/s^2 / 1 rad/s^2 the paper's reference (-30 m/s^2 at
+    t = 0) is out of reach and the bioinspired controller itself ends metres away (docs/reward.md)."""
+    from auv_formation_env.metrics import episode_metrics
+    from auv_formation_env.rollout import rollout
+
+    rms = {}
+    for amax in ((3.0, 3.0, 3.0, 1.0, 1.0, 1.0), None):
+        env = parallel_env("paper", action_type="acceleration", accel_max=amax)
+        rms[amax] = episode_metrics(rollout(env, BioinspiredSMC(env), seed=0), t0=15.0)["formation_pos_rms"]
+    assert rms[(3.0, 3.0, 3.0, 1.0, 1.0, 1.0)] == pytest.approx(7.34, abs=0.01)
+    assert rms[None] == pytest.approx(0.147, abs=0.001)
