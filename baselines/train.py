@@ -40,9 +40,11 @@ from agents import BioinspiredSMC
 from auv_formation_env import parallel_env
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout
+from auv_formation_env.sampling import ScenarioDistribution
 from auv_formation_env.sb3_vec_env import FormationVecEnv
 
 from .features import FEATURE_SPACE, FEATURE_VERSION, body_features
+from .mixed import MixedVecEnv
 from .policy import LearnedPolicy
 
 ALGOS = {"ppo": PPO, "sac": SAC}
@@ -66,10 +68,39 @@ def eval_env(cfg: dict[str, Any]) -> Any:
     return parallel_env("paper", **{k: env_cfg[k] for k in INTERFACE_KEYS if k in env_cfg})
 
 
-def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv:
+def sampled_scenarios(cfg: dict[str, Any], which: str) -> list[Any]:
+    """The config's ``[scenarios]`` draws: ``"train"`` (count, seed), ``"bc"`` (bc_count, seed + 1) or
+    ``"validation"`` (eval_count, eval_seed): three disjoint draws of one distribution."""
+    sc = cfg["scenarios"]
+    dist = ScenarioDistribution.from_dict(sc.get("distribution", {}))
+    count, seed = {
+        "train": (sc.get("count", 16), sc.get("seed", 0)),
+        "bc": (sc.get("bc_count", sc.get("count", 16)), sc.get("seed", 0) + 1),
+        "validation": (sc.get("eval_count", 6), sc.get("eval_seed", 10_000)),
+    }[which]
+    return dist.sample_many(count, seed, prefix=which)
+
+
+def _parts(cfg: dict[str, Any], scenarios: list[Any], fleets: int, seed: int, **kw: Any) -> list[FormationVecEnv]:
+    """One FormationVecEnv per scenario, ``fleets`` fleets each, part k seeded ``seed + 1000 k``."""
+    env_cfg = {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "scenario")} | kw
+    return [
+        FormationVecEnv(num_fleets=fleets, scenario=sc, seed=seed + 1000 * k, **env_cfg)
+        for k, sc in enumerate(scenarios)
+    ]
+
+
+def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv | MixedVecEnv:
     env_cfg = dict(cfg.get("env", {}))
     fleets = env_cfg.pop("num_fleets", 8)
     residual = cfg.get("residual", {})
+    if "scenarios" in cfg:  # the generalist: many drawn scenarios side by side
+        if residual.get("enabled"):
+            raise ValueError("[scenarios] training has no residual prior (one controller per scenario)")
+        scenarios = sampled_scenarios(cfg, "train")
+        return MixedVecEnv(
+            _parts(cfg, scenarios, fleets, seed, obs_transform=body_features, observation_space=FEATURE_SPACE)
+        )
     prior = None
     if residual.get("enabled"):
         prior = BioinspiredSMC(eval_env(cfg))
@@ -84,6 +115,51 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv:
     )
 
 
+def _steady(ep: Any) -> dict[str, float]:
+    """Metrics of the second half of an episode (inf if it lost a vehicle: no steady window)."""
+    if ep.termination_reason is not None:
+        keys = ("formation_pos_rms", "formation_pos_final", "force_tv")
+        return {**dict.fromkeys(keys, float("inf")), "return": ep.episode_return, "steps_survived": len(ep.t)}
+    m = episode_metrics(ep, t0=float(ep.t[-1]) / 2)
+    m["steps_survived"] = len(ep.t)
+    return m
+
+
+class Validation:
+    """The generalist's checkpoint selection: drawn validation scenarios (never the shipped presets).
+
+    The score is the geometric mean over the scenarios of the policy's steady RMS
+    (second half of each episode) divided by the bioinspired controller's on the
+    same scenario and seed, so that a 5 cm and a 50 cm scenario weigh alike.
+    """
+
+    def __init__(self, cfg: dict[str, Any]) -> None:
+        level = {k: cfg.get("env", {})[k] for k in INTERFACE_KEYS if k in cfg.get("env", {})}
+        duration = cfg["scenarios"].get("eval_duration", 20.0)
+        self.envs = [
+            parallel_env(sc.replace(duration=duration), **level) for sc in sampled_scenarios(cfg, "validation")
+        ]
+        self.reference = [_steady(rollout(env, BioinspiredSMC(env), seed=0))["formation_pos_rms"] for env in self.envs]
+
+    def __call__(self, model: Any) -> dict[str, float]:
+        rows = []
+        for env in self.envs:
+            pol = LearnedPolicy(model, env, action_type=env.task.action_type)
+            rows.append(_steady(rollout(env, pol, seed=0)))
+        survived = all(r["formation_pos_rms"] < np.inf for r in rows)
+        ratios = np.array([r["formation_pos_rms"] for r in rows]) / np.array(self.reference)
+        return {
+            "formation_pos_rms": float(np.mean([r["formation_pos_rms"] for r in rows])),
+            "formation_pos_final": float(np.max([r["formation_pos_final"] for r in rows])),
+            "force_tv": float(np.max([r["force_tv"] for r in rows])),
+            "return": float(np.mean([r["return"] for r in rows])),
+            "steps_survived": min(r["steps_survived"] for r in rows) if survived else 0,
+            "survived": survived,
+            "score": float(np.exp(np.mean(np.log(ratios)))) if survived else float("inf"),
+            "worst_ratio": float(ratios.max()) if survived else float("inf"),
+        }
+
+
 def evaluate(model: Any, cfg: dict[str, Any], seed: int = 0) -> dict[str, float]:
     """Paper scenario (full 20 s, the evaluation seed): metrics of the deterministic policy."""
     env = eval_env(cfg)
@@ -95,9 +171,17 @@ def evaluate(model: Any, cfg: dict[str, Any], seed: int = 0) -> dict[str, float]
     ep = rollout(env, pol, seed=seed)
     if ep.termination_reason is not None:  # it lost a vehicle: no steady window to measure
         keys = ("formation_pos_rms", "formation_pos_final", "force_tv")
-        return {**dict.fromkeys(keys, float("inf")), "return": ep.episode_return, "steps_survived": len(ep.t)}
+        return {
+            **dict.fromkeys(keys, float("inf")),
+            "return": ep.episode_return,
+            "steps_survived": len(ep.t),
+            "survived": False,
+            "score": float("inf"),
+        }
     m = episode_metrics(ep, t0=15.0)  # steady window: the last 5 s
     m["steps_survived"] = len(ep.t)
+    m["survived"] = len(ep.t) >= 2000
+    m["score"] = m["formation_pos_rms"]
     return m
 
 
@@ -156,31 +240,35 @@ def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, A
     data, which plain cloning lacks (its errors compound along an episode).
     """
     bc = cfg["bc"]
-    env_cfg = {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "reward_weights")}
-    if "start" in bc:  # the expert's data may come from its own start distribution
-        env_cfg["start"] = bc["start"]
-    venv = FormationVecEnv(num_fleets=bc.get("fleets", 32), seed=seed + 1000, **env_cfg)
-    expert = BioinspiredSMC(venv)  # the training scenario's nominal model and action level
+    extra: dict[str, Any] = {"start": bc["start"]} if "start" in bc else {}  # the expert's own start mix
+    if "scenarios" in cfg:  # the generalist: its own draw of scenarios, bc.fleets fleets each
+        venvs = _parts(cfg, sampled_scenarios(cfg, "bc"), bc.get("fleets", 4), seed + 1000, **extra)
+    else:
+        env_cfg = {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "reward_weights")}
+        venvs = [FormationVecEnv(num_fleets=bc.get("fleets", 32), seed=seed + 1000, **(env_cfg | extra))]
+    experts = [BioinspiredSMC(v) for v in venvs]  # each scenario's nominal model, graph and action level
     rng = np.random.default_rng(seed)
     feats: list[np.ndarray] = []
     acts: list[np.ndarray] = []
     rounds = 1 + int(bc.get("dagger_rounds", 0))
     loss = float("nan")
     for rnd in range(rounds):
-        raw = venv.reset().reshape(venv.num_fleets, venv.n_agents, -1)
-        expert.reset()
+        raws = [v.reset().reshape(v.num_fleets, v.n_agents, -1) for v in venvs]
+        for expert in experts:
+            expert.reset()
         for _ in range(bc.get("rollout_steps", 2000)):
-            a = expert.act(raw)
-            f = body_features(raw).reshape(-1, FEATURE_SPACE.shape[0])
-            feats.append(f)
-            acts.append(a.reshape(-1, 6))
-            act = a.reshape(-1, 6) if rnd == 0 else _mean_action(model, f)
-            noisy = np.clip(act + rng.normal(0, bc.get("noise", 0.1), act.shape), -1, 1)
-            venv.step_async(noisy)
-            obs, _, dones, _ = venv.step_wait()
-            raw = obs.reshape(venv.num_fleets, venv.n_agents, -1)
-            if dones.any():
-                expert.reset(env_ids=np.flatnonzero(dones.reshape(venv.num_fleets, -1)[:, 0]))
+            for k, (venv, expert) in enumerate(zip(venvs, experts, strict=True)):
+                a = expert.act(raws[k])
+                f = body_features(raws[k]).reshape(-1, FEATURE_SPACE.shape[0])
+                feats.append(f)
+                acts.append(a.reshape(-1, 6))
+                act = a.reshape(-1, 6) if rnd == 0 else _mean_action(model, f)
+                noisy = np.clip(act + rng.normal(0, bc.get("noise", 0.1), act.shape), -1, 1)
+                venv.step_async(noisy)
+                obs, _, dones, _ = venv.step_wait()
+                raws[k] = obs.reshape(venv.num_fleets, venv.n_agents, -1)
+                if dones.any():
+                    expert.reset(env_ids=np.flatnonzero(dones.reshape(venv.num_fleets, -1)[:, 0]))
         x = th.as_tensor(np.concatenate(feats))
         y = th.as_tensor(np.concatenate(acts), dtype=th.float32)
         epochs = bc.get("epochs", 20) if rnd == 0 else bc.get("dagger_epochs", bc.get("epochs", 20))
@@ -204,7 +292,7 @@ class EvalCallback(BaseCallback):
     model has always been changed by RL. They are in the curve (``phase``).
     """
 
-    HEADER = "agent_steps,wall_s,phase,formation_pos_rms,formation_pos_final,force_tv,return,steps_survived\n"
+    HEADER = "agent_steps,wall_s,phase,formation_pos_rms,formation_pos_final,force_tv,return,steps_survived,score\n"
 
     def __init__(self, cfg: dict[str, Any], out: Path, freq: int) -> None:
         super().__init__()
@@ -217,13 +305,15 @@ class EvalCallback(BaseCallback):
         self.curve = out / "learning_curve.csv"
         self.t0 = time.perf_counter()
         self.last: dict[str, float] = {}
+        # the generalist is selected on drawn validation scenarios, every other run on the paper episode
+        self.evaluator = Validation(cfg) if "scenarios" in cfg else (lambda model: evaluate(model, cfg))
 
     def _on_training_start(self) -> None:
         self.next = self.num_timesteps  # (evaluate_now writes the curve's header when the file is new)
 
     def evaluate_now(self, phase: str, model: Any = None) -> dict[str, float]:
         model = model or self.model
-        m = evaluate(model, self.cfg)
+        m = self.evaluator(model)
         self.last = m
         if not self.curve.exists():
             self.curve.write_text(self.HEADER)
@@ -238,11 +328,13 @@ class EvalCallback(BaseCallback):
                     m["force_tv"],
                     m["return"],
                     m["steps_survived"],
+                    m["score"],
                 ]
             )
         print(
             f"\n  eval @ {model.num_timesteps} ({phase}): formation rms {m['formation_pos_rms']:.4f} m, "
-            f"final {m['formation_pos_final']:.3f} m, TV {m['force_tv']:.1f}, survived {m['steps_survived']}",
+            f"final {m['formation_pos_final']:.3f} m, TV {m['force_tv']:.1f}, survived {m['steps_survived']}, "
+            f"score {m['score']:.4f}",
             file=sys.stderr,
         )
         return m
@@ -257,7 +349,7 @@ class EvalCallback(BaseCallback):
             for k in ("formation_pos_rms", "formation_pos_final", "force_tv", "return"):
                 self.logger.record(f"eval/{k}", m[k])
             smooth_enough = m["force_tv"] <= self.cfg.get("eval_max_force_tv", np.inf)
-            score = m["formation_pos_rms"] if m["steps_survived"] >= 2000 and smooth_enough else np.inf
+            score = m["score"] if m["survived"] and smooth_enough else np.inf
             if changed and score < self.best:
                 self.best = score
                 self.best_steps = int(self.num_timesteps)
@@ -346,14 +438,24 @@ def _meta(cfg: dict[str, Any], task: Any, model: Any, cb: EvalCallback, **fields
         "reward_weights": dataclasses.asdict(task.reward_weights),
         "start": dataclasses.asdict(task.start),
         "start_time_range": task.start_time_range,
+        "scenarios": cfg.get("scenarios"),  # the generalist's draws (None: the config's one scenario)
         "agent_steps": int(model.num_timesteps),
-        "best_eval_formation_pos_rms": cb.best,
+        "best_eval_score": cb.best,
+        "eval": "validation scenarios (score: geometric mean of RMS / bioinspired)"
+        if "scenarios" in cfg
+        else "paper scenario (score: steady formation RMS, t >= 15 s)",
         "best_eval_agent_steps": cb.best_steps,
         "final_eval_formation_pos_rms": cb.last.get("formation_pos_rms"),
         "final_eval_steps_survived": cb.last.get("steps_survived"),
         "commit": _git_commit(),
         **fields,
     }
+
+
+def _task(venv: Any) -> Any:
+    """The (first) batched task under the monitor: its action level, reward and starts are every part's."""
+    inner = venv.venv
+    return inner.parts[0].task if isinstance(inner, MixedVecEnv) else inner.task
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -396,12 +498,12 @@ def main(argv: list[str] | None = None) -> int:
         cb.updates_before_rl = -1
     if args.bc_only:
         model.save(out / "best_model.zip")
-        meta = _meta(cfg, venv.venv.task, model, cb, name=name, seed=seed, status="bc_only", command=command, **info)
+        meta = _meta(cfg, _task(venv), model, cb, name=name, seed=seed, status="bc_only", command=command, **info)
         (out / "meta.json").write_text(json.dumps(meta, indent=2))
         print(json.dumps(meta, indent=2))
         return 0
     # a run stopped midway still says what it was (the curve and the best checkpoint are written as they come)
-    running = _meta(cfg, venv.venv.task, model, cb, name=name, seed=seed, status="running", command=command, **info)
+    running = _meta(cfg, _task(venv), model, cb, name=name, seed=seed, status="running", command=command, **info)
     (out / "meta.json").write_text(json.dumps(running, indent=2))
     _learn(model, cfg, cb, steps, name, fresh=args.resume is None, progress=not args.no_progress)
     cb.evaluate_now("final", model)
@@ -411,7 +513,7 @@ def main(argv: list[str] | None = None) -> int:
         cb.best_steps = int(model.num_timesteps)
     meta = _meta(
         cfg,
-        venv.venv.task,
+        _task(venv),
         model,
         cb,
         name=name,
