@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from .actor import ACTOR_JSON, CheckpointError, NumpyActor, read_actor
 from .features import FEATURE_VERSION, body_features
 
 CHECKPOINTS = Path(__file__).parent / "checkpoints"
@@ -16,7 +17,11 @@ ALGOS = ("pure_acceleration", "pure_force", "ppo", "sac", "residual")
 
 
 class LearnedPolicy:
-    """An SB3 model acting on each agent's features; with ``prior``, a residual on that controller.
+    """A trained actor on each agent's features; with ``prior``, a residual on that controller.
+
+    ``model`` is a :class:`~baselines.actor.NumpyActor` (a shipped, pickle-free checkpoint) or
+    a live SB3 model (training's evaluations, ``trusted=True`` loads); both give the
+    deterministic action.
 
     ``action_type`` and ``feature_version`` are what the model was trained with: an env at
     another action level, or features of another version, would give actions that mean
@@ -57,7 +62,10 @@ class LearnedPolicy:
 
     def _rl(self, obs: np.ndarray) -> np.ndarray:
         flat = body_features(obs.reshape(-1, obs.shape[-1]))
-        a, _ = self.model.predict(flat, deterministic=True)
+        if isinstance(self.model, NumpyActor):
+            a = self.model(flat)
+        else:
+            a, _ = self.model.predict(flat, deterministic=True)
         return np.clip(np.asarray(a, dtype=float).reshape(obs.shape[:-1] + (6,)), -1.0, 1.0)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -92,29 +100,48 @@ def checkpoint_meta(name: str) -> dict[str, Any]:
     return json.loads(meta.read_text()) if meta.exists() else {}
 
 
-def load_policy(name: str, env: Any, device: str = "cpu") -> LearnedPolicy:
-    """Load a shipped checkpoint by name (``pure_acceleration``, ``pure_force``, ``ppo``, ``sac``,
-    ``residual``, ``residual_robust``) or a path to a checkpoint folder or .zip.
+def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False) -> LearnedPolicy:
+    """Load a shipped checkpoint by name (``pure_acceleration``, ``pure_force``, ``generalist``, ``ppo``,
+    ``sac``, ``residual``, ``residual_robust``) or a path to a checkpoint folder (or, trusted, an SB3 .zip).
 
-    The folder holds ``best_model.zip`` and ``meta.json`` (algorithm, action level, feature
-    version, residual settings). A multi-seed folder (``seed_0``, ``seed_1``, ...) names the seed it
-    ships in ``selected.json`` (written by ``python -m baselines.report``: the seed with the median
-    held-out error, a representative run rather than the best one).
+    By default only the pickle-free actor is read (``actor.safetensors`` + ``actor.json``,
+    see :mod:`baselines.actor`): nothing in the folder can run code. ``trusted=True``
+    unpickles the SB3 ``best_model.zip`` instead, which executes whatever the file
+    names: use it only for files you made yourself. A multi-seed folder (``seed_0``,
+    ``seed_1``, ...) names the seed it ships in ``selected.json`` (the median seed,
+    written by ``python -m baselines.report`` or ``python -m baselines.generalise``).
+    Every bad checkpoint raises :class:`~baselines.actor.CheckpointError` (or
+    ``FileNotFoundError``) naming the file and the problem.
     """
-    from stable_baselines3 import PPO, SAC
-
     path = checkpoint_path(name)
-    folder = path.parent if path.suffix == ".zip" else path
-    zip_path = path if path.suffix == ".zip" else folder / "best_model.zip"
-    meta_path = folder / "meta.json"
-    if not zip_path.exists():
+    if not path.exists():
         known = sorted(p.name for p in CHECKPOINTS.iterdir() if p.is_dir()) if CHECKPOINTS.exists() else []
-        raise FileNotFoundError(f"no checkpoint at {zip_path}; shipped checkpoints: {known}")
-    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {"algo": "ppo"}
-    cls = {"ppo": PPO, "sac": SAC}[meta.get("algo", "ppo")]
-    model = cls.load(str(zip_path), device=device)
+        raise FileNotFoundError(f"no checkpoint at {str(path)!r}; shipped checkpoints: {known}")
+    folder = path.parent if path.is_file() else path
+    meta = _read_meta(folder / "meta.json")
+    if trusted:
+        model, desc = _load_sb3(path if path.is_file() else folder / "best_model.zip", meta, device)
+    else:
+        if path.is_file():
+            raise CheckpointError(
+                f"checkpoint {str(path)!r}: a file; the default load reads a checkpoint folder's pickle-free "
+                f"actor ({ACTOR_JSON}). An SB3 zip is unpickled (it can run code) only with trusted=True"
+            )
+        if not (folder / ACTOR_JSON).exists() and (folder / "best_model.zip").exists():
+            raise CheckpointError(
+                f"checkpoint {str(folder)!r}: no pickle-free actor ({ACTOR_JSON}), only an SB3 zip, which "
+                "unpickles (and can run code): export it with python -m baselines.export, or load it with "
+                "trusted=True if you made it"
+            )
+        model, desc = read_actor(folder)
+        for key in ("action_type", "feature_version", "residual"):
+            if key in meta and meta[key] != desc.get(key):
+                raise CheckpointError(
+                    f"checkpoint {str(folder)!r}: meta.json says {key} = {meta[key]!r}, "
+                    f"{ACTOR_JSON} says {desc.get(key)!r}"
+                )
     prior = None
-    if meta.get("residual"):
+    if desc.get("residual"):
         from agents import BioinspiredSMC
 
         prior = BioinspiredSMC(env)
@@ -122,8 +149,41 @@ def load_policy(name: str, env: Any, device: str = "cpu") -> LearnedPolicy:
         model,
         env,
         prior=prior,
-        residual_scale=meta.get("residual_scale", 0.0),
-        name=meta.get("name", name),
-        action_type=meta.get("action_type", "force"),
-        feature_version=meta.get("feature_version", 1),
+        residual_scale=desc.get("residual_scale", 0.0),
+        name=meta.get("name", desc.get("name") or name),
+        action_type=desc.get("action_type", "force"),
+        feature_version=desc.get("feature_version", 1),
     )
+
+
+def _read_meta(path: Path) -> dict[str, Any]:
+    if not path.exists():
+        return {}
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise CheckpointError(f"checkpoint {str(path)!r}: not valid JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"checkpoint {str(path)!r}: expected a JSON object, got {type(meta).__name__}")
+    return meta
+
+
+def _load_sb3(zip_path: Path, meta: dict[str, Any], device: str) -> tuple[Any, dict[str, Any]]:
+    """``trusted=True``: unpickle an SB3 zip (this runs code the file names)."""
+    import zipfile
+
+    from stable_baselines3 import PPO, SAC
+
+    if not zip_path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {str(zip_path)!r}")
+    if not zipfile.is_zipfile(zip_path):
+        raise CheckpointError(f"checkpoint {str(zip_path)!r}: not a zip file (an SB3 model is a .zip)")
+    algo = meta.get("algo", "ppo")
+    if algo not in ("ppo", "sac"):
+        raise CheckpointError(f"checkpoint {str(zip_path)!r}: unknown algorithm {algo!r} in meta.json")
+    scale = meta.get("residual_scale", 0.0)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not np.isfinite(scale):
+        raise CheckpointError(f"checkpoint {str(zip_path)!r}: residual_scale {scale!r} in meta.json is not a number")
+    model = {"ppo": PPO, "sac": SAC}[algo].load(str(zip_path), device=device)
+    desc = {k: meta.get(k, d) for k, d in (("action_type", "force"), ("feature_version", 1), ("residual", False))}
+    return model, desc | {"residual_scale": scale}

@@ -43,6 +43,7 @@ from auv_formation_env.rollout import rollout
 from auv_formation_env.sampling import ScenarioDistribution
 from auv_formation_env.sb3_vec_env import FormationVecEnv
 
+from .actor import export_actor
 from .features import FEATURE_SPACE, FEATURE_VERSION, body_features
 from .mixed import MixedVecEnv
 from .policy import LearnedPolicy
@@ -66,6 +67,12 @@ def eval_env(cfg: dict[str, Any]) -> Any:
     """The paper scenario (20 s, its own start) at the training env's action level."""
     env_cfg = cfg.get("env", {})
     return parallel_env("paper", **{k: env_cfg[k] for k in INTERFACE_KEYS if k in env_cfg})
+
+
+def residual_scale(cfg: dict[str, Any]) -> float:
+    """The residual formulation's scale (0 when the run is not residual): one default for env, eval and meta."""
+    residual = cfg.get("residual", {})
+    return float(residual.get("scale", 0.3)) if residual.get("enabled") else 0.0
 
 
 def sampled_scenarios(cfg: dict[str, Any], which: str) -> list[Any]:
@@ -109,7 +116,7 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv | MixedVecEn
         obs_transform=body_features,
         observation_space=FEATURE_SPACE,
         prior=prior,
-        residual_scale=residual.get("scale", 0.3),
+        residual_scale=residual_scale(cfg),
         seed=seed,
         **env_cfg,
     )
@@ -165,9 +172,7 @@ def evaluate(model: Any, cfg: dict[str, Any], seed: int = 0) -> dict[str, float]
     env = eval_env(cfg)
     residual = cfg.get("residual", {})
     prior = BioinspiredSMC(env) if residual.get("enabled") else None
-    pol = LearnedPolicy(
-        model, env, prior=prior, residual_scale=residual.get("scale", 0.0), action_type=env.task.action_type
-    )
+    pol = LearnedPolicy(model, env, prior=prior, residual_scale=residual_scale(cfg), action_type=env.task.action_type)
     ep = rollout(env, pol, seed=seed)
     if ep.termination_reason is not None:  # it lost a vehicle: no steady window to measure
         keys = ("formation_pos_rms", "formation_pos_final", "force_tv")
@@ -353,9 +358,23 @@ class EvalCallback(BaseCallback):
             if changed and score < self.best:
                 self.best = score
                 self.best_steps = int(self.num_timesteps)
-                self.model.save(self.out / "best_model.zip")
+                save_best(self.model, self.cfg, self.out)
             self.model.save(self.out / "last_model.zip")
         return True
+
+
+def save_best(model: Any, cfg: dict[str, Any], out: Path) -> None:
+    """The checkpoint: the SB3 zip (for resuming; it unpickles) and the pickle-free actor load_policy reads."""
+    model.save(out / "best_model.zip")
+    residual = cfg.get("residual", {})
+    interface = {
+        "name": cfg.get("name"),
+        "action_type": cfg.get("env", {}).get("action_type", "force"),
+        "feature_version": FEATURE_VERSION,
+        "residual": bool(residual.get("enabled")),
+        "residual_scale": residual_scale(cfg),
+    }
+    export_actor(model, out, interface)
 
 
 def actor_parameters(model: Any) -> list[Any]:
@@ -430,7 +449,7 @@ def _meta(cfg: dict[str, Any], task: Any, model: Any, cb: EvalCallback, **fields
         "name": fields.pop("name"),
         "algo": cfg["algo"],
         "residual": bool(cfg.get("residual", {}).get("enabled")),
-        "residual_scale": cfg.get("residual", {}).get("scale", 0.0),
+        "residual_scale": residual_scale(cfg),
         "action_type": task.action_type,
         "accel_max": task.accel_max.tolist(),
         "feature_version": FEATURE_VERSION,
@@ -497,7 +516,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         cb.updates_before_rl = -1
     if args.bc_only:
-        model.save(out / "best_model.zip")
+        save_best(model, cfg, out)
         meta = _meta(cfg, _task(venv), model, cb, name=name, seed=seed, status="bc_only", command=command, **info)
         (out / "meta.json").write_text(json.dumps(meta, indent=2))
         print(json.dumps(meta, indent=2))
@@ -509,7 +528,7 @@ def main(argv: list[str] | None = None) -> int:
     cb.evaluate_now("final", model)
     wall = time.perf_counter() - start
     if not (out / "best_model.zip").exists():
-        model.save(out / "best_model.zip")
+        save_best(model, cfg, out)
         cb.best_steps = int(model.num_timesteps)
     meta = _meta(
         cfg,

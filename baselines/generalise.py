@@ -1,0 +1,184 @@
+"""Zero-shot evaluation on every shipped preset: ``python -m baselines.generalise``.
+
+Runs each training seed of the generalist (``baselines/checkpoints/generalist/seed_<k>/``,
+written by ``python -m baselines.train --config baselines/configs/generalist.toml --seed k
+--out baselines/checkpoints/generalist/seed_k``), the paper-only specialist
+``pure_acceleration`` and the bioinspired controller (at both action levels) on
+every preset in ``auv_formation_env.PRESETS`` with the same episode seeds, and writes
+
+* ``docs/results/rl/generalist.md`` / ``generalist.json``: per preset, the steady
+  formation RMS (second half of the episode, the gallery's window) of each policy,
+  the generalist's ratio to the better bioinspired level (median [min, max] over
+  training seeds) and whether every episode survived;
+* ``docs/results/rl/generalist_curves.png``: the validation curves of the seeds;
+* ``baselines/checkpoints/generalist/selected.json``: the shipped seed, the one with
+  the median *validation* score (drawn scenarios): the presets never choose it.
+
+None of the presets is in the training distribution's draws: those are drawn
+scenarios (``ScenarioDistribution``), the presets hand-written files; the target
+is "every episode survives, steady RMS within 2x the bioinspired controller's".
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents import BioinspiredSMC
+from auv_formation_env import parallel_env
+from auv_formation_env.metrics import episode_metrics
+from auv_formation_env.rollout import rollout
+from auv_formation_env.scenario import PRESETS
+from studies.reporting import pyplot
+
+from .policy import CHECKPOINTS, load_policy
+from .report import seed_runs
+
+NAME = "generalist"
+EPISODE_SEEDS = (0, 1, 2)
+TARGET_RATIO = 2.0
+
+
+def _episode(env: Any, policy: Any, seed: int) -> tuple[float, float]:
+    """(steady formation RMS, force TV/s) over the second half; (nan, nan) if a vehicle was lost."""
+    ep = rollout(env, policy, seed=seed)
+    if ep.termination_reason is not None:
+        return float("nan"), float("nan")
+    m = episode_metrics(ep, t0=env.unwrapped.scenario.duration / 2)
+    return m["formation_pos_rms"], m["force_tv"]
+
+
+def _cell(preset: str, level: str, make: Any, seeds: tuple[int, ...]) -> dict[str, Any]:
+    """Mean over the episode seeds (nan if any episode was lost) and the number lost."""
+    env = parallel_env(preset, action_type=level)
+    rows = [_episode(env, make(env), s) for s in seeds]
+    rms = np.array([r[0] for r in rows])
+    return {
+        "formation_pos_rms": float(np.mean(rms)),
+        "force_tv": float(np.mean([r[1] for r in rows])),
+        "lost": int(np.sum(~np.isfinite(rms))),
+        "per_seed": rms.tolist(),
+    }
+
+
+def run(out: Path, presets: list[str] | None = None, seeds: tuple[int, ...] = EPISODE_SEEDS) -> dict[str, Any]:
+    out.mkdir(parents=True, exist_ok=True)
+    runs = seed_runs(NAME)
+    if not runs:
+        raise FileNotFoundError(f"no finished run under {CHECKPOINTS / NAME} (train one first: see the docstring)")
+    presets = presets or list(PRESETS)
+    result: dict[str, Any] = {"episode_seeds": list(seeds), "window": "second half of each episode", "presets": {}}
+    for preset in presets:
+        row: dict[str, Any] = {
+            "bioinspired_force": _cell(preset, "force", BioinspiredSMC, seeds),
+            "bioinspired_acceleration": _cell(preset, "acceleration", BioinspiredSMC, seeds),
+            "pure_acceleration": _cell(preset, "acceleration", lambda e: load_policy("pure_acceleration", e), seeds),
+        }
+        ref = min(row["bioinspired_force"]["formation_pos_rms"], row["bioinspired_acceleration"]["formation_pos_rms"])
+        row["reference_rms"] = ref
+        row["generalist"] = []
+        for r in runs:
+            cell = _cell(preset, "acceleration", lambda e, r=r: load_policy(str(r), e), seeds)
+            cell["seed"] = json.loads((r / "meta.json").read_text())["seed"]
+            cell["ratio"] = cell["formation_pos_rms"] / ref if cell["lost"] == 0 else float("inf")
+            row["generalist"].append(cell)
+        row["pure_acceleration"]["ratio"] = (
+            row["pure_acceleration"]["formation_pos_rms"] / ref if row["pure_acceleration"]["lost"] == 0 else np.inf
+        )
+        result["presets"][preset] = row
+        print(f"  {preset}: ref {ref:.4f}, generalist {[g['formation_pos_rms'] for g in row['generalist']]}",
+              file=sys.stderr)  # fmt: skip
+    # the shipped seed: median validation score (drawn scenarios, never a preset)
+    scores = np.array([json.loads((r / "meta.json").read_text()).get("best_eval_score", np.inf) for r in runs])
+    pick = int(np.argsort(scores)[(len(scores) - 1) // 2])
+    selected = {"seed_folder": runs[pick].name, "rule": "median validation score over seeds (drawn scenarios)"}
+    (CHECKPOINTS / NAME / "selected.json").write_text(json.dumps(selected, indent=2) + "\n")
+    result["shipped"] = runs[pick].name
+    result["runs"] = [json.loads((r / "meta.json").read_text()) for r in runs]
+    (out / "generalist.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+    (out / "generalist.md").write_text(_table(result))
+    _plot(runs, out / "generalist_curves.png")
+    return result
+
+
+def _rms(c: dict[str, Any]) -> str:
+    return f"{c['formation_pos_rms']:.3g}" if c["lost"] == 0 else f"lost {c['lost']}/{len(c['per_seed'])}"
+
+
+def _table(result: dict[str, Any]) -> str:
+    runs = result["runs"]
+    n_seeds = len(runs)
+    lines = [
+        f"Zero-shot on every shipped preset: steady formation RMS [m] over the second half of each episode, "
+        f"mean over episode seeds {result['episode_seeds']}. Generalist: median [min, max] over {n_seeds} "
+        "training seeds; ratio = generalist / the better bioinspired level (target <= 2, every episode "
+        "survives). No preset is in the training draws; checkpoints and the shipped seed "
+        f"(`{result['shipped']}`) were selected on drawn validation scenarios.",
+        "",
+        "| preset | bioinspired (force) | bioinspired (acceleration) | pure_acceleration (paper-only) | ratio "
+        "| generalist | generalist ratio | episodes lost (all seeds) | target met |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    met_all = True
+    for preset, row in result["presets"].items():
+        g = row["generalist"]
+        rms = np.array([c["formation_pos_rms"] for c in g])
+        ratio = np.array([c["ratio"] for c in g])
+        lost = sum(c["lost"] for c in g)
+        met = lost == 0 and float(np.median(ratio)) <= TARGET_RATIO
+        met_all &= met
+        pa = row["pure_acceleration"]
+        lines.append(
+            f"| `{preset}` | {_rms(row['bioinspired_force'])} | {_rms(row['bioinspired_acceleration'])} "
+            f"| {_rms(pa)} | {pa['ratio']:.3g} "
+            f"| {np.nanmedian(rms):.3g} [{np.nanmin(rms):.3g}, {np.nanmax(rms):.3g}] "
+            f"| {np.median(ratio):.3g} [{ratio.min():.3g}, {ratio.max():.3g}] | {lost} | {'yes' if met else 'no'} |"
+        )
+    walls = [r.get("wall_s", float("nan")) for r in runs]
+    lines += [
+        "",
+        f"Target met on every preset (median seed): {'yes' if met_all else 'no'}. "
+        f"Training: {int(np.median([r['agent_steps'] for r in runs])):,} agent-steps per seed, "
+        f"wall {np.median(walls):.0f} s median per run (2 runs at a time on 2 cores).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _plot(runs: list[Path], path: Path) -> None:
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for r in runs:
+        rows = [q for q in csv.DictReader((r / "learning_curve.csv").open()) if q["phase"] != "rl_not_updated"]
+        x = np.array([int(q["agent_steps"]) for q in rows])
+        y = np.array([float(q["score"]) for q in rows])
+        ax.semilogy(x, np.where(np.isfinite(y), y, np.nan), "o-", ms=3, lw=1, label=r.name)
+    ax.axhline(1.0, color="tab:red", ls="--", label="bioinspired SMC (ratio 1)")
+    ax.axhline(TARGET_RATIO, color="grey", ls=":", label=f"target ({TARGET_RATIO:g}x)")
+    ax.set_xlabel("agent-steps (first point: the DAgger start; then critic warm-up, then PPO)")
+    ax.set_ylabel("validation score: geo. mean RMS / bioinspired")
+    ax.set_title("Generalist: selection on 6 drawn validation scenarios")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m baselines.generalise", description=__doc__)
+    ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
+    ap.add_argument("--presets", nargs="*", default=None, help="a subset of the presets (default: all)")
+    args = ap.parse_args(argv)
+    run(args.out, args.presets)
+    print((args.out / "generalist.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
