@@ -8,6 +8,11 @@ from typing import Any
 import numpy as np
 
 
+class FieldError(ValueError, TypeError):
+    """A field of the wrong type: both a ValueError (a bad value of the field, as every other
+    boundary error here) and a TypeError (what Python raises for a wrong type)."""
+
+
 def check_keys(data: dict[str, Any], known: Iterable[str], where: str) -> None:
     """Raise ValueError naming ``where``, the unknown keys and the known ones."""
     known = set(known)
@@ -27,8 +32,98 @@ def check_number(value: Any, where: str, minimum: float = 0.0, strict: bool = Fa
     ``bool`` is refused: ``True`` is an int to Python, never a weight or a gain to a user.
     """
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
+        raise FieldError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
     if not np.isfinite(value):
         raise ValueError(f"{where} must be finite, got {value!r}")
     if value < minimum or (strict and value == minimum):
         raise ValueError(f"{where} must be {'>' if strict else '>='} {minimum:g}, got {value!r}")
+
+
+#: Every count and size the package accepts has a maximum, checked before anything is allocated
+#: (docs/scenarios.md lists them). name -> (limit, what it bounds).
+LIMITS: dict[str, tuple[float, str]] = {
+    "n_agents": (256, "vehicles in one fleet (the graph tables are N x N)"),
+    "num_envs": (65_536, "fleets in one batched env"),
+    "delay_steps": (1_000, "communication delay in control steps (the delay buffer holds delay_steps + 1 rows)"),
+    "substeps": (100, "RK4 steps per control period"),
+    "episode_steps": (10_000_000, "control steps per episode (duration / dt)"),
+    "waypoints": (10_000, "waypoints of one spline reference"),
+    "file_bytes": (1 << 20, "size of a scenario file"),
+    "batch_bytes": (4 << 30, "estimated memory of one batched task (fleets x agents x delay buffer)"),
+    "magnitude": (
+        1e9,
+        "any physical number (positions, speeds, masses, gains): beyond it a float64 loses"
+        " the resolution the dynamics need, and products overflow",
+    ),
+    "dt_min": (1e-5, "control period [s]: the shortest accepted"),
+}
+
+
+def limit(name: str) -> float:
+    return LIMITS[name][0]
+
+
+def check_int(value: Any, where: str, minimum: int = 0, maximum: float | None = None) -> int:
+    """An integer in [minimum, maximum]: 1.5 is refused (not truncated) and so is True; numpy ints pass."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise FieldError(f"{where}: expected an integer, got {type(value).__name__} {value!r}")
+    if value < minimum:
+        raise ValueError(f"{where} must be >= {minimum}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{where} = {value!r} is above the limit {maximum:g}")
+    return int(value)
+
+
+def check_real(value: Any, where: str, minimum: float | None = None, maximum: float | None = None) -> float:
+    """A finite real number within [minimum, maximum] (both default to -+ the magnitude limit)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise FieldError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
+    try:
+        v = float(value)
+    except OverflowError:  # an int too large for a float
+        raise ValueError(f"{where} = {value!r} is beyond the limit {limit('magnitude'):g}") from None
+    if not np.isfinite(v):
+        raise ValueError(f"{where} must be finite, got {value!r}")
+    lo = -limit("magnitude") if minimum is None else minimum
+    hi = limit("magnitude") if maximum is None else maximum
+    if not lo <= v <= hi:
+        raise ValueError(f"{where} = {value!r} is outside [{lo:g}, {hi:g}]")
+    return v
+
+
+def real_array(
+    value: Any, where: str, shape: tuple[int, ...] | None = None, maximum: float | None = None
+) -> np.ndarray:
+    """A float array of ``shape`` whose every entry is a finite number of magnitude <= ``maximum``.
+
+    Refuses, naming ``where``: None and strings inside, ragged rows, bools, complex numbers,
+    non-finite values and magnitudes beyond the limit (numpy's own messages never reach the user).
+    """
+    bound = limit("magnitude") if maximum is None else maximum
+
+    def _flat(v: Any) -> bool:
+        if isinstance(v, (list, tuple)):
+            return all(_flat(x) for x in v)
+        if isinstance(v, np.ndarray):
+            return v.dtype.kind in "iuf"
+        return not isinstance(v, bool) and isinstance(v, (int, float, np.integer, np.floating))
+
+    if not _flat(value):
+        raise FieldError(f"{where}: expected numbers, got {_describe(value)}")
+    try:
+        with np.errstate(over="ignore"):
+            arr = np.array(value, dtype=float)
+    except (ValueError, OverflowError):  # ragged rows, an int beyond float range
+        raise ValueError(f"{where}: expected a regular array of numbers, got {_describe(value)}") from None
+    if shape is not None and arr.shape != shape:
+        raise ValueError(f"{where} must have shape {list(shape)}, got {list(arr.shape)}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{where} must be finite, got {_describe(value)}")
+    if arr.size and np.abs(arr).max() > bound:
+        raise ValueError(f"{where}: a value {np.abs(arr).max():g} is beyond the limit {bound:g}")
+    return arr
+
+
+def _describe(value: Any) -> str:
+    text = repr(value)
+    return f"{type(value).__name__} {text if len(text) <= 80 else text[:77] + '...'}"

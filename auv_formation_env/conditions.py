@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._fields import check_keys, check_number, tuples
+from ._fields import check_int, check_keys, check_number, check_real, limit, real_array, tuples
 from .consensus import consensus_errors
 from .dynamics import pose_rates
 
@@ -82,20 +82,13 @@ class Conditions:
     def __post_init__(self) -> None:
         for name in _NONNEG + _POSITIVE:
             check_number(getattr(self, name), f"Conditions.{name}", strict=name in _POSITIVE)
+            check_real(getattr(self, name), f"Conditions.{name}")  # and within the magnitude limit
         if self.model_uncertainty >= 1:
             raise ValueError(f"Conditions.model_uncertainty is a fraction in [0, 1), got {self.model_uncertainty}")
         if self.packet_loss >= 1:
             raise ValueError(f"Conditions.packet_loss is a probability in [0, 1), got {self.packet_loss}")
-        if isinstance(self.delay_steps, bool) or not isinstance(self.delay_steps, (int, np.integer)):
-            raise ValueError(f"Conditions.delay_steps must be an integer >= 0, got {self.delay_steps!r}")
-        if self.delay_steps < 0:
-            raise ValueError(f"Conditions.delay_steps must be >= 0, got {self.delay_steps}")
-        try:
-            cur = np.asarray(self.current, dtype=float)
-        except (TypeError, ValueError):
-            cur = np.zeros(0)
-        if cur.shape != (3,) or not np.all(np.isfinite(cur)):
-            raise ValueError(f"Conditions.current must be 3 finite values (Earth frame, m/s), got {self.current!r}")
+        check_int(self.delay_steps, "Conditions.delay_steps", 0, limit("delay_steps"))
+        cur = real_array(self.current, "Conditions.current (Earth frame, m/s)", shape=(3,), maximum=100.0)
         object.__setattr__(self, "current", tuple(float(c) for c in cur))
         object.__setattr__(self, "delay_steps", int(self.delay_steps))
 

@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from ._fields import real_array
+
 
 @dataclass(frozen=True, eq=False)
 class SinusoidalDisturbance:
@@ -26,7 +28,7 @@ class SinusoidalDisturbance:
 
     def __post_init__(self) -> None:
         for name in ("amplitude", "omega", "phase", "bias"):
-            arr = np.asarray(getattr(self, name), dtype=float)
+            arr = real_array(getattr(self, name), f"SinusoidalDisturbance.{name}")
             if arr.ndim > 2 or (arr.ndim >= 1 and arr.shape[-1] not in (1, 6)):
                 raise ValueError(
                     f"SinusoidalDisturbance.{name}: expected a scalar, 6 values or [N, 6], got shape {arr.shape}"

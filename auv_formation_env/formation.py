@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from ._fields import check_real, real_array
+
 
 @dataclass(frozen=True, eq=False)
 class Formation:
@@ -24,7 +26,7 @@ class Formation:
     offsets: np.ndarray
 
     def __post_init__(self) -> None:
-        c = np.array(self.offsets, dtype=float)
+        c = real_array(self.offsets, "Formation: offsets")
         if c.ndim != 2 or c.shape[1] not in (3, 6) or c.shape[0] < 1:
             raise ValueError(f"Formation: offsets must be [N, 3] or [N, 6] (one row per agent), got shape {c.shape}")
         if not np.all(np.isfinite(c)):
@@ -140,9 +142,9 @@ class Formation:
     @classmethod
     def preset(cls, name: str, n: int, spacing: float = 10.0) -> Formation:
         """A preset by name (see :data:`FORMATION_PRESETS`)."""
-        if name not in FORMATION_PRESETS:
+        if not isinstance(name, str) or name not in FORMATION_PRESETS:
             raise ValueError(f"formation: unknown preset {name!r}; known presets are {sorted(FORMATION_PRESETS)}")
-        if not isinstance(spacing, (int, float)) or not spacing > 0:
+        if check_real(spacing, "formation.spacing") <= 0:
             raise ValueError(f"formation.spacing must be a positive number, got {spacing!r}")
         return getattr(cls, name)(n, float(spacing))
 

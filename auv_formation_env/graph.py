@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from ._fields import check_int, check_real, limit, real_array
+
 
 @dataclass(frozen=True, eq=False)
 class CommGraph:
@@ -107,16 +109,16 @@ class CommGraph:
     @classmethod
     def from_edges(cls, n: int, edges: list[tuple[int, int]] | list[tuple[int, int, float]], pinning: Any) -> CommGraph:
         """Undirected graph from ``(i, j)`` or ``(i, j, weight)`` edges and a gain vector ``pinning`` (length n)."""
+        n = check_int(n, "graph: n_agents", 1, limit("n_agents"))
         a = np.zeros((n, n))
-        for e in edges:
-            if len(e) not in (2, 3):
-                raise ValueError(f"CommGraph: an edge is (i, j) or (i, j, weight), got {e!r}")
-            i, j = int(e[0]), int(e[1])
-            w = float(e[2]) if len(e) == 3 else 1.0
-            if not (0 <= i < n and 0 <= j < n):
-                raise ValueError(f"CommGraph: edge {e!r} names an agent outside 0..{n - 1}")
+        for k, e in enumerate(edges):
+            if not isinstance(e, (list, tuple)) or len(e) not in (2, 3):
+                raise ValueError(f"graph.edges[{k}]: an edge is (i, j) or (i, j, weight), got {e!r}")
+            i = check_int(e[0], f"graph.edges[{k}][0] (agent index)", 0, n - 1)
+            j = check_int(e[1], f"graph.edges[{k}][1] (agent index)", 0, n - 1)
+            w = check_real(e[2], f"graph.edges[{k}][2] (weight)", 0.0) if len(e) == 3 else 1.0
             a[i, j] = a[j, i] = w
-        return cls(a, np.asarray(pinning, dtype=float))
+        return cls(a, real_array(pinning, "graph.pinning"))
 
     @classmethod
     def path(cls, n: int, pinned: Any = (0,)) -> CommGraph:
@@ -150,9 +152,12 @@ class CommGraph:
     @classmethod
     def preset(cls, name: str, n: int, pinned: Any = (0,), seed: int = 0, extra_edge_prob: float = 0.2) -> CommGraph:
         """A preset by name: path, ring, star, complete or random (connected, from ``seed``)."""
-        if name not in GRAPH_PRESETS:
+        if not isinstance(name, str) or name not in GRAPH_PRESETS:
             raise ValueError(f"graph: unknown preset {name!r}; known presets are {sorted(GRAPH_PRESETS)}")
+        check_int(n, "graph: n_agents", 1, limit("n_agents"))
         if name == "random":
+            check_int(seed, "graph.seed", 0, 2**63 - 1)
+            check_real(extra_edge_prob, "graph.extra_edge_prob", 0.0, 1.0)
             return cls.random_connected(n, extra_edge_prob=extra_edge_prob, seed=seed, pinned=pinned)
         return getattr(cls, name)(n, pinned=pinned)
 
@@ -166,10 +171,9 @@ GRAPH_PRESETS = ("path", "ring", "star", "complete", "random")
 def pinned_gains(n: int, pinned: Any, gain: float = 1.0) -> np.ndarray:
     """Gain vector with ``gain`` at the listed agent indices and 0 elsewhere."""
     b = np.zeros(n)
-    for i in np.asarray(pinned).reshape(-1):
-        if not float(i).is_integer() or not 0 <= int(i) < n:
-            raise ValueError(f"CommGraph: pinned agent index {i} outside 0..{n - 1}")
-        b[int(i)] = gain
+    items = list(pinned) if isinstance(pinned, (list, tuple, np.ndarray)) else [pinned]
+    for i in items:
+        b[check_int(i, "graph.pinned (agent index)", 0, n - 1)] = gain
     return b
 
 

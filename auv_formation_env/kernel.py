@@ -142,8 +142,10 @@ W_POS, W_ATT, W_VEL, W_EFFORT, W_SMOOTH, W_PENALTY, W_CLIP, W_FORM_POS, W_FORM_A
 # the parts
 # --------------------------------------------------------------------------
 @_inline
-def _termination(eta_b: np.ndarray, nu_b: np.ndarray, limits: np.ndarray) -> int:
-    """The fleet's termination code from its true state (non-finite beats exploded beats pitch)."""
+def _termination(eta_b: np.ndarray, nu_b: np.ndarray, ref_b: np.ndarray, limits: np.ndarray) -> int:
+    """The fleet's termination code from its true state (non-finite beats exploded beats pitch).
+
+    Positions count from the reference centre ``ref_b`` (a survey far from the origin is fine)."""
     code = RUNNING
     for i in range(eta_b.shape[0]):
         for k in range(6):
@@ -152,7 +154,7 @@ def _termination(eta_b: np.ndarray, nu_b: np.ndarray, limits: np.ndarray) -> int
         if abs(eta_b[i, 4]) > limits[L_PITCH] and code == RUNNING:
             code = PITCH_SINGULARITY
         for k in range(3):
-            if abs(eta_b[i, k]) > limits[L_POSITION] or abs(nu_b[i, k]) > limits[L_VELOCITY]:
+            if abs(eta_b[i, k] - ref_b[k]) > limits[L_POSITION] or abs(nu_b[i, k]) > limits[L_VELOCITY]:
                 code = STATE_EXPLODED
         for k in range(3, 6):
             if abs(nu_b[i, k]) > limits[L_VELOCITY]:
@@ -283,7 +285,7 @@ def evaluate(state, actions, refs, graph, weights, limits, env_mask, errors, see
     for b in range(eta.shape[0]):
         if not env_mask[b]:
             continue
-        code = _termination(eta[b], nu[b], limits)
+        code = _termination(eta[b], nu[b], ref_pose[b], limits)
         for i in range(eta.shape[1]):
             if code == NON_FINITE_STATE:
                 obs[b, i, :] = 0.0

@@ -21,7 +21,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from ._fields import check_keys
+from ._fields import check_int, check_keys, check_real, limit, real_array
 from .conditions import Conditions
 from .disturbance import SinusoidalDisturbance
 from .formation import Formation
@@ -62,6 +62,9 @@ class Scenario:
         conditions: imperfect conditions (model uncertainty, current, random
             loads, measurement noise, delay, packet loss, rate limits); all off
             by default, see :mod:`auv_formation_env.conditions`.
+        position_limit: a vehicle farther than this [m] from the reference centre
+            eta^d(t) on any axis ends the episode (``state_exploded``). Measured from
+            the reference, so a survey far from the origin is not cut short.
         name: label for tables and figures.
     """
 
@@ -80,6 +83,7 @@ class Scenario:
     tau_max: float = 300.0
     nominal_vehicles: tuple[VehicleParams, ...] | None = None
     conditions: Conditions = field(default_factory=Conditions)
+    position_limit: float = 1e4
     name: str = "custom"
 
     def __post_init__(self) -> None:
@@ -111,44 +115,49 @@ class Scenario:
             if len(nom) != n:
                 raise ValueError(f"Scenario: {len(nom)} nominal vehicle parameter sets for {n} agents")
             object.__setattr__(self, "nominal_vehicles", nom)
+        for name in ("duration", "dt", "tau_max", "position_limit"):
+            if check_real(getattr(self, name), f"Scenario: {name}") <= 0:
+                raise ValueError(f"Scenario: {name} must be a positive number, got {getattr(self, name)!r}")
+        if self.dt < limit("dt_min"):
+            raise ValueError(f"Scenario: dt = {self.dt!r} s is below the limit {limit('dt_min'):g} s")
+        if self.dt > self.duration:
+            raise ValueError(f"Scenario: dt ({self.dt}) is longer than the duration ({self.duration})")
+        if self.duration / self.dt > limit("episode_steps"):
+            raise ValueError(
+                f"Scenario: duration / dt = {self.duration / self.dt:.3g} control steps is above the limit "
+                f"{limit('episode_steps'):g} (shorten the episode or lengthen dt)"
+            )
+        check_int(self.substeps, "Scenario: substeps", 1, limit("substeps"))
+        check_real(self.init_pos_noise, "Scenario: init_pos_noise", 0.0, 1e4)
+        check_real(self.init_att_noise, "Scenario: init_att_noise", 0.0, 1.0)
         for name in ("initial_eta", "initial_nu"):
             val = getattr(self, name)
             if val is None and name == "initial_eta":
                 # default: every vehicle at its place in the formation at t = 0
                 ref0 = np.asarray(self.trajectory(0.0)[0], dtype=float)
                 val = ref0[None, :] + self.formation.offsets
-            try:
-                arr = np.zeros((n, 6)) if val is None else np.array(val, dtype=float)
-            except (TypeError, ValueError):
-                raise ValueError(f"Scenario: {name} must be [{n}, 6] numbers, got {val!r}") from None
-            if arr.shape != (n, 6):
-                raise ValueError(f"Scenario: {name} must be [{n}, 6], got shape {arr.shape}")
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f"Scenario: {name} must be finite")
+            # a body velocity beyond the velocity limit (1000 m/s, rad/s) would end the episode at once
+            top = 1e3 if name == "initial_nu" else None
+            arr = np.zeros((n, 6)) if val is None else real_array(val, f"Scenario: {name}", shape=(n, 6), maximum=top)
             if name == "initial_eta" and np.any(np.abs(arr[:, 4]) >= np.pi / 2):
                 raise ValueError("Scenario: initial pitch |theta| must be below pi/2 (Euler-angle singularity)")
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
-        for name in ("duration", "dt", "tau_max"):
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not np.isfinite(val) or val <= 0:
-                raise ValueError(f"Scenario: {name} must be a positive number, got {val!r}")
-        if self.dt > self.duration:
-            raise ValueError(f"Scenario: dt ({self.dt}) is longer than the duration ({self.duration})")
+        try:
+            self.disturbance.table(n)
+        except ValueError:
+            shapes = {k: list(np.shape(getattr(self.disturbance, k))) for k in ("amplitude", "omega", "phase", "bias")}
+            raise ValueError(f"Scenario: the disturbance's fields {shapes} do not fit {n} agents x 6 DOF") from None
         t = np.linspace(0.0, self.duration, 201)
-        for part, arr in zip(("pose", "velocity", "acceleration"), self.trajectory(t), strict=True):
-            bad = ~np.all(np.isfinite(arr), axis=-1)
+        with np.errstate(all="ignore"):  # an overflow shows up as a non-finite value, named below
+            ref = self.trajectory(t)
+        for part, arr in zip(("pose", "velocity", "acceleration"), ref, strict=True):
+            bad = ~np.all(np.isfinite(arr) & (np.abs(arr) <= limit("magnitude")), axis=-1)
             if bad.any():
                 raise ValueError(
-                    f"Scenario: the trajectory ({self.trajectory.kind}) gives a non-finite reference {part} "
-                    f"at t = {t[bad][0]:g} s"
+                    f"Scenario: the trajectory ({self.trajectory.kind}) gives a non-finite or out-of-range "
+                    f"reference {part} at t = {t[bad][0]:g} s"
                 )
-        if not isinstance(self.substeps, int) or self.substeps < 1:
-            raise ValueError(f"Scenario: substeps must be an integer >= 1, got {self.substeps!r}")
-        for name in ("init_pos_noise", "init_att_noise"):
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not np.isfinite(val) or val < 0:
-                raise ValueError(f"Scenario: {name} must be a number >= 0, got {val!r}")
 
     # ------------------------------------------------------------------
     @property
@@ -202,6 +211,7 @@ class Scenario:
             "dt": self.dt,
             "substeps": self.substeps,
             "tau_max": self.tau_max,
+            "position_limit": self.position_limit,
         }
         if self.nominal_vehicles is not None:
             d["nominal_vehicles"] = [v.to_dict() for v in self.nominal_vehicles]
@@ -253,24 +263,37 @@ class Scenario:
     def from_file(cls, path: str | os.PathLike[str]) -> Scenario:
         """Read a scenario file: TOML (``.toml``) or YAML (``.yaml``/``.yml``), same fields as :meth:`from_dict`."""
         p = Path(path)
-        if not p.is_file():
+        if not p.exists():
             raise FileNotFoundError(f"scenario file not found: {str(p)!r}")
+        if not p.is_file():  # a directory, a FIFO, a device: reading it could block or never end
+            raise ValueError(f"scenario file {str(p)!r}: not a regular file")
         suffix = p.suffix.lower()
         if suffix not in (".toml", ".yaml", ".yml"):
             raise ValueError(
                 f"scenario file {str(p)!r}: use a .toml, .yaml or .yml file (got {suffix or 'no suffix'!r})"
             )
-        import yaml
-
-        text = p.read_text()
+        size = p.stat().st_size
+        if size > limit("file_bytes"):
+            raise ValueError(
+                f"scenario file {str(p)!r}: {size} bytes is above the limit {limit('file_bytes'):g} bytes "
+                "(a scenario is a few hundred bytes; large arrays belong in code)"
+            )
         try:
-            data = tomllib.loads(text) if suffix == ".toml" else yaml.safe_load(text)
-        except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
+            text = p.read_bytes().decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"scenario file {str(p)!r}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        try:
+            data = tomllib.loads(text) if suffix == ".toml" else _load_yaml(text)
+        except RecursionError:
+            raise ValueError(f"scenario file {str(p)!r}: nested too deeply to parse") from None
+        except (tomllib.TOMLDecodeError, ValueError) as exc:
             raise ValueError(f"scenario file {str(p)!r} cannot be parsed: {exc}") from None
         try:
             sc = cls.from_dict(data)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"scenario file {str(p)!r}: {exc}") from None
+        except RecursionError:
+            raise ValueError(f"scenario file {str(p)!r}: nested too deeply") from None
         return sc if "name" in data else sc.replace(name=p.stem)
 
     def to_file(self, path: str | os.PathLike[str]) -> None:
@@ -282,6 +305,36 @@ class Scenario:
             p.write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))
         else:
             p.write_text(json.dumps(self.to_dict(), indent=1))
+
+
+def _load_yaml(text: str) -> Any:
+    """YAML with the C loader where PyYAML has it (the pure-Python one takes tens of seconds on megabytes),
+    safe (no object construction), and refusing duplicate keys (YAML would keep the last one silently)."""
+    import yaml
+
+    base = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+    class _Loader(base):  # type: ignore[misc, valid-type]
+        pass
+
+    def _mapping(loader: Any, node: Any, deep: bool = False) -> dict[Any, Any]:
+        out: dict[Any, Any] = {}
+        for key_node, value_node in node.value:
+            key = loader.construct_object(key_node, deep=deep)
+            try:
+                hash(key)
+            except TypeError:
+                raise ValueError(f"line {key_node.start_mark.line + 1}: a key must be a plain value") from None
+            if key in out:
+                raise ValueError(f"line {key_node.start_mark.line + 1}: duplicate key {key!r}")
+            out[key] = loader.construct_object(value_node, deep=deep)
+        return out
+
+    _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)
+    try:
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        raise ValueError(str(exc)) from None
 
 
 _KNOWN_KEYS = {
@@ -302,6 +355,7 @@ _KNOWN_KEYS = {
     "tau_max",
     "nominal_vehicles",
     "conditions",
+    "position_limit",
 }
 
 
@@ -316,17 +370,15 @@ def _expect(value: Any, types: type | tuple[type, ...], where: str) -> None:
 def _n_agents(data: dict[str, Any]) -> int:
     """N from ``n_agents`` or from whatever section lists one entry per agent."""
     if "n_agents" in data:
-        n = data["n_agents"]
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise ValueError(f"n_agents must be a positive integer, got {n!r}")
-        return n
+        return check_int(data["n_agents"], "n_agents", 1, limit("n_agents"))
     g, f = data["graph"], data["formation"]
-    if isinstance(g, dict) and isinstance(g.get("pinning"), list):
-        return len(g["pinning"])
-    if isinstance(f, dict) and isinstance(f.get("offsets"), list):
-        return len(f["offsets"])
-    if isinstance(data.get("initial_eta"), list):
-        return len(data["initial_eta"])
+    for where, rows in (
+        ("graph.pinning", g.get("pinning") if isinstance(g, dict) else None),
+        ("formation.offsets", f.get("offsets") if isinstance(f, dict) else None),
+        ("initial_eta", data.get("initial_eta")),
+    ):
+        if isinstance(rows, list):
+            return check_int(len(rows), f"n_agents (the length of {where})", 1, limit("n_agents"))
     raise ValueError("Scenario: give n_agents (the graph and formation are presets, so N cannot be inferred)")
 
 
@@ -341,7 +393,7 @@ def _graph_from(g: Any, n: int) -> CommGraph:
         _expect(g["pinning"], list, "graph.pinning")
         if len(g["pinning"]) != n:
             raise ValueError(f"graph.pinning has {len(g['pinning'])} gains for {n} agents")
-        pinning = np.asarray(g["pinning"], dtype=float)
+        pinning = real_array(g["pinning"], "graph.pinning")
     else:
         pinned = g.get("pinned", [0])
         _expect(pinned, (list, int), "graph.pinned")
@@ -375,7 +427,7 @@ def _formation_from(f: Any, n: int) -> Formation:
     _expect(f["offsets"], list, "formation.offsets")
     if len(f["offsets"]) != n:
         raise ValueError(f"formation.offsets has {len(f['offsets'])} rows for {n} agents")
-    return Formation(np.asarray(f["offsets"], dtype=float))
+    return Formation(real_array(f["offsets"], "formation.offsets"))
 
 
 def _vehicles_from(v: Any, n: int, where: str) -> tuple[VehicleParams, ...]:

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 
-from ._fields import check_keys, check_number
+from ._fields import check_int, check_keys, check_number, limit
 from .conditions import ConditionState
 from .core import FormationSim
 from .dynamics import jacobian_inverse, state_derivative
@@ -202,6 +202,21 @@ class StepResult:
     final_obs: np.ndarray | None = None
 
 
+def task_bytes(scenario: Scenario, num_envs: int) -> int:
+    """An upper estimate of a batched task's memory: per agent of every fleet, the state, errors and
+    infos (~60 float64), the observation (float32), and the delay buffer of received data."""
+    n = scenario.n_agents
+    k = int(scenario.graph.max_degree)
+    per_agent = 8 * 60 + 4 * (43 + 20 * k) + 8 * (scenario.conditions.delay_steps + 1) * 30 * max(k, 1)
+    return int(num_envs) * n * per_agent + 8 * 4 * n * n
+
+
+def finite_report(x: np.ndarray) -> np.ndarray:
+    """What a user sees of a state that is no longer finite (it ended the episode): as in the observation,
+    a NaN reads 0 and anything beyond +-OBS_BOUND reads the bound, so no NaN or inf reaches infos or state()."""
+    return np.clip(np.nan_to_num(x, nan=0.0, posinf=OBS_BOUND, neginf=-OBS_BOUND), -OBS_BOUND, OBS_BOUND)
+
+
 #: The options every front end takes besides the scenario and its fields (one list, one place).
 TASK_OPTIONS = (
     "reward_weights",
@@ -223,8 +238,8 @@ class FormationTask:
         reward_weights: see :class:`RewardWeights` (default: the env version's).
         pitch_limit: |theta| [rad] above which the episode terminates
             (the Euler-angle kinematics are singular at pi/2).
-        position_limit, velocity_limit: bounds whose violation counts as an
-            exploded state.
+        velocity_limit: a body velocity beyond it [m/s, rad/s] counts as an exploded
+            state (so does a vehicle beyond ``scenario.position_limit`` from the reference).
         start_time_range: episodes start at t0 ~ U(0, start_time_range) (0 = t0 = 0).
         start: initial-state distribution, see :class:`StartDistribution`.
         action_type: ``"force"`` or ``"acceleration"`` (:data:`ACTION_TYPES`).
@@ -242,7 +257,6 @@ class FormationTask:
         num_envs: int = 1,
         reward_weights: RewardWeights | None = None,
         pitch_limit: float = 1.4,
-        position_limit: float = 1e4,
         velocity_limit: float = 1e3,
         start_time_range: float = 0.0,
         autoreset: bool = False,
@@ -269,12 +283,24 @@ class FormationTask:
             raise ValueError(f"accel_max must be 6 positive finite numbers, got {accel_max!r}")
         self.scenario = scenario
         self.env_version = int(env_version)
+        check_int(num_envs, "num_envs", 1, limit("num_envs"))
+        need = task_bytes(scenario, int(num_envs))
+        if need > limit("batch_bytes"):
+            raise ValueError(
+                f"num_envs = {num_envs} fleets of {scenario.n_agents} agents (delay buffer "
+                f"{scenario.conditions.delay_steps + 1} steps) would need ~{need / 2**30:.1f} GiB; the limit is "
+                f"{limit('batch_bytes') / 2**30:g} GiB (fewer fleets, agents or delay steps)"
+            )
         self.sim = FormationSim(scenario, num_envs)
         self.num_envs = B = self.sim.num_envs
         self.n_agents = N = scenario.n_agents
         self.reward_weights = reward_weights or resolve_reward_weights(None, env_version)
         self._weights = self.reward_weights.array()
-        limits = {"pitch_limit": pitch_limit, "position_limit": position_limit, "velocity_limit": velocity_limit}
+        limits = {
+            "pitch_limit": pitch_limit,
+            "position_limit": scenario.position_limit,
+            "velocity_limit": velocity_limit,
+        }
         self._limits = np.array([limits.get(name, OBS_BOUND) for name in LIMIT_NAMES])
         self.pitch_limit = float(pitch_limit)
         self.start_time_range = float(start_time_range)
@@ -433,6 +459,10 @@ class FormationTask:
             (obs, reward, termination_code),
         )
         self.obs = obs
+        if termination_code.any():  # a fleet whose state left the numbers: its infos stay finite too
+            ended = termination_code != 0
+            for arr in (formation_error, e1, e1_dot):
+                arr[ended] = finite_report(arr[ended])
         return StepResult(
             obs=obs,
             reward=reward,
@@ -463,7 +493,7 @@ class FormationTask:
         self.sim.step(tau)
         self.steps += 1
         res = self._evaluate(a, self._all)
-        res.tau = tau
+        res.tau = tau if np.isfinite(tau).all() else finite_report(tau)  # (acceleration level, non-finite state)
         res.saturated = saturated | saturated_a
         self.prev_action = a
         res.truncated = (self.steps >= self.max_steps) & ~res.terminated
@@ -479,9 +509,10 @@ class FormationTask:
     def state(self, b: int = 0) -> np.ndarray:
         """Global state of env ``b``: per agent [eta (6), nu (6)], then t and the reference (pose, vel, acc)."""
         ref = [r[b] for r in self.sim.reference()]
-        return np.concatenate(
+        s = np.concatenate(
             [np.concatenate([self.sim.eta[b], self.sim.nu[b]], axis=1).reshape(-1), [self.sim.t[b]], *ref]
-        ).astype(np.float32)
+        )
+        return finite_report(s).astype(np.float32)
 
     @property
     def state_dim(self) -> int:

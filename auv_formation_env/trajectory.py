@@ -8,12 +8,13 @@ noise of order ``1/dt^2`` times rounding to every control input.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 
-from ._fields import check_keys, tuples
+from ._fields import check_keys, check_real, limit, real_array
 
 Array = np.ndarray
 
@@ -224,13 +225,33 @@ TRAJECTORIES: dict[str, type[Trajectory]] = {
 
 
 def trajectory_from_dict(data: dict[str, Any]) -> Trajectory:
+    """A trajectory from its table: every field checked (a number, a fixed-length vector, or the waypoint
+    list, within the package's limits) and named in the error, before the dataclass sees it."""
     data = dict(data)
     kind = data.pop("kind", None)
-    if kind not in TRAJECTORIES:
+    if not isinstance(kind, str) or kind not in TRAJECTORIES:
         raise ValueError(f"trajectory: unknown kind {kind!r}; known kinds are {sorted(TRAJECTORIES)}")
     cls = TRAJECTORIES[kind]
-    check_keys(data, (f for f in cls.__dataclass_fields__ if not f.startswith("_")), f"trajectory {kind!r}")
+    known = {f.name: f for f in dataclasses.fields(cls) if not f.name.startswith("_")}
+    check_keys(data, known, f"trajectory {kind!r}")
+    kw: dict[str, Any] = {}
+    for key, value in data.items():
+        where = f"trajectory.{key}"
+        default = known[key].default
+        if key == "waypoints":
+            w = real_array(value, where)
+            if w.ndim != 2 or w.shape[1] != 3 or not 2 <= w.shape[0] <= limit("waypoints"):
+                raise ValueError(
+                    f"{where} must be [M, 3] with 2 <= M <= {limit('waypoints'):g}, got shape {list(w.shape)}"
+                )
+            kw[key] = tuple(tuple(float(c) for c in row) for row in w)
+        elif key == "times":
+            kw[key] = None if value is None else tuple(float(x) for x in real_array(value, where).reshape(-1))
+        elif isinstance(default, tuple):
+            kw[key] = tuple(float(x) for x in real_array(value, where, shape=(len(default),)))
+        else:
+            kw[key] = check_real(value, where)
     try:
-        return cls(**{k: tuples(v) for k, v in data.items()})
+        return cls(**kw)
     except TypeError as exc:  # a wrong type inside the dataclass arithmetic
         raise ValueError(f"trajectory {kind!r}: {exc}") from None

@@ -20,7 +20,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ._fields import check_keys, tuples
+from ._fields import check_keys, check_real, real_array, tuples
 
 InertiaReading = Literal["fossen", "paper"]
 INERTIA_READINGS: tuple[str, ...] = ("fossen", "paper")
@@ -30,11 +30,7 @@ PARAM_SIZE = 27
 
 
 def _vec3(name: str, value: Any) -> tuple[float, float, float]:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (3,):
-        raise ValueError(f"VehicleParams.{name} must have 3 values, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"VehicleParams.{name} must be finite, got {arr.tolist()}")
+    arr = real_array(value, f"VehicleParams.{name}", shape=(3,))
     return (float(arr[0]), float(arr[1]), float(arr[2]))
 
 
@@ -68,8 +64,8 @@ class VehicleParams:
     inertia_reading: InertiaReading = "fossen"
 
     def __post_init__(self) -> None:
-        if not np.isfinite(self.mass) or self.mass <= 0:
-            raise ValueError(f"VehicleParams.mass must be positive and finite, got {self.mass}")
+        if check_real(self.mass, "VehicleParams.mass") <= 0:
+            raise ValueError(f"VehicleParams.mass must be positive, got {self.mass}")
         for name in ("inertia", "added_mass_lin", "added_mass_rot", "damping_lin", "damping_rot"):
             object.__setattr__(self, name, _vec3(name, getattr(self, name)))
         if any(i <= 0 for i in self.inertia):
@@ -79,11 +75,11 @@ class VehicleParams:
                 raise ValueError(
                     f"VehicleParams.{name} must be <= 0 (Fossen's sign convention), got {getattr(self, name)}"
                 )
-        qd = np.asarray(self.quad_damping, dtype=float)
-        if qd.shape != (6,) or not np.all(np.isfinite(qd)) or np.any(qd < 0):
+        qd = real_array(self.quad_damping, "VehicleParams.quad_damping", shape=(6,))
+        if np.any(qd < 0):
             raise ValueError(f"VehicleParams.quad_damping must be 6 finite values >= 0, got {self.quad_damping}")
         object.__setattr__(self, "quad_damping", tuple(float(x) for x in qd))
-        if self.inertia_reading not in INERTIA_READINGS:
+        if not isinstance(self.inertia_reading, str) or self.inertia_reading not in INERTIA_READINGS:
             raise ValueError(
                 f"VehicleParams.inertia_reading must be one of {INERTIA_READINGS}, got {self.inertia_reading!r}"
             )
@@ -136,6 +132,8 @@ class VehicleParams:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> VehicleParams:
+        if not isinstance(data, dict):
+            raise ValueError(f"VehicleParams: expected a table of fields, got {type(data).__name__}")
         check_keys(data, cls.__dataclass_fields__, "VehicleParams")
         return cls(**{k: tuples(v) for k, v in data.items()})
 

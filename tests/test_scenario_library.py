@@ -172,9 +172,9 @@ BAD = {
     "unknown graph key": ({"graph": {"preset": "path", "pinned": [0], "wieght": 1}}, "graph: unknown key.*wieght"),
     "unknown trajectory key": ({"trajectory": {"kind": "helix", "radius": 5, "sped": 1}}, "unknown key.*sped"),
     "unknown conditions key": ({"conditions": {"delay": 2}}, "Conditions: unknown key.*delay"),
-    "wrong type": ({"duration": "long"}, "duration must be a positive number"),
+    "wrong type": ({"duration": "long"}, "duration: expected a number, got str"),
     "wrong type in graph": ({"graph": {"edges": "0-1", "pinning": [1, 0, 0, 0]}}, "graph.edges must be a list"),
-    "wrong n_agents type": ({"n_agents": "four"}, "n_agents must be a positive integer"),
+    "wrong n_agents type": ({"n_agents": "four"}, "n_agents: expected an integer, got str"),
     "negative weight": (
         {"graph": {"edges": [[0, 1, -1.0], [1, 2], [2, 3]], "pinning": [1, 0, 0, 0]}},
         "negative",
@@ -193,7 +193,7 @@ BAD = {
     "unknown trajectory kind": ({"trajectory": {"kind": "spiral"}}, "unknown kind 'spiral'; known kinds are"),
     "bad condition value": ({"conditions": {"packet_loss": 1.5}}, "packet_loss is a probability"),
     "negative condition": ({"conditions": {"noise_position": -0.1}}, "noise_position must be >= 0"),
-    "fractional delay": ({"conditions": {"delay_steps": 1.5}}, "delay_steps must be an integer"),
+    "fractional delay": ({"conditions": {"delay_steps": 1.5}}, "delay_steps: expected an integer"),
     "bad initial pose": ({"initial_eta": "random"}, "initial_eta is an .N, 6. array or 'formation'"),
     "missing formation": (None, "missing required key 'formation'"),
 }
@@ -234,7 +234,7 @@ def test_missing_and_unreadable_files(tmp_path):
 
 
 def test_conditions_dataclass_is_validated_directly():
-    with pytest.raises(ValueError, match="current must be 3 finite values"):
+    with pytest.raises(ValueError, match=r"current \(Earth frame, m/s\) must have shape \[3\]"):
         Conditions(current=(0.1, 0.2))
     with pytest.raises(ValueError, match="current_time_constant must be > 0"):
         Conditions(current_time_constant=0.0)
@@ -291,7 +291,7 @@ def test_non_finite_reference_is_refused_and_never_observed():
 
     with pytest.raises(ValueError, match="radius must be > 0"):
         Helix(radius=0.0)
-    with pytest.raises(ValueError, match="non-finite reference pose at t = 0"):
+    with pytest.raises(ValueError, match="non-finite or out-of-range reference pose at t = 0"):
         Scenario.paper(trajectory=PaperTrajectory(amplitude=float("nan")))
 
     class Broken(PaperTrajectory):  # a user trajectory that breaks down after the checked horizon
@@ -299,7 +299,7 @@ def test_non_finite_reference_is_refused_and_never_observed():
             p, v, a = super().position(t)
             return np.where(t[..., None] > 25.0, np.nan, p), v, a
 
-    with pytest.raises(ValueError, match="non-finite reference pose at t = 25.05"):
+    with pytest.raises(ValueError, match="non-finite or out-of-range reference pose at t = 25.05"):
         Scenario.paper(trajectory=Broken(), duration=30.0)
     # within a 20 s scenario it passes the check; run it past its horizon by hand
     task = parallel_env(Scenario.paper(trajectory=Broken())).unwrapped.task
