@@ -31,11 +31,8 @@ def check_number(value: Any, where: str, minimum: float = 0.0, strict: bool = Fa
 
     ``bool`` is refused: ``True`` is an int to Python, never a weight or a gain to a user.
     """
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise FieldError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
-    if not np.isfinite(value):
-        raise ValueError(f"{where} must be finite, got {value!r}")
-    if value < minimum or (strict and value == minimum):
+    v = check_real(value, where, minimum=-np.inf, maximum=np.inf)
+    if v < minimum or (strict and v == minimum):
         raise ValueError(f"{where} must be {'>' if strict else '>='} {minimum:g}, got {value!r}")
 
 

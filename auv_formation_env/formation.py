@@ -144,7 +144,7 @@ class Formation:
         """A preset by name (see :data:`FORMATION_PRESETS`)."""
         if not isinstance(name, str) or name not in FORMATION_PRESETS:
             raise ValueError(f"formation: unknown preset {name!r}; known presets are {sorted(FORMATION_PRESETS)}")
-        if check_real(spacing, "formation.spacing") <= 0:
+        if check_real(spacing, "formation.spacing", maximum=1e6) <= 0:
             raise ValueError(f"formation.spacing must be a positive number, got {spacing!r}")
         return getattr(cls, name)(n, float(spacing))
 

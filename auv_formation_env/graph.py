@@ -117,6 +117,8 @@ class CommGraph:
             i = check_int(e[0], f"graph.edges[{k}][0] (agent index)", 0, n - 1)
             j = check_int(e[1], f"graph.edges[{k}][1] (agent index)", 0, n - 1)
             w = check_real(e[2], f"graph.edges[{k}][2] (weight)", 0.0) if len(e) == 3 else 1.0
+            if i == j:
+                raise ValueError(f"graph.edges[{k}] = {list(e)!r} joins agent {i} to itself (no self-loops)")
             a[i, j] = a[j, i] = w
         return cls(a, real_array(pinning, "graph.pinning"))
 

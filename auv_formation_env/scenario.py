@@ -21,7 +21,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from ._fields import check_int, check_keys, check_real, limit, real_array
+from ._fields import FieldError, check_int, check_keys, check_real, limit, real_array
 from .conditions import Conditions
 from .disturbance import SinusoidalDisturbance
 from .formation import Formation
@@ -132,15 +132,21 @@ class Scenario:
         check_real(self.init_att_noise, "Scenario: init_att_noise", 0.0, 1.0)
         for name in ("initial_eta", "initial_nu"):
             val = getattr(self, name)
+            where = f"Scenario: {name}"
             if val is None and name == "initial_eta":
                 # default: every vehicle at its place in the formation at t = 0
                 ref0 = np.asarray(self.trajectory(0.0)[0], dtype=float)
                 val = ref0[None, :] + self.formation.offsets
+                where = "Scenario: initial_eta (the formation offsets around the trajectory at t = 0)"
             # a body velocity beyond the velocity limit (1000 m/s, rad/s) would end the episode at once
             top = 1e3 if name == "initial_nu" else None
-            arr = np.zeros((n, 6)) if val is None else real_array(val, f"Scenario: {name}", shape=(n, 6), maximum=top)
+            arr = np.zeros((n, 6)) if val is None else real_array(val, where, shape=(n, 6), maximum=top)
             if name == "initial_eta" and np.any(np.abs(arr[:, 4]) >= np.pi / 2):
-                raise ValueError("Scenario: initial pitch |theta| must be below pi/2 (Euler-angle singularity)")
+                i = int(np.flatnonzero(np.abs(arr[:, 4]) >= np.pi / 2)[0])
+                raise ValueError(
+                    f"{where}: the pitch |theta| of agent {i} must be below pi/2 (Euler-angle singularity), "
+                    f"got {arr[i, 4]:g}"
+                )
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
         try:
@@ -435,15 +441,25 @@ def _vehicles_from(v: Any, n: int, where: str) -> tuple[VehicleParams, ...]:
     if v == "paper":
         return (VehicleParams.paper(),) * n
     if isinstance(v, dict):
-        return (VehicleParams.from_dict(v),) * n
+        return (_vehicle(v, where),) * n
     _expect(v, list, where)
     if len(v) != n:
         raise ValueError(f"{where} lists {len(v)} vehicles for {n} agents")
     out = []
     for k, item in enumerate(v):
         _expect(item, dict, f"{where}[{k}]")
-        out.append(VehicleParams.from_dict(item))
+        out.append(_vehicle(item, f"{where}[{k}]"))
     return tuple(out)
+
+
+def _vehicle(table: dict[str, Any], where: str) -> VehicleParams:
+    """One vehicle's table; its errors say which entry of the scenario they are about."""
+    try:
+        return VehicleParams.from_dict(table)
+    except FieldError as exc:
+        raise FieldError(f"{where}: {exc}") from None
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
 
 
 _PRESET_DIR = Path(__file__).parent / "scenarios"

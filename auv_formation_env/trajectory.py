@@ -143,6 +143,10 @@ class Lawnmower(Trajectory):
                 raise ValueError(f"trajectory 'lawnmower': {name} must be > 0, got {getattr(self, name)!r}")
 
     def position(self, t: Array) -> tuple[Array, Array, Array]:
+        with np.errstate(all="ignore"):  # np.where evaluates the branch it then discards (a turn's 1/r)
+            return self._position(t)
+
+    def _position(self, t: Array) -> tuple[Array, Array, Array]:
         v, L, r = self.speed, self.leg_length, self.spacing / 2
         x0, y0, z0 = self.start
         period = L + np.pi * r

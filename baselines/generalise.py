@@ -38,11 +38,27 @@ from auv_formation_env.scenario import PRESETS
 from studies.reporting import pyplot
 
 from .policy import CHECKPOINTS, load_policy
-from .report import seed_runs
 
 NAME = "generalist"
 EPISODE_SEEDS = (0, 1, 2)
 TARGET_RATIO = 2.0
+
+
+def seed_runs(name: str = NAME) -> list[Path]:
+    """The finished seed folders (DAgger runs are ``bc_only``, DAgger + PPO runs ``done``)."""
+    runs = (p for p in (CHECKPOINTS / name).glob("seed_*") if (p / "meta.json").exists())
+    status = ("done", "bc_only")
+    return sorted(p for p in runs if json.loads((p / "meta.json").read_text()).get("status") in status)
+
+
+def validation_score(run: Path) -> float:
+    """The checkpoint's validation score: the best RL evaluation of a DAgger + PPO run, the start's of a
+    DAgger-only run (its learning curve's first row)."""
+    meta = json.loads((run / "meta.json").read_text())
+    if meta.get("status") == "done":
+        return float(meta.get("best_eval_score", np.inf))
+    rows = list(csv.DictReader((run / "learning_curve.csv").open()))
+    return float(rows[0]["score"])
 
 
 def _episode(env: Any, policy: Any, seed: int) -> tuple[float, float]:
@@ -95,15 +111,17 @@ def run(out: Path, presets: list[str] | None = None, seeds: tuple[int, ...] = EP
         print(f"  {preset}: ref {ref:.4f}, generalist {[g['formation_pos_rms'] for g in row['generalist']]}",
               file=sys.stderr)  # fmt: skip
     # the shipped seed: median validation score (drawn scenarios, never a preset)
-    scores = np.array([json.loads((r / "meta.json").read_text()).get("best_eval_score", np.inf) for r in runs])
+    scores = np.array([validation_score(r) for r in runs])
     pick = int(np.argsort(scores)[(len(scores) - 1) // 2])
     selected = {"seed_folder": runs[pick].name, "rule": "median validation score over seeds (drawn scenarios)"}
     (CHECKPOINTS / NAME / "selected.json").write_text(json.dumps(selected, indent=2) + "\n")
     result["shipped"] = runs[pick].name
+    result["validation_scores"] = scores.tolist()
     result["runs"] = [json.loads((r / "meta.json").read_text()) for r in runs]
     (out / "generalist.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     (out / "generalist.md").write_text(_table(result))
-    _plot(runs, out / "generalist_curves.png")
+    ppo = sorted((out / "ablations" / "generalist_ppo").glob("seed_*"))
+    _plot(runs, ppo, out / "generalist_curves.png")
     return result
 
 
@@ -118,8 +136,8 @@ def _table(result: dict[str, Any]) -> str:
         f"Zero-shot on every shipped preset: steady formation RMS [m] over the second half of each episode, "
         f"mean over episode seeds {result['episode_seeds']}. Generalist: median [min, max] over {n_seeds} "
         "training seeds; ratio = generalist / the better bioinspired level (target <= 2, every episode "
-        "survives). No preset is in the training draws; checkpoints and the shipped seed "
-        f"(`{result['shipped']}`) were selected on drawn validation scenarios.",
+        "survives). No preset is in the training draws; the shipped seed "
+        f"(`{result['shipped']}`, median validation score) was chosen on drawn validation scenarios.",
         "",
         "| preset | bioinspired (force) | bioinspired (acceleration) | pure_acceleration (paper-only) | ratio "
         "| generalist | generalist ratio | episodes lost (all seeds) | target met |",
@@ -150,21 +168,25 @@ def _table(result: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _plot(runs: list[Path], path: Path) -> None:
+def _plot(runs: list[Path], ppo: list[Path], path: Path) -> None:
+    """Validation score of the shipped DAgger runs (one point each) and of the DAgger + PPO attempt."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4))
-    for r in runs:
+    for r in ppo:
         rows = [q for q in csv.DictReader((r / "learning_curve.csv").open()) if q["phase"] != "rl_not_updated"]
         x = np.array([int(q["agent_steps"]) for q in rows])
         y = np.array([float(q["score"]) for q in rows])
-        ax.semilogy(x, np.where(np.isfinite(y), y, np.nan), "o-", ms=3, lw=1, label=r.name)
+        ax.semilogy(x, np.where(np.isfinite(y), y, np.nan), "o-", ms=3, lw=1, label=f"DAgger + PPO, {r.name}")
+    for r in runs:
+        ax.semilogy([0], [validation_score(r)], "k*", ms=10)
+    ax.plot([], [], "k*", ms=10, label="shipped: DAgger only (each seed)")
     ax.axhline(1.0, color="tab:red", ls="--", label="bioinspired SMC (ratio 1)")
     ax.axhline(TARGET_RATIO, color="grey", ls=":", label=f"target ({TARGET_RATIO:g}x)")
-    ax.set_xlabel("agent-steps (first point: the DAgger start; then critic warm-up, then PPO)")
-    ax.set_ylabel("validation score: geo. mean RMS / bioinspired")
-    ax.set_title("Generalist: selection on 6 drawn validation scenarios")
+    ax.set_xlabel("PPO agent-steps after DAgger (0.5 M critic warm-up first)")
+    ax.set_ylabel("validation: geo. mean RMS / bioinspired")
+    ax.set_title("Generalist on 6 drawn validation scenarios")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

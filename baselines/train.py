@@ -511,7 +511,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.resume is None:
         m0 = cb.evaluate_now("start", model)  # the curve's first point: what RL starts from
         info.update(
-            {f"start_{k}": m0[k] for k in ("formation_pos_rms", "formation_pos_final", "force_tv", "steps_survived")}
+            {
+                f"start_{k}": m0[k]
+                for k in ("formation_pos_rms", "formation_pos_final", "force_tv", "steps_survived", "score")
+            }
         )
     else:
         cb.updates_before_rl = -1

@@ -202,6 +202,13 @@ def main(argv: list[str] | None = None) -> int:
     ro.add_argument("--init-pos-noise", type=float, default=1.0, help="initial position spread +- [m]")
     ro.add_argument("--init-att-noise", type=float, default=0.05, help="initial attitude spread +- [rad]")
     ro.add_argument("--quiet", action="store_true")
+    fz = sub.add_parser(
+        "fuzz", help="mutate every preset's description; count the outcomes (all must be named or finite)"
+    )
+    fz.add_argument("--cases", type=int, default=5000)
+    fz.add_argument("--seed", type=int, default=0)
+    fz.add_argument("--out", type=Path, default=None, help="also write the counts as JSON here")
+    fz.add_argument("--quiet", action="store_true")
     sw.add_argument("--phis", type=float, nargs="+", default=[0.03, 0.1, 0.3, 1.0, 3.0, 10.0])
     sw.add_argument("--hs", type=float, nargs="+", default=[0.001, 0.002, 0.005, 0.01])
     args = ap.parse_args(argv)
@@ -226,6 +233,18 @@ def main(argv: list[str] | None = None) -> int:
         )
         print((args.out / "robustness.md").read_text())
         print(f"robustness study written to {args.out}/ ({time.perf_counter() - start:.1f} s)")
+    elif args.cmd == "fuzz":
+        import json
+
+        from .fuzz import fuzz
+
+        result = fuzz(args.cases, seed=args.seed, quiet=args.quiet)
+        print(json.dumps(result, indent=2))
+        if args.out is not None:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            args.out.write_text(json.dumps(result, indent=2) + "\n")
+        bad = sum(result["counts"][k] for k in ("unnamed_error", "non_finite", "crash"))
+        return 1 if bad else 0
     elif args.cmd == "sweep":
         sweep(args.out, args.phis, args.hs, quiet=args.quiet)
         print(f"chattering map written to {args.out / 'chattering_map.png'} ({time.perf_counter() - start:.1f} s)")
