@@ -135,7 +135,8 @@ class Scenario:
             where = f"Scenario: {name}"
             if val is None and name == "initial_eta":
                 # default: every vehicle at its place in the formation at t = 0
-                ref0 = np.asarray(self.trajectory(0.0)[0], dtype=float)
+                with np.errstate(all="ignore"):  # a non-finite reference is named below
+                    ref0 = np.asarray(self.trajectory(0.0)[0], dtype=float)
                 val = ref0[None, :] + self.formation.offsets
                 where = "Scenario: initial_eta (the formation offsets around the trajectory at t = 0)"
             # a body velocity beyond the velocity limit (1000 m/s, rad/s) would end the episode at once
