@@ -214,3 +214,7 @@ class ZeroPolicy:
 
     def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         return {a: np.zeros(6, dtype=np.float32) for a in observations}
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Batched form: obs [..., N, D] -> zeros [..., N, 6]."""
+        return np.zeros(np.shape(obs)[:-1] + (6,))

@@ -77,3 +77,76 @@ def rollout(
         tau_max=float(base.scenario.tau_max),
         termination_reason=reason,
     )
+
+
+def rollout_batch(
+    scenario: Any,
+    make_policy: Callable[[Any], Any],
+    seeds: list[int],
+    max_steps: int | None = None,
+    **options: Any,
+) -> list[Episode]:
+    """One episode per seed, all fleets in one batched task: the same episodes as :func:`rollout` per seed.
+
+    ``make_policy(env)`` builds the policy from a one-fleet ParallelEnv of the same scenario and
+    options (its interface: agents, nominal model, action level); the policy must have the batched
+    ``act(obs [B, N, D]) -> [B, N, 6]`` (each row from its own observation and state) and, if it keeps
+    state, ``reset()``. Fleet b is seeded ``seeds[b]``, with its own generator, so its episode is the
+    one ``rollout(env, policy, seed=seeds[b])`` gives (floating-point equal for the reference
+    controllers; a learned policy's batched matrix products may differ in the last bits). A fleet that
+    ends stops being recorded; the others go on.
+    """
+    from .kernel import TERMINATION_REASONS
+    from .parallel_env import parallel_env
+    from .task import FormationTask
+
+    seeds = list(seeds)
+    if not seeds:
+        return []
+    env = parallel_env(scenario, **options)
+    policy = make_policy(env)
+    task = FormationTask.build(env.scenario, len(seeds), autoreset=False, **options)
+    obs = task.reset(seeds=seeds)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    B = len(seeds)
+    limit = max_steps or env.scenario.max_steps
+    eta0 = task.sim.eta.copy()
+    keys = ("e1", "e1_dot", "formation_error", "tau")
+    rec: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "eta", "reward", *keys)}
+    length = np.full(B, limit)
+    reasons: list[str | None] = [None] * B
+    alive = np.ones(B, dtype=bool)
+    for k in range(limit):
+        # float32 actions, as the ParallelEnv's action space hands them to the task
+        r = task.step(np.asarray(policy.act(obs), dtype=np.float32))
+        obs = r.obs
+        rec["t"].append(r.t.copy())
+        rec["eta"].append(task.sim.eta.copy())
+        rec["reward"].append(r.reward.copy())
+        for key in keys:
+            rec[key].append(getattr(r, key).copy())
+        ended = alive & (r.terminated | r.truncated)
+        for b in np.flatnonzero(ended):
+            length[b] = k + 1
+            if r.terminated[b]:
+                reasons[b] = TERMINATION_REASONS[int(r.termination_code[b])]
+        alive &= ~ended
+        if not alive.any():
+            break
+    arr = {key: np.asarray(v) for key, v in rec.items()}
+    return [
+        Episode(
+            t=arr["t"][: length[b], b],
+            eta=np.concatenate([eta0[b][None], arr["eta"][: length[b], b]]),
+            e1=arr["e1"][: length[b], b],
+            e1_dot=arr["e1_dot"][: length[b], b],
+            formation_error=arr["formation_error"][: length[b], b],
+            tau=arr["tau"][: length[b], b],
+            reward=arr["reward"][: length[b], b],
+            dt=float(env.scenario.dt),
+            tau_max=float(env.scenario.tau_max),
+            termination_reason=reasons[b],
+        )
+        for b in range(B)
+    ]

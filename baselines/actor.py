@@ -45,10 +45,16 @@ def _fail(path: Path, problem: str) -> CheckpointError:
 
 
 class NumpyActor:
-    """The deterministic actor of a PPO (mean action) or SAC (tanh of the mean) policy, in numpy."""
+    """The deterministic actor of a PPO (mean action) or SAC (tanh of the mean) policy, in numpy.
+
+    Each row is evaluated on its own (one matrix-vector product per layer, in float64), so a
+    row's action does not depend on how many rows are evaluated together: a batched rollout
+    of many fleets gives bit for bit the actions of one fleet at a time (a matrix-matrix
+    product's blocking would change the last bits with the batch size).
+    """
 
     def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], activation: str, squash: str) -> None:
-        self.layers = layers
+        self.layers = [(w.astype(np.float64), b.astype(np.float64)) for w, b in layers]
         self.activation = activation
         self.squash = squash
         self._act = ACTIVATIONS[activation]
@@ -56,11 +62,15 @@ class NumpyActor:
 
     def __call__(self, features: np.ndarray) -> np.ndarray:
         """features [M, F] -> actions [M, act_dim] in [-1, 1]."""
-        x = np.asarray(features, dtype=np.float32)
+        x = np.asarray(features, dtype=np.float64).reshape(-1, self.obs_dim)
         *hidden, (w_out, b_out) = self.layers
-        for w, b in hidden:
-            x = self._act(x @ w.T + b)
-        return np.clip(self._squash(x @ w_out.T + b_out), -1.0, 1.0)
+        out = np.empty((len(x), self.act_dim))
+        for m in range(len(x)):
+            h = x[m]
+            for w, b in hidden:
+                h = self._act(w @ h + b)
+            out[m] = self._squash(w_out @ h + b_out)
+        return np.clip(out, -1.0, 1.0)
 
     @property
     def obs_dim(self) -> int:

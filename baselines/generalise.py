@@ -31,9 +31,8 @@ from typing import Any
 import numpy as np
 
 from agents import BioinspiredSMC
-from auv_formation_env import parallel_env
 from auv_formation_env.metrics import episode_metrics
-from auv_formation_env.rollout import rollout
+from auv_formation_env.rollout import rollout_batch
 from auv_formation_env.scenario import PRESETS
 from studies.reporting import pyplot
 
@@ -61,25 +60,24 @@ def validation_score(run: Path) -> float:
     return float(rows[0]["score"])
 
 
-def _episode(env: Any, policy: Any, seed: int) -> tuple[float, float]:
-    """(steady formation RMS, force TV/s) over the second half; (nan, nan) if a vehicle was lost."""
-    ep = rollout(env, policy, seed=seed)
-    if ep.termination_reason is not None:
-        return float("nan"), float("nan")
-    m = episode_metrics(ep, t0=env.unwrapped.scenario.duration / 2)
-    return m["formation_pos_rms"], m["force_tv"]
-
-
 def _cell(preset: str, level: str, make: Any, seeds: tuple[int, ...]) -> dict[str, Any]:
-    """Mean over the episode seeds (nan if any episode was lost) and the number lost."""
-    env = parallel_env(preset, action_type=level)
-    rows = [_episode(env, make(env), s) for s in seeds]
-    rms = np.array([r[0] for r in rows])
+    """Mean over the episode seeds (nan if any episode was lost) and the number lost; every seed's
+    episode in one batched rollout (the same episodes as one at a time)."""
+    rms, tv = [], []
+    for ep in rollout_batch(preset, make, list(seeds), action_type=level):
+        if ep.termination_reason is not None:
+            rms.append(float("nan"))
+            tv.append(float("nan"))
+            continue
+        m = episode_metrics(ep, t0=float(ep.t[-1]) / 2)
+        rms.append(m["formation_pos_rms"])
+        tv.append(m["force_tv"])
+    arr = np.array(rms)
     return {
-        "formation_pos_rms": float(np.mean(rms)),
-        "force_tv": float(np.mean([r[1] for r in rows])),
-        "lost": int(np.sum(~np.isfinite(rms))),
-        "per_seed": rms.tolist(),
+        "formation_pos_rms": float(np.mean(arr)),
+        "force_tv": float(np.mean(tv)),
+        "lost": int(np.sum(~np.isfinite(arr))),
+        "per_seed": arr.tolist(),
     }
 
 
