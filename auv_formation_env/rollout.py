@@ -84,6 +84,7 @@ def rollout_batch(
     make_policy: Callable[[Any], Any],
     seeds: list[int],
     max_steps: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
     **options: Any,
 ) -> list[Episode]:
     """One episode per seed, all fleets in one batched task: the same episodes as :func:`rollout` per seed.
@@ -132,6 +133,8 @@ def rollout_batch(
             if r.terminated[b]:
                 reasons[b] = TERMINATION_REASONS[int(r.termination_code[b])]
         alive &= ~ended
+        if progress is not None:
+            progress(k + 1, limit)
         if not alive.any():
             break
     arr = {key: np.asarray(v) for key, v in rec.items()}

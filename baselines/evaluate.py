@@ -18,9 +18,8 @@ from typing import Any
 import numpy as np
 
 from agents import make_policy
-from auv_formation_env import parallel_env
 from auv_formation_env.metrics import episode_metrics
-from auv_formation_env.rollout import Episode, rollout
+from auv_formation_env.rollout import Episode, rollout_batch
 from studies.reporting import fmt, pyplot
 
 from .policy import ALGOS, checkpoint_meta, checkpoint_path
@@ -45,6 +44,10 @@ REFERENCE = {
 }
 
 
+#: the randomised starts: the paper scenario with initial poses +-3 m, +-0.1 rad
+RANDOM_INIT = {"init_pos_noise": 3.0, "init_att_noise": 0.1}
+
+
 def policies(names: list[str]) -> dict[str, tuple[str, str]]:
     """label -> (policy name, action level): the reference controllers and the checkpoints ``names``,
     each at the level it acts at (a checkpoint's is in its meta.json)."""
@@ -53,16 +56,17 @@ def policies(names: list[str]) -> dict[str, tuple[str, str]]:
 
 def run(out: Path, names: list[str], n_random: int = 4, t0: float = 15.0) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
-    cases = [("paper", {}, 0)] + [
-        (f"random init #{s}", {"init_pos_noise": 3.0, "init_att_noise": 0.1}, s) for s in range(1, n_random + 1)
-    ]
+    cases = [("paper", {}, 0)] + [(f"random init #{s}", RANDOM_INIT, s) for s in range(1, n_random + 1)]
     results: dict[str, dict[str, list[float]]] = {}
     paper_eps: dict[str, Episode] = {}
-    for case, kw, seed in cases:
-        envs = {level: parallel_env("paper", action_type=level, **kw) for level in ("force", "acceleration")}
-        for name, (policy, level) in policies(names).items():
-            env = envs[level]
-            ep = rollout(env, make_policy(policy, env), seed=seed)
+    for name, (policy, level) in policies(names).items():
+        make = lambda env, policy=policy: make_policy(policy, env)  # noqa: E731
+        # the paper episode, then every randomised start in one batched rollout (the same episodes as one
+        # at a time)
+        episodes = rollout_batch("paper", make, [0], action_type=level) + rollout_batch(
+            "paper", make, [seed for _, _, seed in cases[1:]], action_type=level, **RANDOM_INIT
+        )
+        for (case, _, _), ep in zip(cases, episodes, strict=True):
             if ep.termination_reason is not None:  # ended early: no steady window
                 m = {k: float("nan") for k, _ in COLUMNS} | {"return": ep.episode_return}
             else:

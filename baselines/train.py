@@ -520,7 +520,10 @@ def main(argv: list[str] | None = None) -> int:
         cb.updates_before_rl = -1
     if args.bc_only:
         save_best(model, cfg, out)
-        meta = _meta(cfg, _task(venv), model, cb, name=name, seed=seed, status="bc_only", command=command, **info)
+        wall = round(time.perf_counter() - start, 1)
+        meta = _meta(
+            cfg, _task(venv), model, cb, name=name, seed=seed, status="bc_only", wall_s=wall, command=command, **info
+        )
         (out / "meta.json").write_text(json.dumps(meta, indent=2))
         print(json.dumps(meta, indent=2))
         return 0

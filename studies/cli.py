@@ -19,7 +19,7 @@ import numpy as np
 
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.parallel_env import parallel_env
-from auv_formation_env.rollout import rollout
+from auv_formation_env.rollout import rollout, rollout_batch
 
 from .reporting import Progress, fmt
 
@@ -155,7 +155,7 @@ def gallery(out: Path, presets: list[str] | None = None, quiet: bool = False) ->
         env = parallel_env(name)
         sc = env.unwrapped.scenario
         start = time.perf_counter()
-        ep = rollout(env, BioinspiredSMC(env), seed=0, progress=None if quiet else Progress(name))
+        ep = rollout_batch(name, BioinspiredSMC, [0], progress=None if quiet else Progress(name))[0]
         m = episode_metrics(ep, t0=sc.duration / 2)
         m["wall_s"] = time.perf_counter() - start
         rows[name] = m

@@ -58,29 +58,36 @@ def _one_thread() -> None:
         torch.set_num_threads(1)
 
 
-def _run_one(job: tuple[Any, ...]) -> dict[str, Any]:
-    """One episode (in a worker process)."""
+def _run_cell(job: tuple[Any, ...]) -> list[dict[str, Any]]:
+    """One (condition, policy) cell: every seed's episode in one batched rollout (in a worker process).
+
+    The batched rollout gives each seed the episode a one-at-a-time rollout gives it (tested), so the
+    table does not depend on how the work is split.
+    """
     from auv_formation_env.metrics import episode_metrics
-    from auv_formation_env.parallel_env import parallel_env
-    from auv_formation_env.rollout import rollout
+    from auv_formation_env.rollout import rollout_batch
     from auv_formation_env.scenario import make_scenario
 
-    scenario, cond_name, cond, policy, seed, init_pos, init_att = job
+    scenario, cond_name, cond, policy, seeds, init_pos, init_att = job
     sc = make_scenario(scenario)
     sc = sc.replace(conditions=cond, init_pos_noise=init_pos, init_att_noise=init_att)
-    env = parallel_env(sc, action_type=action_level(policy))  # each policy at its own action level
     start = time.perf_counter()
-    ep = rollout(env, make_policy(policy, env), seed=seed)
-    row: dict[str, Any] = {"condition": cond_name, "policy": policy, "seed": seed}
-    row["failed"] = ep.termination_reason is not None
-    row["termination_reason"] = ep.termination_reason
-    if row["failed"]:
-        row.update({k: float("nan") for k in METRICS})
-    else:
-        m = episode_metrics(ep, t0=sc.duration / 2)
-        row.update({k: float(m[k]) for k in METRICS})
-    row["wall_s"] = time.perf_counter() - start
-    return row
+    # each policy at its own action level
+    episodes = rollout_batch(sc, lambda env: make_policy(policy, env), seeds, action_type=action_level(policy))
+    wall = (time.perf_counter() - start) / len(seeds)
+    rows = []
+    for seed, ep in zip(seeds, episodes, strict=True):
+        row: dict[str, Any] = {"condition": cond_name, "policy": policy, "seed": seed}
+        row["failed"] = ep.termination_reason is not None
+        row["termination_reason"] = ep.termination_reason
+        if row["failed"]:
+            row.update({k: float("nan") for k in METRICS})
+        else:
+            m = episode_metrics(ep, t0=sc.duration / 2)
+            row.update({k: float(m[k]) for k in METRICS})
+        row["wall_s"] = wall  # the cell's wall time per episode
+        rows.append(row)
+    return rows
 
 
 def run_robustness(
@@ -102,25 +109,24 @@ def run_robustness(
         raise ValueError(f"seeds must be >= 1, got {seeds}")
     out.mkdir(parents=True, exist_ok=True)
     jobs = [
-        (scenario, c, CONDITION_LEVELS[c][1], p, s, init_pos_noise, init_att_noise)
+        (scenario, c, CONDITION_LEVELS[c][1], p, list(range(seeds)), init_pos_noise, init_att_noise)
         for c in conditions
         for p in policies
-        for s in range(seeds)
     ]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
     start = time.perf_counter()
     rows: list[dict[str, Any]] = []
     if workers == 1:
         for k, job in enumerate(jobs):
-            rows.append(_run_one(job))
+            rows += _run_cell(job)
             if not quiet:
-                print(f"\r  {k + 1}/{len(jobs)} runs", end="", flush=True)
+                print(f"\r  {k + 1}/{len(jobs)} cells", end="", flush=True)
     else:
         with ProcessPoolExecutor(max_workers=workers, initializer=_one_thread) as pool:
-            for k, row in enumerate(pool.map(_run_one, jobs, chunksize=max(1, len(jobs) // (8 * workers)))):
-                rows.append(row)
+            for k, cell in enumerate(pool.map(_run_cell, jobs)):
+                rows += cell
                 if not quiet:
-                    print(f"\r  {k + 1}/{len(jobs)} runs", end="", flush=True)
+                    print(f"\r  {k + 1}/{len(jobs)} cells", end="", flush=True)
     if not quiet:
         print()
     summary = summarise(rows, policies, conditions)

@@ -191,3 +191,27 @@ def test_pure_acceleration_shipped_result():
     shipped = next(s for s in r["seeds"] if f"seed_{s['seed']}" == r["shipped"])
     assert m["formation_pos_rms"] == pytest.approx(shipped["checkpoint_rms"], rel=1e-6)
     assert m["force_tv"] < 10 * r["bioinspired"]["force_tv"]
+
+
+def test_generalist_shipped_result():
+    """The shipped generalist (one policy for any fleet) drives a 5-vehicle star fleet zero-shot as its
+    report says (locks the checkpoint's behaviour: docs/results/rl/generalist.json), and refuses the
+    force level."""
+    from auv_formation_env.metrics import episode_metrics
+    from auv_formation_env.rollout import rollout_batch
+    from baselines.policy import checkpoint_path
+
+    report = json.loads((CHECKPOINTS.parent.parent / "docs" / "results" / "rl" / "generalist.json").read_text())
+    shipped = report["shipped"]
+    assert checkpoint_path("generalist").name == shipped
+    row = report["presets"]["star5_wedge_line"]
+    cell = next(c for c in row["generalist"] if f"seed_{c['seed']}" == shipped)
+    ep = rollout_batch("star5_wedge_line", lambda env: load_policy("generalist", env), [0], action_type="acceleration")[
+        0
+    ]
+    assert ep.termination_reason is None
+    m = episode_metrics(ep, t0=float(ep.t[-1]) / 2)
+    assert m["formation_pos_rms"] == pytest.approx(cell["per_seed"][0], rel=1e-9)
+    assert m["formation_pos_rms"] < 2 * row["reference_rms"]
+    with pytest.raises(ValueError, match="acceleration"):
+        load_policy("generalist", parallel_env("star5_wedge_line"))
