@@ -157,11 +157,17 @@ def _table(result: dict[str, Any]) -> str:
             f"| {np.median(ratio):.3g} [{ratio.min():.3g}, {ratio.max():.3g}] | {lost} | {'yes' if met else 'no'} |"
         )
     walls = [r.get("wall_s", float("nan")) for r in runs]
+    dagger = all(r.get("status") == "bc_only" for r in runs)
+    budget = (
+        f"DAgger only, {int(np.median([r['bc_samples'] for r in runs])):,} samples per seed"
+        if dagger
+        else f"{int(np.median([r['agent_steps'] for r in runs])):,} agent-steps per seed"
+    )
     lines += [
         "",
-        f"Target met on every preset (median seed): {'yes' if met_all else 'no'}. "
-        f"Training: {int(np.median([r['agent_steps'] for r in runs])):,} agent-steps per seed, "
-        f"wall {np.median(walls):.0f} s median per run (2 runs at a time on 2 cores).",
+        f"Target met on every preset (median seed): {'yes' if met_all else 'no'}. Training: {budget}, "
+        f"wall {np.min(walls):.0f}-{np.max(walls):.0f} s per run (two at a time on 2 cores); validation "
+        f"scores {', '.join(f'{x:.3f}' for x in result['validation_scores'])}.",
     ]
     return "\n".join(lines) + "\n"
 
@@ -174,9 +180,9 @@ def _plot(runs: list[Path], ppo: list[Path], path: Path) -> None:
         rows = [q for q in csv.DictReader((r / "learning_curve.csv").open()) if q["phase"] != "rl_not_updated"]
         x = np.array([int(q["agent_steps"]) for q in rows])
         y = np.array([float(q["score"]) for q in rows])
-        ax.semilogy(x, np.where(np.isfinite(y), y, np.nan), "o-", ms=3, lw=1, label=f"DAgger + PPO, {r.name}")
+        ax.plot(x, np.where(np.isfinite(y), y, np.nan), "o-", ms=3, lw=1, label=f"DAgger + PPO, {r.name}")
     for r in runs:
-        ax.semilogy([0], [validation_score(r)], "k*", ms=10)
+        ax.plot([0], [validation_score(r)], "k*", ms=10)
     ax.plot([], [], "k*", ms=10, label="shipped: DAgger only (each seed)")
     ax.axhline(1.0, color="tab:red", ls="--", label="bioinspired SMC (ratio 1)")
     ax.axhline(TARGET_RATIO, color="grey", ls=":", label=f"target ({TARGET_RATIO:g}x)")
