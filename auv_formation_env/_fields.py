@@ -124,3 +124,15 @@ def real_array(
 def _describe(value: Any) -> str:
     text = repr(value)
     return f"{type(value).__name__} {text if len(text) <= 80 else text[:77] + '...'}"
+
+
+def default_threads() -> int:
+    """All cores numba may use (the batched constructors' default)."""
+    import numba
+
+    return int(numba.config.NUMBA_NUM_THREADS)
+
+
+def check_threads(threads: Any) -> int:
+    """A thread count in [1, the cores numba may use]."""
+    return check_int(threads, "threads", 1, default_threads())

@@ -9,9 +9,11 @@ simply ``B = 1``.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-from .dynamics import PARAM_SIZE, pose_rates, rk4_step
+from ._fields import check_threads
+from .dynamics import PARAM_SIZE, pose_rates, rk4_step, rk4_step_threaded
 from .scenario import Scenario
 
 
@@ -21,9 +23,11 @@ class FormationSim:
     Args:
         scenario: the task definition.
         num_envs: batch size B.
+        threads: numba threads the fleets are split over (1: one core; results are
+            bit-identical for any count, each fleet's arithmetic being the same).
     """
 
-    def __init__(self, scenario: Scenario, num_envs: int = 1) -> None:
+    def __init__(self, scenario: Scenario, num_envs: int = 1, threads: int = 1) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.scenario = scenario
@@ -42,6 +46,7 @@ class FormationSim:
         self.d_extra = np.zeros((B, N, 6))
         self.dt = float(scenario.dt)
         self.substeps = int(scenario.substeps)
+        self.threads = check_threads(threads)
 
     def set_params(self, env_id: int, packed: np.ndarray) -> None:
         """Give environment ``env_id`` its own plant parameters ([N, P] packed)."""
@@ -57,19 +62,12 @@ class FormationSim:
 
     def step(self, tau: np.ndarray) -> None:
         """Hold ``tau`` [B, N, 6] (already saturated) for one control period."""
-        rk4_step(
-            self.eta,
-            self.nu,
-            self.eta_dot,
-            self.t,
-            tau,
-            self.params,
-            self.dist,
-            self.d_extra,
-            self.current,
-            self.dt,
-            self.substeps,
-        )
+        args = (self.eta, self.nu, self.eta_dot, self.t, tau, self.params, self.dist, self.d_extra, self.current)
+        if self.threads > 1 and self.num_envs > 1:  # fleets on numba's threads: bit-identical results
+            numba.set_num_threads(self.threads)
+            rk4_step_threaded(*args, self.dt, self.substeps, min(self.num_envs, 4 * self.threads))
+        else:
+            rk4_step(*args, self.dt, self.substeps)
         self.t += self.dt
 
     def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from ._fields import default_threads
 from .frontend import (
     FleetView,
     array_action,
@@ -160,6 +161,7 @@ class AUVFormationVectorEnv(VectorEnv):
         **options: Any,
     ) -> None:
         mode = _autoreset_mode(autoreset_mode)
+        options.setdefault("threads", default_threads())  # the fleets on every core (bit-identical results)
         self.task = FormationTask.build(scenario, num_envs, autoreset=mode == AutoresetMode.SAME_STEP, **options)
         self.metadata = {**self.metadata, **render_metadata(self.task), "autoreset_mode": mode}
         self.autoreset_mode = mode

@@ -22,6 +22,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from ._fields import default_threads
 from .frontend import agent_action_space, agent_observation_space, array_action, fleet_seeds
 from .scenario import ScenarioLike
 from .task import FormationTask
@@ -74,6 +75,7 @@ class FormationVecEnv(VecEnv):
         seed: int | None = None,
         **options: Any,
     ) -> None:
+        options.setdefault("threads", default_threads())  # the fleets on every core (bit-identical results)
         self.task = FormationTask.build(scenario, num_fleets, autoreset=True, **options)
         self.scenario = self.task.scenario
         self.num_fleets, self.n_agents = num_fleets, self.scenario.n_agents

@@ -26,6 +26,7 @@ from .kernel import (
     OBS_BOUND,
     WEIGHT_NAMES,
     evaluate,
+    evaluate_threaded,
     observation_dim,
 )
 from .scenario import Scenario, ScenarioLike, make_scenario
@@ -226,6 +227,7 @@ TASK_OPTIONS = (
     "action_type",
     "accel_max",
     "env_version",
+    "threads",
 )
 
 
@@ -249,6 +251,8 @@ class FormationTask:
         autoreset: reset environments that ended inside :meth:`step`
             (same-step, as SB3 and Gymnasium's SAME_STEP mode expect).
         env_version: 0 or 1: the defaults of that registered version (the reward).
+        threads: numba threads the fleets are split over (default 1; the batched
+            constructors default to every core). Results are bit-identical for any count.
     """
 
     def __init__(
@@ -264,6 +268,7 @@ class FormationTask:
         action_type: str = "force",
         accel_max: tuple[float, ...] | np.ndarray | None = None,
         env_version: int = ENV_VERSION,
+        threads: int = 1,
     ) -> None:
         if env_version not in ENV_VERSIONS:
             raise ValueError(f"env_version must be one of {ENV_VERSIONS}, got {env_version!r}")
@@ -291,7 +296,8 @@ class FormationTask:
                 f"{scenario.conditions.delay_steps + 1} steps) would need ~{need / 2**30:.1f} GiB; the limit is "
                 f"{limit('batch_bytes') / 2**30:g} GiB (fewer fleets, agents or delay steps)"
             )
-        self.sim = FormationSim(scenario, num_envs)
+        self.sim = FormationSim(scenario, num_envs, threads)
+        self.threads = self.sim.threads
         self.num_envs = B = self.sim.num_envs
         self.n_agents = N = scenario.n_agents
         self.reward_weights = reward_weights or resolve_reward_weights(None, env_version)
@@ -445,7 +451,8 @@ class FormationTask:
         if self.action_type == "acceleration":
             self._meas_eta[mask] = seen[0][mask]
             self._meas_nu[mask] = seen[1][mask]
-        evaluate(
+        kernel = evaluate_threaded if self.threads > 1 and B > 1 else evaluate  # bit-identical either way
+        kernel(
             (self.sim.eta, self.sim.nu, self.sim.eta_dot),
             (action, self.prev_action),
             (ref_pose, ref_vel, ref_acc),

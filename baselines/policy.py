@@ -73,7 +73,8 @@ class LearnedPolicy:
         obs = np.asarray(obs)
         a = self._rl(obs)
         if self.prior is not None:
-            a = np.clip(self.prior.act(obs) + self.residual_scale * a, -1.0, 1.0)
+            # the prior's action in float32, as its dict interface gives it (batched = one at a time, bit for bit)
+            a = np.clip(self.prior.act(obs).astype(np.float32) + self.residual_scale * a, -1.0, 1.0)
         return a
 
     def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

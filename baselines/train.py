@@ -90,7 +90,7 @@ def sampled_scenarios(cfg: dict[str, Any], which: str) -> list[Any]:
 
 def _parts(cfg: dict[str, Any], scenarios: list[Any], fleets: int, seed: int, **kw: Any) -> list[FormationVecEnv]:
     """One FormationVecEnv per scenario, ``fleets`` fleets each, part k seeded ``seed + 1000 k``."""
-    env_cfg = {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "scenario")} | kw
+    env_cfg = {"threads": 1} | {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "scenario")} | kw
     return [
         FormationVecEnv(num_fleets=fleets, scenario=sc, seed=seed + 1000 * k, **env_cfg)
         for k, sc in enumerate(scenarios)
@@ -111,6 +111,7 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv | MixedVecEn
     prior = None
     if residual.get("enabled"):
         prior = BioinspiredSMC(eval_env(cfg))
+    env_cfg.setdefault("threads", 1)  # one core per training process (two run side by side; [env] threads = K)
     return FormationVecEnv(
         num_fleets=fleets,
         obs_transform=body_features,
@@ -250,7 +251,7 @@ def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, A
         venvs = _parts(cfg, sampled_scenarios(cfg, "bc"), bc.get("fleets", 4), seed + 1000, **extra)
     else:
         env_cfg = {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "reward_weights")}
-        venvs = [FormationVecEnv(num_fleets=bc.get("fleets", 32), seed=seed + 1000, **(env_cfg | extra))]
+        venvs = [FormationVecEnv(num_fleets=bc.get("fleets", 32), seed=seed + 1000, **({"threads": 1} | env_cfg | extra))]
     experts = [BioinspiredSMC(v) for v in venvs]  # each scenario's nominal model, graph and action level
     rng = np.random.default_rng(seed)
     feats: list[np.ndarray] = []

@@ -76,12 +76,15 @@ def main() -> None:
     t = time.perf_counter()
     new = batched(args.policies, args.conditions, args.seeds)
     t_batch = time.perf_counter() - t
-    same = all((np.isnan(ref[k]) and np.isnan(new[k])) or ref[k] == new[k] for k in ref)
+    differ = [k for k in ref if not ((np.isnan(ref[k]) and np.isnan(new[k])) or ref[k] == new[k])]
+    same = not differ
     n = len(ref)
     print(f"robustness study, {len(args.policies)} policies x {len(args.conditions)} conditions x {args.seeds} seeds"
           f" = {n} episodes")  # fmt: skip
     print(f"  one episode at a time   {t_one:8.1f} s")
     print(f"  batched rollout / cell  {t_batch:8.1f} s   ({t_one / t_batch:.1f}x)   identical metrics: {same}")
+    if differ:
+        print(f"  differ: {differ[:5]}")
     t = time.perf_counter()
     for p in ("bioinspired", "smc"):
         env = parallel_env("paper")

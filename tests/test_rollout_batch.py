@@ -63,3 +63,14 @@ def test_learned_policy_batches_bit_for_bit():
     env = parallel_env("paper", **options)
     for ep, seed in zip(batch, (1, 2), strict=True):
         _same(ep, rollout(env, make(env), seed=seed, max_steps=300))
+
+
+def test_residual_policy_batches_bit_for_bit():
+    pytest.importorskip("safetensors")
+    from baselines import load_policy
+
+    make = lambda env: load_policy("residual", env)  # noqa: E731
+    batch = rollout_batch("paper", make, [1, 2], max_steps=300, init_pos_noise=1.0)
+    env = parallel_env("paper", init_pos_noise=1.0)
+    for ep, seed in zip(batch, (1, 2), strict=True):
+        _same(ep, rollout(env, make(env), seed=seed, max_steps=300))
