@@ -13,7 +13,6 @@ import numba
 import numpy as np
 
 _jit = numba.njit(cache=True, nogil=True)
-_inline = numba.njit(cache=True, nogil=True, inline="always")
 
 
 @_jit
@@ -42,51 +41,28 @@ def consensus_errors(
     (eta_dot_j), possibly delayed or held (:mod:`.conditions`); then ``eta`` and
     ``eta_dot`` are agent i's own measurements.
     """
-    for b in range(eta.shape[0]):
-        if env_mask[b]:
-            consensus_fleet(
-                b, eta, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pinning, eta_dot, formation_error, e1, e1_dot,
-                received, use_received,
-            )  # fmt: skip
-
-
-@_inline
-def consensus_fleet(
-    b,
-    eta,
-    ref_pose,
-    ref_vel,
-    offsets,
-    nbr_idx,
-    nbr_w,
-    pinning,
-    eta_dot,
-    formation_error,
-    e1,
-    e1_dot,
-    received,
-    use_received,
-):  # noqa: ANN001, ANN202, E501
-    """Fleet b's part of :func:`consensus_errors` (inlined there and in the threaded kernels)."""
-    na, kmax = eta.shape[1], nbr_idx.shape[1]
-    for i in range(na):
-        for k in range(6):
-            formation_error[b, i, k] = eta[b, i, k] - offsets[i, k] - ref_pose[b, k]
-    for i in range(na):
-        for k in range(6):
-            e = pinning[i] * formation_error[b, i, k]
-            ed = pinning[i] * (eta_dot[b, i, k] - ref_vel[b, k])
-            for s in range(kmax):
-                j = nbr_idx[i, s]
-                if j < 0:
-                    break
-                if use_received:
-                    xj = received[b, i, s, k] - offsets[j, k] - ref_pose[b, k]
-                    xdj = received[b, i, s, 6 + k]
-                else:
-                    xj = formation_error[b, j, k]
-                    xdj = eta_dot[b, j, k]
-                e += nbr_w[i, s] * (formation_error[b, i, k] - xj)
-                ed += nbr_w[i, s] * (eta_dot[b, i, k] - xdj)
-            e1[b, i, k] = e
-            e1_dot[b, i, k] = ed
+    nb_, na, kmax = eta.shape[0], eta.shape[1], nbr_idx.shape[1]
+    for b in range(nb_):
+        if not env_mask[b]:
+            continue
+        for i in range(na):
+            for k in range(6):
+                formation_error[b, i, k] = eta[b, i, k] - offsets[i, k] - ref_pose[b, k]
+        for i in range(na):
+            for k in range(6):
+                e = pinning[i] * formation_error[b, i, k]
+                ed = pinning[i] * (eta_dot[b, i, k] - ref_vel[b, k])
+                for s in range(kmax):
+                    j = nbr_idx[i, s]
+                    if j < 0:
+                        break
+                    if use_received:
+                        xj = received[b, i, s, k] - offsets[j, k] - ref_pose[b, k]
+                        xdj = received[b, i, s, 6 + k]
+                    else:
+                        xj = formation_error[b, j, k]
+                        xdj = eta_dot[b, j, k]
+                    e += nbr_w[i, s] * (formation_error[b, i, k] - xj)
+                    ed += nbr_w[i, s] * (eta_dot[b, i, k] - xdj)
+                e1[b, i, k] = e
+                e1_dot[b, i, k] = ed

@@ -179,79 +179,6 @@ def _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f, params, has_cur
     _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx)
 
 
-@_inline
-def _shared_disturbance(dist: np.ndarray) -> bool:
-    """Whether every agent has the same disturbance row (then one evaluation serves all: the paper)."""
-    for i in range(1, dist.shape[0]):
-        for r in range(4):
-            for k in range(6):
-                if dist[i, r, k] != dist[0, r, k]:
-                    return False
-    return True
-
-
-@_inline
-def _rk4_fleet(b, eta, nu, eta_dot, t, tau, params, dist, d_extra, current, h, substeps, shared_dist, scratch):  # noqa: ANN001, ANN202
-    """One fleet's RK4 step (the body of :func:`rk4_step`); ``scratch`` holds the work arrays."""
-    x, xs, k1, k2, k3, k4, f0, fh, f1, d0, dh, d1, p, xr = scratch
-    na = eta.shape[1]
-    cu0, cu1, cu2 = current[b, 0], current[b, 1], current[b, 2]
-    has_cur = cu0 != 0.0 or cu1 != 0.0 or cu2 != 0.0
-    for i in range(na):
-        for k in range(params.shape[2]):  # contiguous copy (params may be a stride-0 view)
-            p[k] = params[b, i, k]
-        for k in range(6):
-            x[k] = eta[b, i, k]
-            x[6 + k] = nu[b, i, k]
-        tb = t[b]
-        for s in range(substeps):
-            ts = tb + s * h
-            # agents with the same disturbance row share its evaluation (the paper: all four)
-            if i == 0 or not shared_dist or substeps > 1:
-                _disturbance(dist[i], ts, d0)
-                _disturbance(dist[i], ts + 0.5 * h, dh)
-                _disturbance(dist[i], ts + h, d1)
-            for k in range(6):
-                base = tau[b, i, k] + d_extra[b, i, k]
-                f0[k] = d0[k] + base
-                fh[k] = dh[k] + base
-                f1[k] = d1[k] + base
-            # libm trig once per substep; later stages shift the angles by the addition theorem
-            cph0, sph0 = math.cos(x[3]), math.sin(x[3])
-            cth0, sth0 = math.cos(x[4]), math.sin(x[4])
-            cps0, sps0 = math.cos(x[5]), math.sin(x[5])
-            _stage(x, cph0, sph0, cth0, sth0, cps0, sps0, f0, p, has_cur, cu0, cu1, cu2, xr, k1)
-            for k in range(12):
-                xs[k] = x[k] + 0.5 * h * k1[k]
-            _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fh, p, has_cur, cu0, cu1, cu2, xr, k2)
-            for k in range(12):
-                xs[k] = x[k] + 0.5 * h * k2[k]
-            _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fh, p, has_cur, cu0, cu1, cu2, xr, k3)
-            for k in range(12):
-                xs[k] = x[k] + h * k3[k]
-            _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f1, p, has_cur, cu0, cu1, cu2, xr, k4)
-            for k in range(12):
-                xs[k] = h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
-            for k in range(12):
-                x[k] += xs[k]
-        # pose rates at the new state, by the same addition theorem (xs holds the last increment)
-        cph, sph, cth, sth, cps, sps = _shifted_trig(cph0, sph0, cth0, sth0, cps0, sps0, xs[3], xs[4], xs[5])
-        _kinematics_cs(x[6:], cph, sph, cth, sth, cps, sps, eta_dot[b, i])
-        for k in range(6):
-            eta[b, i, k] = x[k]
-            nu[b, i, k] = x[6 + k]
-
-
-@_inline
-def _scratch(n_params: int):  # noqa: ANN202
-    """Work arrays of one RK4 worker: state, stage, four slopes, forces, disturbances, params."""
-    return (
-        np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12), np.empty(12),
-        np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6),
-        np.empty(n_params), np.empty(12),
-    )  # fmt: skip
-
-
 @_jit
 def rk4_step(
     eta: np.ndarray,
@@ -276,42 +203,74 @@ def rk4_step(
     new state (the consensus errors need it; computed here from the trig the
     step already has). ``t`` is not advanced here.
     """
-    scratch = _scratch(params.shape[2])
-    shared = _shared_disturbance(dist)
-    for b in range(eta.shape[0]):
-        _rk4_fleet(
-            b, eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt / substeps, substeps, shared, scratch
-        )
-
-
-@numba.njit(cache=True, nogil=True, parallel=True)
-def rk4_step_threaded(
-    eta: np.ndarray,
-    nu: np.ndarray,
-    eta_dot: np.ndarray,
-    t: np.ndarray,
-    tau: np.ndarray,
-    params: np.ndarray,
-    dist: np.ndarray,
-    d_extra: np.ndarray,
-    current: np.ndarray,
-    dt: float,
-    substeps: int,
-    chunks: int,
-) -> None:
-    """:func:`rk4_step` with the fleets split into ``chunks`` contiguous ranges run on numba's threads.
-
-    Each fleet's arithmetic is exactly :func:`rk4_step`'s (the same inlined body, no sum across
-    fleets), so the result is bit-identical for any number of threads or chunks.
-    """
-    shared = _shared_disturbance(dist)
-    nb_ = eta.shape[0]
-    for c in numba.prange(chunks):
-        scratch = _scratch(params.shape[2])
-        for b in range(c * nb_ // chunks, (c + 1) * nb_ // chunks):
-            _rk4_fleet(
-                b, eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt / substeps, substeps, shared, scratch
-            )
+    nb_, na = eta.shape[0], eta.shape[1]
+    h = dt / substeps
+    x = np.empty(12)
+    xs = np.empty(12)
+    k1 = np.empty(12)
+    k2 = np.empty(12)
+    k3 = np.empty(12)
+    k4 = np.empty(12)
+    f0 = np.empty(6)
+    fh = np.empty(6)
+    f1 = np.empty(6)
+    d0 = np.empty(6)
+    dh = np.empty(6)
+    d1 = np.empty(6)
+    p = np.empty(params.shape[2])
+    xr = np.empty(12)
+    shared_dist = True
+    for i in range(1, na):
+        for r in range(4):
+            for k in range(6):
+                if dist[i, r, k] != dist[0, r, k]:
+                    shared_dist = False
+    for b in range(nb_):
+        cu0, cu1, cu2 = current[b, 0], current[b, 1], current[b, 2]
+        has_cur = cu0 != 0.0 or cu1 != 0.0 or cu2 != 0.0
+        for i in range(na):
+            for k in range(params.shape[2]):  # contiguous copy (params may be a stride-0 view)
+                p[k] = params[b, i, k]
+            for k in range(6):
+                x[k] = eta[b, i, k]
+                x[6 + k] = nu[b, i, k]
+            tb = t[b]
+            for s in range(substeps):
+                ts = tb + s * h
+                # agents with the same disturbance row share its evaluation (the paper: all four)
+                if i == 0 or not shared_dist or substeps > 1:
+                    _disturbance(dist[i], ts, d0)
+                    _disturbance(dist[i], ts + 0.5 * h, dh)
+                    _disturbance(dist[i], ts + h, d1)
+                for k in range(6):
+                    base = tau[b, i, k] + d_extra[b, i, k]
+                    f0[k] = d0[k] + base
+                    fh[k] = dh[k] + base
+                    f1[k] = d1[k] + base
+                # libm trig once per substep; later stages shift the angles by the addition theorem
+                cph0, sph0 = math.cos(x[3]), math.sin(x[3])
+                cth0, sth0 = math.cos(x[4]), math.sin(x[4])
+                cps0, sps0 = math.cos(x[5]), math.sin(x[5])
+                _stage(x, cph0, sph0, cth0, sth0, cps0, sps0, f0, p, has_cur, cu0, cu1, cu2, xr, k1)
+                for k in range(12):
+                    xs[k] = x[k] + 0.5 * h * k1[k]
+                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fh, p, has_cur, cu0, cu1, cu2, xr, k2)
+                for k in range(12):
+                    xs[k] = x[k] + 0.5 * h * k2[k]
+                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fh, p, has_cur, cu0, cu1, cu2, xr, k3)
+                for k in range(12):
+                    xs[k] = x[k] + h * k3[k]
+                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f1, p, has_cur, cu0, cu1, cu2, xr, k4)
+                for k in range(12):
+                    xs[k] = h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
+                for k in range(12):
+                    x[k] += xs[k]
+            # pose rates at the new state, by the same addition theorem (xs holds the last increment)
+            cph, sph, cth, sth, cps, sps = _shifted_trig(cph0, sph0, cth0, sth0, cps0, sps0, xs[3], xs[4], xs[5])
+            _kinematics_cs(x[6:], cph, sph, cth, sth, cps, sps, eta_dot[b, i])
+            for k in range(6):
+                eta[b, i, k] = x[k]
+                nu[b, i, k] = x[6 + k]
 
 
 @_jit
@@ -497,3 +456,33 @@ def kinetic_energy(params: VehicleParams, nu: np.ndarray) -> np.ndarray:
     """T = 1/2 v^T M v (conserved when D = 0, tau = 0, d = 0)."""
     nu = np.asarray(nu, dtype=float)
     return 0.5 * np.sum(params.mass_diag * nu**2, axis=-1)
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def rk4_step_threaded(
+    eta: np.ndarray,
+    nu: np.ndarray,
+    eta_dot: np.ndarray,
+    t: np.ndarray,
+    tau: np.ndarray,
+    params: np.ndarray,
+    dist: np.ndarray,
+    d_extra: np.ndarray,
+    current: np.ndarray,
+    dt: float,
+    substeps: int,
+    chunks: int,
+) -> None:
+    """:func:`rk4_step` on ``chunks`` contiguous ranges of fleets, run on numba's threads.
+
+    Each range is one call of the serial kernel on views of the arrays: every fleet's arithmetic
+    is exactly the serial kernel's and nothing is summed across fleets, so the result is
+    bit-identical for any number of threads or chunks.
+    """
+    nb_ = eta.shape[0]
+    for c in numba.prange(chunks):
+        lo, hi = c * nb_ // chunks, (c + 1) * nb_ // chunks
+        rk4_step(
+            eta[lo:hi], nu[lo:hi], eta_dot[lo:hi], t[lo:hi], tau[lo:hi], params[lo:hi], dist, d_extra[lo:hi],
+            current[lo:hi], dt, substeps,
+        )  # fmt: skip

@@ -21,7 +21,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from .consensus import consensus_fleet
+from .consensus import consensus_errors
 
 _inline = numba.njit(cache=True, nogil=True, inline="always")
 
@@ -272,42 +272,55 @@ def evaluate(state, actions, refs, graph, weights, limits, env_mask, errors, see
       (``e1`` and ``e1_dot`` of ``errors`` themselves) and the slots read the neighbours directly;
     * ``out = (obs [B, N, D] float32, reward [B, N], termination_code [B])``, written.
     """
-    for b in range(state[0].shape[0]):
-        if env_mask[b]:
-            _evaluate_fleet(b, state, actions, refs, graph, weights, limits, errors, seen, use_recv, out)
-
-
-@numba.njit(cache=True, nogil=True, parallel=True)
-def evaluate_threaded(state, actions, refs, graph, weights, limits, env_mask, errors, seen, use_recv, out):  # noqa: ANN001, ANN202
-    """:func:`evaluate` with the fleets on numba's threads: each fleet's arithmetic is the same inlined
-    body and nothing is summed across fleets, so the result is bit-identical for any thread count."""
-    for b in numba.prange(state[0].shape[0]):
-        if env_mask[b]:
-            _evaluate_fleet(b, state, actions, refs, graph, weights, limits, errors, seen, use_recv, out)
-
-
-@_inline
-def _evaluate_fleet(b, state, actions, refs, graph, weights, limits, errors, seen, use_recv, out):  # noqa: ANN001, ANN202
-    """Fleet b: its consensus errors, termination code, observations and rewards."""
     eta, nu, eta_dot = state
     action, prev_action = actions
     ref_pose, ref_vel, _ = refs
     offsets, nbr_idx, nbr_w, pinning = graph
     formation_error, e1, e1_dot = errors
     obs, reward, termination_code = out
-    consensus_fleet(
-        b, eta, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pinning, eta_dot, formation_error, e1, e1_dot,
+    consensus_errors(
+        eta, ref_pose, ref_vel, offsets, nbr_idx, nbr_w, pinning, env_mask, eta_dot, formation_error, e1, e1_dot,
         seen[4], False,
     )  # fmt: skip
-    code = _termination(eta[b], nu[b], ref_pose[b], limits)
-    for i in range(eta.shape[1]):
-        if code == NON_FINITE_STATE:
-            obs[b, i, :] = 0.0
+    for b in range(eta.shape[0]):
+        if not env_mask[b]:
             continue
-        code = _observe_agent(obs[b, i], b, i, state, errors, refs, graph, seen, use_recv, limits[L_OBS], code)
-    termination_code[b] = code
-    for i in range(eta.shape[1]):
-        if code == NON_FINITE_STATE:
-            reward[b, i] = -weights[W_PENALTY]
-        else:
-            reward[b, i] = _agent_reward(b, i, formation_error, e1, e1_dot, action, prev_action, weights, code)
+        code = _termination(eta[b], nu[b], ref_pose[b], limits)
+        for i in range(eta.shape[1]):
+            if code == NON_FINITE_STATE:
+                obs[b, i, :] = 0.0
+                continue
+            code = _observe_agent(obs[b, i], b, i, state, errors, refs, graph, seen, use_recv, limits[L_OBS], code)
+        termination_code[b] = code
+        for i in range(eta.shape[1]):
+            if code == NON_FINITE_STATE:
+                reward[b, i] = -weights[W_PENALTY]
+            else:
+                reward[b, i] = _agent_reward(b, i, formation_error, e1, e1_dot, action, prev_action, weights, code)
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def evaluate_threaded(state, actions, refs, graph, weights, limits, env_mask, errors, seen, use_recv, out, chunks):  # noqa: ANN001, ANN202
+    """:func:`evaluate` on ``chunks`` contiguous ranges of fleets, run on numba's threads.
+
+    Each range is one call of the serial kernel on views (fleet b's work reads only fleet b's rows),
+    so the result is bit-identical for any number of threads or chunks. The received-data buffer is
+    sliced only when it is used (otherwise it is a placeholder of one row).
+    """
+    nb_ = state[0].shape[0]
+    for c in numba.prange(chunks):
+        lo, hi = c * nb_ // chunks, (c + 1) * nb_ // chunks
+        recv = seen[4][lo:hi] if use_recv else seen[4]
+        evaluate(
+            (state[0][lo:hi], state[1][lo:hi], state[2][lo:hi]),
+            (actions[0][lo:hi], actions[1][lo:hi]),
+            (refs[0][lo:hi], refs[1][lo:hi], refs[2][lo:hi]),
+            graph,
+            weights,
+            limits,
+            env_mask[lo:hi],
+            (errors[0][lo:hi], errors[1][lo:hi], errors[2][lo:hi]),
+            (seen[0][lo:hi], seen[1][lo:hi], seen[2][lo:hi], seen[3][lo:hi], recv),
+            use_recv,
+            (out[0][lo:hi], out[1][lo:hi], out[2][lo:hi]),
+        )

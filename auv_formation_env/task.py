@@ -14,6 +14,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 from gymnasium.utils import seeding
 
@@ -451,8 +452,7 @@ class FormationTask:
         if self.action_type == "acceleration":
             self._meas_eta[mask] = seen[0][mask]
             self._meas_nu[mask] = seen[1][mask]
-        kernel = evaluate_threaded if self.threads > 1 and B > 1 else evaluate  # bit-identical either way
-        kernel(
+        args = (
             (self.sim.eta, self.sim.nu, self.sim.eta_dot),
             (action, self.prev_action),
             (ref_pose, ref_vel, ref_acc),
@@ -465,6 +465,11 @@ class FormationTask:
             self._imperfect_obs,
             (obs, reward, termination_code),
         )
+        if self.threads > 1 and B > 1:  # the fleets on numba's threads: bit-identical results
+            numba.set_num_threads(self.threads)
+            evaluate_threaded(*args, min(B, 4 * self.threads))
+        else:
+            evaluate(*args)
         self.obs = obs
         if termination_code.any():  # a fleet whose state left the numbers: its infos stay finite too
             ended = termination_code != 0

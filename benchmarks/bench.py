@@ -59,8 +59,8 @@ def bench_parallel_env(steps: int, repeats: int) -> float:
     return pettingzoo_rate(parallel_env("paper"), 6, -1.0, steps, repeats)
 
 
-def bench_task(sc: Scenario, B: int, steps: int, repeats: int) -> float:
-    task = FormationTask(sc, num_envs=B, autoreset=True)
+def bench_task(sc: Scenario, B: int, steps: int, repeats: int, threads: int = 1) -> float:
+    task = FormationTask(sc, num_envs=B, autoreset=True, threads=threads)
     task.reset(seeds=list(range(B)))
     rng = np.random.default_rng(0)
     acts = rng.uniform(-0.2, 0.2, (4, B, sc.n_agents, 6))
@@ -104,11 +104,43 @@ def ring_scenario(n: int) -> Scenario:
     return Scenario(graph=CommGraph.ring(n), formation=Formation.polygon(n, 8.0), name=f"ring{n}")
 
 
+def thread_scaling(rep: int, scale: float) -> None:
+    """The batched task at B = 4096 (paper scenario) on 1..cores numba threads (results bit-identical).
+
+    The thread counts are measured interleaved (20-step runs, 1, 2, ..., 1, 2, ...), and the median
+    of each is quoted: on a shared machine whose speed drifts, the counts then see the same drift.
+    """
+    import numba
+
+    paper = Scenario.paper()
+    counts = list(range(1, numba.config.NUMBA_NUM_THREADS + 1))
+    tasks, acts = {}, np.random.default_rng(0).uniform(-0.2, 0.2, (4, 4096, 4, 6))
+    for k in counts:
+        tasks[k] = FormationTask(paper, num_envs=4096, autoreset=True, threads=k)
+        tasks[k].reset(seeds=list(range(4096)))
+        for j in range(5):  # warm-up (compilation)
+            tasks[k].step(acts[j % 4])
+    times: dict[int, list[float]] = {k: [] for k in counts}
+    for _ in range(max(int(10 * rep * scale), 10)):
+        for k in counts:
+            t = time.perf_counter()
+            for j in range(20):
+                tasks[k].step(acts[j % 4])
+            times[k].append(time.perf_counter() - t)
+    print("\nthreads (batched task, paper scenario, B = 4096, interleaved runs): agent-steps/s")
+    base = None
+    for k in counts:
+        rate = 20 * 4096 * 4 / statistics.median(times[k])
+        base = base or rate
+        print(f"  threads={k}: {rate:14,.0f}   ({rate / base:.2f}x)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats")
     ap.add_argument("--plot", default=None, help="write the scaling plot here")
     ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument("--threads-only", action="store_true", help="only the thread scaling at B = 4096")
     args = ap.parse_args()
     rep = 3 if args.quick else 5
     scale = 0.25 if args.quick else 1.0
@@ -125,6 +157,9 @@ def main() -> None:
         rows[f"{name}@{B}"] = (B, sps * B, sps * B * n_agents)
         print(f"{name:42s} {B:5d} {sps * B:14,.0f} {sps * B * n_agents:15,.0f}")
 
+    if args.threads_only:
+        thread_scaling(rep, scale)
+        return
     row("auv ParallelEnv (PettingZoo)", 1, bench_parallel_env(int(4000 * scale), rep))
     paper = Scenario.paper()
     for B, steps in ((1, 4000), (64, 2000), (1024, 300), (4096, 100)):
@@ -145,6 +180,7 @@ def main() -> None:
         ):
             if ours in rows and peer in rows:
                 print(f"  {ours} / {peer}: {rows[ours][2] / rows[peer][2]:.1f}x agent-steps/s")
+    thread_scaling(rep, scale)
     print("\nscaling (ring graphs, batched task): agent-steps/s")
     Ns, Bs = (4, 16, 64), (1, 64, 1024)
     grid = np.zeros((len(Ns), len(Bs)))
