@@ -5,6 +5,11 @@ MLP, n_steps 256, 16 fleets x 4 agents = 64 sub-environments, raw observations)
 on both paths and prints agent-steps/s and the ratio, measured in the same run,
 for the VecEnv step alone and for ``PPO.learn`` end to end (where the torch
 update dominates).
+
+``--threads`` instead trains the pure policies' PPO (256x256, 128 sub-environments: 32 fleets x 4
+agents, body-frame features) on the batched env at numba threads 1 and 2 (torch 1 and 2 threads
+alike) and splits the wall time: the env's ``step_wait``, PPO's update (``train``), and the rest
+(the policy's forward passes during the rollout, the buffer, the features).
 """
 
 from __future__ import annotations
@@ -61,11 +66,60 @@ def speed(venv, steps: int) -> float:  # noqa: ANN001
     return steps / (time.perf_counter() - t)
 
 
+def breakdown(threads: int, steps: int) -> dict[str, float]:
+    """PPO.learn at ``threads`` (numba and torch): agent-steps/s and where the wall time goes."""
+    from baselines.features import FEATURE_SPACE, body_features
+
+    torch.set_num_threads(threads)
+    venv = FormationVecEnv(
+        num_fleets=32, duration=8.0, seed=0, threads=threads, obs_transform=body_features,
+        observation_space=FEATURE_SPACE, action_type="acceleration",
+    )  # fmt: skip
+    clock = {"env": 0.0, "update": 0.0}
+    step_wait = venv.step_wait
+
+    def timed_step_wait():  # noqa: ANN202
+        t = time.perf_counter()
+        out = step_wait()
+        clock["env"] += time.perf_counter() - t
+        return out
+
+    venv.step_wait = timed_step_wait
+    model = PPO(
+        "MlpPolicy", VecMonitor(venv), n_steps=256, batch_size=4096, n_epochs=5, seed=0, device="cpu", verbose=0,
+        policy_kwargs={"net_arch": {"pi": [256, 256], "vf": [256, 256]}},
+    )  # fmt: skip
+    train = model.train
+
+    def timed_train() -> None:
+        t = time.perf_counter()
+        train()
+        clock["update"] += time.perf_counter() - t
+
+    model.train = timed_train
+    model.learn(256 * venv.num_envs)  # warm-up (compilation)
+    clock.update(env=0.0, update=0.0)
+    t = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    wall = time.perf_counter() - t
+    return {"rate": steps / wall, "wall": wall, **clock, "rest": wall - clock["env"] - clock["update"]}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--steps", type=int, default=65536)
     ap.add_argument("--fleets", type=int, default=16)
+    ap.add_argument("--threads", action="store_true", help="PPO at 1 and 2 threads, with the time split")
     args = ap.parse_args()
+    if args.threads:
+        print(f"{'threads':>7s} {'agent-steps/s':>14s} {'wall [s]':>9s} {'env':>12s} {'PPO update':>12s} {'rest':>12s}")
+        for k in (1, 2):
+            r = breakdown(k, args.steps)
+            share = {x: f"{r[x]:.1f} ({100 * r[x] / r['wall']:.0f} %)" for x in ("env", "update", "rest")}
+            print(
+                f"{k:7d} {r['rate']:14,.0f} {r['wall']:9.1f} {share['env']:>12s} {share['update']:>12s} {share['rest']:>12s}"
+            )
+        return
     torch.set_num_threads(1)
     own_env = FormationVecEnv(num_fleets=args.fleets, duration=8.0, seed=0)
     ss_env = supersuit_env(args.fleets)
