@@ -202,6 +202,14 @@ def main(argv: list[str] | None = None) -> int:
     ro.add_argument("--init-pos-noise", type=float, default=1.0, help="initial position spread +- [m]")
     ro.add_argument("--init-att-noise", type=float, default=0.05, help="initial attitude spread +- [rad]")
     ro.add_argument("--quiet", action="store_true")
+    ro.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        default=None,
+        metavar="ADDRESS",
+        help="run the cells as Ray tasks: on the cluster at ADDRESS, or on a local Ray instance (no ADDRESS)",
+    )
     fz = sub.add_parser(
         "fuzz", help="mutate every preset's description; count the outcomes (all must be named or finite)"
     )
@@ -230,6 +238,7 @@ def main(argv: list[str] | None = None) -> int:
             init_pos_noise=args.init_pos_noise,
             init_att_noise=args.init_att_noise,
             quiet=args.quiet,
+            ray_address=args.ray,
         )
         print((args.out / "robustness.md").read_text())
         print(f"robustness study written to {args.out}/ ({time.perf_counter() - start:.1f} s)")

@@ -90,6 +90,33 @@ def _run_cell(job: tuple[Any, ...]) -> list[dict[str, Any]]:
     return rows
 
 
+def _run_on_ray(jobs: list[tuple[Any, ...]], address: str, workers: int, quiet: bool) -> list[dict[str, Any]]:
+    """Every cell as one Ray task (one CPU each); rows in the order of ``jobs``."""
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("--ray needs Ray: pip install 'auv-formation-env[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        env = {"env_vars": {"OMP_NUM_THREADS": "1"}}
+        if address == "local":
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, runtime_env=env)
+        else:
+            ray.init(address=address, log_to_driver=False, runtime_env=env)
+    try:
+        task = ray.remote(num_cpus=1)(_run_cell)
+        futures = [task.remote(job) for job in jobs]
+        rows: list[dict[str, Any]] = []
+        for k, f in enumerate(futures):
+            rows += ray.get(f)
+            if not quiet:
+                print(f"\r  {k + 1}/{len(jobs)} cells (Ray)", end="", flush=True)
+        return rows
+    finally:
+        if started:
+            ray.shutdown()
+
+
 def run_robustness(
     out: Path,
     policies: list[str],
@@ -100,8 +127,14 @@ def run_robustness(
     init_pos_noise: float = 1.0,
     init_att_noise: float = 0.05,
     quiet: bool = False,
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
-    """Run the Monte Carlo study and write table, JSON and figure into ``out``."""
+    """Run the Monte Carlo study and write table, JSON and figure into ``out``.
+
+    ``ray_address``: run the cells as Ray tasks, on the cluster at that address, or on a local
+    Ray instance started for the run (``"local"``, ``workers`` CPUs); the rows are the same as the
+    local path's (each cell is one batched rollout, independent of where it runs).
+    """
     unknown = [c for c in conditions if c not in CONDITION_LEVELS]
     if unknown:
         raise ValueError(f"unknown condition(s) {unknown}; known are {sorted(CONDITION_LEVELS)}")
@@ -116,7 +149,9 @@ def run_robustness(
     workers = workers or min(len(jobs), os.cpu_count() or 1)
     start = time.perf_counter()
     rows: list[dict[str, Any]] = []
-    if workers == 1:
+    if ray_address is not None:
+        rows = _run_on_ray(jobs, ray_address, workers, quiet)
+    elif workers == 1:
         for k, job in enumerate(jobs):
             rows += _run_cell(job)
             if not quiet:
@@ -136,6 +171,7 @@ def run_robustness(
         "init_pos_noise": init_pos_noise,
         "init_att_noise": init_att_noise,
         "workers": workers,
+        "ray": ray_address,
         "wall_s": time.perf_counter() - start,
         "levels": {c: {"label": CONDITION_LEVELS[c][0], **CONDITION_LEVELS[c][1].to_dict()} for c in conditions},
     }

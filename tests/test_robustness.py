@@ -106,3 +106,19 @@ def test_robustness_runs_each_policy_at_its_action_level(tmp_path):
     assert res is not None
     assert "pure_acceleration" in (tmp_path / "robustness.md").read_text()
     assert "0/1" in (tmp_path / "robustness.md").read_text()  # the episode survived at its own level
+
+
+def test_robustness_on_a_local_ray_instance_equals_the_local_path(tmp_path):
+    """The cells as Ray tasks (a local instance, 2 CPUs) give the rows of the process-pool path."""
+    pytest.importorskip("ray")
+    from studies.robustness import run_robustness
+
+    kw = {"policies": ["bioinspired", "smc_phi3"], "conditions": ["ideal", "delay"], "seeds": 2, "quiet": True}
+    local = run_robustness(tmp_path / "local", workers=1, **kw)
+    on_ray = run_robustness(tmp_path / "ray", workers=2, ray_address="local", **kw)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]  # noqa: E731
+    assert strip(on_ray["runs"]) == strip(local["runs"])
+    assert on_ray["settings"]["ray"] == "local"
+    assert (tmp_path / "ray" / "robustness.md").read_text().splitlines()[2:] == (
+        tmp_path / "local" / "robustness.md"
+    ).read_text().splitlines()[2:]
