@@ -110,7 +110,11 @@ def build(env_runners: int, seed: int, train_batch: int) -> Any:
     from ray.tune.registry import register_env
 
     # 8 s episodes with the training starts of the SB3 recipe (docs/rl.md), acceleration level
-    options = {"action_type": "acceleration", "duration": 8.0, "start": {"scenario": 0.25, "near": 0.5, "offset": 0.25, "time_range": 20.0}}  # noqa: E501
+    options = {
+        "action_type": "acceleration",
+        "duration": 8.0,
+        "start": {"scenario": 0.25, "near": 0.5, "offset": 0.25, "time_range": 20.0},
+    }  # noqa: E501
     register_env(ENV_NAME, lambda cfg: ParallelPettingZooEnv(FeatureParallelEnv(**(options | dict(cfg)))))
     return (
         PPOConfig()
@@ -122,8 +126,13 @@ def build(env_runners: int, seed: int, train_batch: int) -> Any:
                 rl_module_specs={"shared": RLModuleSpec(model_config=DefaultModelConfig(fcnet_hiddens=[256, 256]))}
             )
         )
-        .training(train_batch_size_per_learner=train_batch, minibatch_size=min(train_batch, 1024), num_epochs=5,
-                  lr=3e-4, gamma=0.995)  # fmt: skip
+        .training(
+            train_batch_size_per_learner=train_batch,
+            minibatch_size=min(train_batch, 1024),
+            num_epochs=5,
+            lr=3e-4,
+            gamma=0.995,
+        )  # fmt: skip
         .debugging(seed=seed)
     )
 
@@ -150,7 +159,11 @@ def main(argv: list[str] | None = None) -> int:
         history = []
         for k in range(args.iterations):
             r = algo.train()
-            steps = int(r.get("num_env_steps_sampled_lifetime", r.get("env_runners", {}).get("num_env_steps_sampled_lifetime", 0)))
+            steps = int(
+                r.get(
+                    "num_env_steps_sampled_lifetime", r.get("env_runners", {}).get("num_env_steps_sampled_lifetime", 0)
+                )
+            )
             history.append({"iteration": k + 1, "env_steps": steps, "wall_s": round(time.perf_counter() - start, 1)})
             print(f"  iteration {k + 1}: {steps} env steps, {history[-1]['wall_s']} s", flush=True)
         wall = time.perf_counter() - start

@@ -251,7 +251,9 @@ def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, A
         venvs = _parts(cfg, sampled_scenarios(cfg, "bc"), bc.get("fleets", 4), seed + 1000, **extra)
     else:
         env_cfg = {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "reward_weights")}
-        venvs = [FormationVecEnv(num_fleets=bc.get("fleets", 32), seed=seed + 1000, **({"threads": 1} | env_cfg | extra))]
+        venvs = [
+            FormationVecEnv(num_fleets=bc.get("fleets", 32), seed=seed + 1000, **({"threads": 1} | env_cfg | extra))
+        ]
     experts = [BioinspiredSMC(v) for v in venvs]  # each scenario's nominal model, graph and action level
     rng = np.random.default_rng(seed)
     feats: list[np.ndarray] = []
