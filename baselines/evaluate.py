@@ -105,10 +105,11 @@ def run(out: Path, names: list[str], n_random: int = 4, t0: float = 15.0) -> dic
 def overlay(eps: dict[str, Episode], out: Path) -> None:
     plt = pyplot()
     fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
-    for name, ep in eps.items():
+    colours = plt.cm.tab20(np.linspace(0, 1, 20))[: len(eps)]  # one colour per policy (more than 10 lines)
+    for (name, ep), colour in zip(eps.items(), colours, strict=False):
         worst = np.linalg.norm(ep.formation_error[..., :3], axis=-1).max(axis=1)
-        ax.semilogy(ep.t, worst, label=name, lw=1)
-        bx.plot(ep.t, ep.tau[:, 3, 1], label=name, lw=0.8)
+        ax.semilogy(ep.t, worst, label=name, lw=1, color=colour)
+        bx.plot(ep.t, ep.tau[:, 3, 1], label=name, lw=0.8, color=colour)
     ax.set_ylabel("worst formation error [m]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, which="both")
@@ -130,7 +131,7 @@ def learning_curves(names: list[str], out: Path) -> None:
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for n in names:
         path = checkpoint_path(n) / "learning_curve.csv"
-        if not path.exists():
+        if not path.exists() or checkpoint_meta(n).get("scenarios"):  # the generalist validates elsewhere
             continue
         rows = list(csv.DictReader(path.open()))
         steps = [int(r["agent_steps"]) for r in rows]

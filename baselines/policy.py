@@ -13,7 +13,7 @@ from .features import FEATURE_VERSION, body_features
 
 CHECKPOINTS = Path(__file__).parent / "checkpoints"
 #: the shipped checkpoints the comparison shows by default
-ALGOS = ("pure_acceleration", "pure_force", "ppo", "sac", "residual")
+ALGOS = ("pure_acceleration", "pure_force", "generalist", "ppo", "sac", "residual")
 
 
 class LearnedPolicy:
