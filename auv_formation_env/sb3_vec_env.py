@@ -28,7 +28,32 @@ from .scenario import ScenarioLike
 from .task import FormationTask
 
 
-class FormationVecEnv(VecEnv):
+class InProcessVecEnv(VecEnv):
+    """SB3's VecEnv plumbing for a VecEnv that is one object in this process (no sub-process envs to
+    reach into): attributes and methods are the VecEnv's own, one value per sub-environment."""
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [getattr(self, attr_name)] * len(self._indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
+        return [getattr(self, method_name)(*args, **kwargs)] * len(self._indices(indices))
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        return [False] * len(self._indices(indices))
+
+    def _indices(self, indices: Any) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        return [indices] if isinstance(indices, int) else list(indices)
+
+
+class FormationVecEnv(InProcessVecEnv):
     """SB3 VecEnv with one sub-environment per agent of ``num_fleets`` fleets (parameter sharing).
 
     ## Description
@@ -133,24 +158,3 @@ class FormationVecEnv(VecEnv):
                 self.prior.reset(env_ids=r.final_ids)
         self._raw = r.obs
         return self._out(r.obs), r.reward.reshape(-1).astype(np.float32), dones, infos
-
-    # --- VecEnv plumbing (no sub-process envs to reach into) -----------------
-    def close(self) -> None:
-        pass
-
-    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        return [getattr(self, attr_name)] * len(self._indices(indices))
-
-    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
-        return [getattr(self, method_name)(*args, **kwargs)] * len(self._indices(indices))
-
-    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-        return [False] * len(self._indices(indices))
-
-    def _indices(self, indices: Any) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        return [indices] if isinstance(indices, int) else list(indices)

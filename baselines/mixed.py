@@ -12,12 +12,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from auv_formation_env.sb3_vec_env import FormationVecEnv
+from auv_formation_env.sb3_vec_env import FormationVecEnv, InProcessVecEnv
 
 
-class MixedVecEnv(VecEnv):
+class MixedVecEnv(InProcessVecEnv):
     """Rows of ``parts`` end to end (part k's rows follow part k-1's); every part steps each call."""
 
     def __init__(self, parts: list[FormationVecEnv]) -> None:
@@ -57,24 +56,6 @@ class MixedVecEnv(VecEnv):
             p._next_seed = None if seed is None else seed + 1000 * k
         return [seed] * self.num_envs
 
-    # --- VecEnv plumbing -------------------------------------------------------
     def close(self) -> None:
         for p in self.parts:
             p.close()
-
-    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        return [getattr(self, attr_name)] * len(self._indices(indices))
-
-    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
-        return [getattr(self, method_name)(*args, **kwargs)] * len(self._indices(indices))
-
-    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-        return [False] * len(self._indices(indices))
-
-    def _indices(self, indices: Any) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        return [indices] if isinstance(indices, int) else list(indices)

@@ -215,3 +215,34 @@ def test_generalist_shipped_result():
     assert m["formation_pos_rms"] < 2 * row["reference_rms"]
     with pytest.raises(ValueError, match="acceleration"):
         load_policy("generalist", parallel_env("star5_wedge_line"))
+
+
+def test_mixed_vec_env_is_its_parts_end_to_end():
+    """Rows of part k are exactly part k stepped on its own (same seeds, same actions); SB3's plumbing works."""
+    from auv_formation_env.sb3_vec_env import FormationVecEnv
+    from baselines.features import FEATURE_SPACE
+    from baselines.mixed import MixedVecEnv
+
+    def parts():
+        return [
+            FormationVecEnv(2, "paper", body_features, FEATURE_SPACE, seed=3, threads=1, duration=0.3),
+            FormationVecEnv(1, "star5_wedge_line", body_features, FEATURE_SPACE, seed=9, threads=1, duration=0.2),
+        ]
+
+    mixed, alone = MixedVecEnv(parts()), parts()
+    assert mixed.num_envs == 13 and mixed.get_attr("render_mode") == [None] * 13
+    obs = mixed.reset()
+    np.testing.assert_array_equal(obs, np.concatenate([p.reset() for p in alone]))
+    rng = np.random.default_rng(0)
+    for _ in range(25):  # past both parts' ends: their resets interleave
+        a = rng.uniform(-1, 1, (13, 6)).astype(np.float32)
+        mixed.step_async(a)
+        got = mixed.step_wait()
+        alone[0].step_async(a[:8])
+        alone[1].step_async(a[8:])
+        want = [p.step_wait() for p in alone]
+        for k in range(3):
+            np.testing.assert_array_equal(got[k], np.concatenate([w[k] for w in want]))
+        assert [i.keys() for i in got[3]] == [i.keys() for w in want for i in w[3]]
+    with pytest.raises(ValueError, match="expected 13 rows"):
+        mixed.step_async(np.zeros((12, 6)))
