@@ -130,11 +130,12 @@ def export_actor(model: Any, folder: Path, meta: dict[str, Any]) -> None:
     (folder / ACTOR_JSON).write_text(json.dumps(desc, indent=2) + "\n")
 
 
-def _read_json(path: Path) -> dict[str, Any]:
+def read_json_object(path: Path) -> dict[str, Any]:
+    """A checkpoint's JSON file (actor.json, meta.json) as a dict; every problem a CheckpointError naming it."""
     if not path.is_file():
         raise _fail(path, "missing (a pickle-free checkpoint has actor.json beside actor.safetensors)")
     if path.stat().st_size > 1 << 20:
-        raise _fail(path, f"{path.stat().st_size} bytes; an actor description is at most 1 MiB")
+        raise _fail(path, f"{path.stat().st_size} bytes; a checkpoint's JSON file is at most 1 MiB")
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
@@ -150,7 +151,7 @@ def read_actor(folder: Path) -> tuple[NumpyActor, dict[str, Any]]:
     from safetensors.numpy import load_file
 
     jpath, wpath = folder / ACTOR_JSON, folder / ACTOR_WEIGHTS
-    desc = _read_json(jpath)
+    desc = read_json_object(jpath)
     if desc.get("format") != ACTOR_FORMAT:
         raise _fail(jpath, f"format {desc.get('format')!r}; this package reads format {ACTOR_FORMAT}")
     if desc.get("algo") not in ("ppo", "sac"):

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .actor import ACTOR_JSON, CheckpointError, NumpyActor, read_actor
+from .actor import ACTOR_JSON, CheckpointError, NumpyActor, read_actor, read_json_object
 from .features import FEATURE_VERSION, body_features
 
 CHECKPOINTS = Path(__file__).parent / "checkpoints"
@@ -97,8 +97,7 @@ def checkpoint_path(name: str) -> Path:
 def checkpoint_meta(name: str) -> dict[str, Any]:
     """The meta.json of a checkpoint (``{}`` if there is none)."""
     path = checkpoint_path(name)
-    meta = (path.parent if path.suffix == ".zip" else path) / "meta.json"
-    return json.loads(meta.read_text()) if meta.exists() else {}
+    return _read_meta((path.parent if path.suffix == ".zip" else path) / "meta.json")
 
 
 def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False) -> LearnedPolicy:
@@ -158,15 +157,8 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
 
 
 def _read_meta(path: Path) -> dict[str, Any]:
-    if not path.exists():
-        return {}
-    try:
-        meta = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise CheckpointError(f"checkpoint {str(path)!r}: not valid JSON ({exc})") from None
-    if not isinstance(meta, dict):
-        raise CheckpointError(f"checkpoint {str(path)!r}: expected a JSON object, got {type(meta).__name__}")
-    return meta
+    """A checkpoint's meta.json (``{}`` if it has none)."""
+    return read_json_object(path) if path.exists() else {}
 
 
 def _load_sb3(zip_path: Path, meta: dict[str, Any], device: str) -> tuple[Any, dict[str, Any]]:
