@@ -88,9 +88,15 @@ def sampled_scenarios(cfg: dict[str, Any], which: str) -> list[Any]:
     return dist.sample_many(count, seed, prefix=which)
 
 
+def env_options(cfg: dict[str, Any], *drop: str) -> dict[str, Any]:
+    """The ``[env]`` table as env options: without ``num_fleets`` (a training size) and ``drop``, and one
+    numba thread unless ``[env] threads`` says otherwise (two training processes share the machine)."""
+    return {"threads": 1} | {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", *drop)}
+
+
 def _parts(cfg: dict[str, Any], scenarios: list[Any], fleets: int, seed: int, **kw: Any) -> list[FormationVecEnv]:
     """One FormationVecEnv per scenario, ``fleets`` fleets each, part k seeded ``seed + 1000 k``."""
-    env_cfg = {"threads": 1} | {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "scenario")} | kw
+    env_cfg = env_options(cfg, "scenario") | kw
     return [
         FormationVecEnv(num_fleets=fleets, scenario=sc, seed=seed + 1000 * k, **env_cfg)
         for k, sc in enumerate(scenarios)
@@ -98,8 +104,7 @@ def _parts(cfg: dict[str, Any], scenarios: list[Any], fleets: int, seed: int, **
 
 
 def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv | MixedVecEnv:
-    env_cfg = dict(cfg.get("env", {}))
-    fleets = env_cfg.pop("num_fleets", 8)
+    fleets = cfg.get("env", {}).get("num_fleets", 8)
     residual = cfg.get("residual", {})
     if "scenarios" in cfg:  # the generalist: many drawn scenarios side by side
         if residual.get("enabled"):
@@ -111,7 +116,6 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv | MixedVecEn
     prior = None
     if residual.get("enabled"):
         prior = BioinspiredSMC(eval_env(cfg))
-    env_cfg.setdefault("threads", 1)  # one core per training process (two run side by side; [env] threads = K)
     return FormationVecEnv(
         num_fleets=fleets,
         obs_transform=body_features,
@@ -119,7 +123,7 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv | MixedVecEn
         prior=prior,
         residual_scale=residual_scale(cfg),
         seed=seed,
-        **env_cfg,
+        **env_options(cfg),
     )
 
 
@@ -250,10 +254,8 @@ def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, A
     if "scenarios" in cfg:  # the generalist: its own draw of scenarios, bc.fleets fleets each
         venvs = _parts(cfg, sampled_scenarios(cfg, "bc"), bc.get("fleets", 4), seed + 1000, **extra)
     else:
-        env_cfg = {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", "reward_weights")}
-        venvs = [
-            FormationVecEnv(num_fleets=bc.get("fleets", 32), seed=seed + 1000, **({"threads": 1} | env_cfg | extra))
-        ]
+        options = env_options(cfg, "reward_weights") | extra
+        venvs = [FormationVecEnv(num_fleets=bc.get("fleets", 32), seed=seed + 1000, **options)]
     experts = [BioinspiredSMC(v) for v in venvs]  # each scenario's nominal model, graph and action level
     rng = np.random.default_rng(seed)
     feats: list[np.ndarray] = []
