@@ -9,12 +9,24 @@ simply ``B = 1``.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
 import numpy as np
 
 from ._fields import check_threads
 from .dynamics import PARAM_SIZE, pose_rates, rk4_step, rk4_step_threaded
 from .scenario import Scenario
+
+
+def run_kernel(serial: Any, threaded: Any, args: tuple[Any, ...], num_envs: int, threads: int) -> None:
+    """``serial(*args)``, or with several threads and fleets ``threaded(*args, chunks)``: the fleets split
+    into ``4 x threads`` contiguous ranges on numba's threads (bit-identical results either way)."""
+    if threads > 1 and num_envs > 1:
+        numba.set_num_threads(threads)
+        threaded(*args, min(num_envs, 4 * threads))
+    else:
+        serial(*args)
 
 
 class FormationSim:
@@ -63,11 +75,7 @@ class FormationSim:
     def step(self, tau: np.ndarray) -> None:
         """Hold ``tau`` [B, N, 6] (already saturated) for one control period."""
         args = (self.eta, self.nu, self.eta_dot, self.t, tau, self.params, self.dist, self.d_extra, self.current)
-        if self.threads > 1 and self.num_envs > 1:  # fleets on numba's threads: bit-identical results
-            numba.set_num_threads(self.threads)
-            rk4_step_threaded(*args, self.dt, self.substeps, min(self.num_envs, 4 * self.threads))
-        else:
-            rk4_step(*args, self.dt, self.substeps)
+        run_kernel(rk4_step, rk4_step_threaded, (*args, self.dt, self.substeps), self.num_envs, self.threads)
         self.t += self.dt
 
     def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

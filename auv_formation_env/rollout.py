@@ -93,9 +93,9 @@ def rollout_batch(
     options (its interface: agents, nominal model, action level); the policy must have the batched
     ``act(obs [B, N, D]) -> [B, N, 6]`` (each row from its own observation and state) and, if it keeps
     state, ``reset()``. Fleet b is seeded ``seeds[b]``, with its own generator, so its episode is the
-    one ``rollout(env, policy, seed=seeds[b])`` gives (floating-point equal for the reference
-    controllers; a learned policy's batched matrix products may differ in the last bits). A fleet that
-    ends stops being recorded; the others go on.
+    one ``rollout(env, policy, seed=seeds[b])`` gives, bit for bit, provided the policy's batched action
+    of a row does not depend on the other rows (the reference controllers; the learned policies, whose
+    actor evaluates row by row). A fleet that ends stops being recorded; the others go on.
     """
     from .kernel import TERMINATION_REASONS
     from .parallel_env import parallel_env

@@ -14,13 +14,12 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-import numba
 import numpy as np
 from gymnasium.utils import seeding
 
 from ._fields import check_int, check_keys, check_number, limit
 from .conditions import ConditionState
-from .core import FormationSim
+from .core import FormationSim, run_kernel
 from .dynamics import jacobian_inverse, state_derivative
 from .kernel import (
     LIMIT_NAMES,
@@ -465,11 +464,7 @@ class FormationTask:
             self._imperfect_obs,
             (obs, reward, termination_code),
         )
-        if self.threads > 1 and B > 1:  # the fleets on numba's threads: bit-identical results
-            numba.set_num_threads(self.threads)
-            evaluate_threaded(*args, min(B, 4 * self.threads))
-        else:
-            evaluate(*args)
+        run_kernel(evaluate, evaluate_threaded, args, B, self.threads)
         self.obs = obs
         if termination_code.any():  # a fleet whose state left the numbers: its infos stay finite too
             ended = termination_code != 0
