@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ._fields import check_keys
+from ._fields import check_int, check_keys, check_real
 from .formation import FORMATION_PRESETS
 from .graph import GRAPH_PRESETS
 from .scenario import Scenario
@@ -25,13 +25,9 @@ _FIXED_N = {"square": 4, "tetrahedron": 4, "octahedron": 6, "cube": 8}
 
 
 def _pair(value: Any, where: str, low: float = 0.0) -> tuple[float, float]:
-    if (
-        not isinstance(value, (tuple, list))
-        or len(value) != 2
-        or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v) for v in value)
-    ):
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
         raise ValueError(f"ScenarioDistribution: {where} must be a pair (low, high) of numbers, got {value!r}")
-    lo, hi = float(value[0]), float(value[1])
+    lo, hi = (check_real(v, f"ScenarioDistribution: {where}[{k}]") for k, v in enumerate(value))
     if not low <= lo <= hi:
         raise ValueError(f"ScenarioDistribution: {where} must satisfy {low:g} <= low <= high, got {value!r}")
     return lo, hi
@@ -81,16 +77,11 @@ class ScenarioDistribution:
 
     def __post_init__(self) -> None:
         n = self.n_agents
-        if (
-            not isinstance(n, (tuple, list))
-            or len(n) != 2
-            or any(isinstance(v, bool) or not isinstance(v, int) for v in n)
-            or not 1 <= n[0] <= n[1] <= 64
-        ):
-            raise ValueError(
-                f"ScenarioDistribution: n_agents must be integers (min, max), 1 <= min <= max <= 64, got {n!r}"
-            )
-        object.__setattr__(self, "n_agents", (int(n[0]), int(n[1])))
+        if not isinstance(n, (tuple, list)) or len(n) != 2:
+            raise ValueError(f"ScenarioDistribution: n_agents must be a pair (min, max) of integers, got {n!r}")
+        lo = check_int(n[0], "ScenarioDistribution: n_agents[0]", 1, 64)
+        n = (lo, check_int(n[1], "ScenarioDistribution: n_agents[1]", lo, 64))
+        object.__setattr__(self, "n_agents", n)
         object.__setattr__(self, "graphs", _names(self.graphs, GRAPH_PRESETS, "graphs"))
         object.__setattr__(self, "formations", _names(self.formations, FORMATION_PRESETS, "formations"))
         object.__setattr__(self, "trajectories", _names(self.trajectories, TRAJECTORIES, "trajectories"))
@@ -104,12 +95,9 @@ class ScenarioDistribution:
             object.__setattr__(self, name, _pair(getattr(self, name), name))
         if self.init_att_noise[1] >= 1.0:
             raise ValueError("ScenarioDistribution: init_att_noise must stay below 1 rad (the pitch limit is 1.4)")
-        p = self.second_pin
-        if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0 <= p <= 1:
-            raise ValueError(f"ScenarioDistribution: second_pin must be a probability in [0, 1], got {p!r}")
-        d = self.duration
-        if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0 < d <= 3600:
-            raise ValueError(f"ScenarioDistribution: duration must be in (0, 3600] s, got {d!r}")
+        check_real(self.second_pin, "ScenarioDistribution: second_pin (a probability)", 0.0, 1.0)
+        if check_real(self.duration, "ScenarioDistribution: duration", 0.0, 3600.0) == 0:
+            raise ValueError("ScenarioDistribution: duration must be > 0 s")
 
     def _formations_for(self, n: int) -> list[str]:
         return [f for f in self.formations if _FIXED_N.get(f, n) == n and not (f in ("polygon", "circle") and n < 3)]
