@@ -25,7 +25,14 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from auv_formation_env import CommGraph, Formation, FormationTask, Scenario, make_scenario, parallel_env  # noqa: E402
+from auv_formation_env import (  # noqa: E402
+    CommGraph,
+    Formation,
+    FormationTask,
+    Scenario,
+    make_scenario,
+    parallel_env,
+)
 
 
 def timed(fn: Callable[[], int], repeats: int) -> float:
@@ -133,6 +140,18 @@ def thread_scaling(rep: int, scale: float) -> None:
         rate = 20 * 4096 * 4 / statistics.median(times[k])
         base = base or rate
         print(f"  threads={k}: {rate:14,.0f}   ({rate / base:.2f}x)")
+    # the physics kernel alone (the step's numpy parts, reference, clipping, autoreset, stay serial)
+    sim, tau = tasks[1].sim, acts[0] * 300.0
+    kernel: dict[int, list[float]] = {k: [] for k in counts}
+    for _ in range(30):
+        for k in counts:
+            sim.threads = k  # the same arrays at another thread count
+            t = time.perf_counter()
+            sim.step(tau)
+            kernel[k].append(time.perf_counter() - t)
+    print("  RK4 physics kernel alone, ms per step: " + ", ".join(
+        f"threads={k}: {1e3 * statistics.median(kernel[k]):.2f}" for k in counts
+    ) + f"  ({statistics.median(kernel[1]) / statistics.median(kernel[counts[-1]]):.2f}x)")  # fmt: skip
 
 
 def main() -> None:
