@@ -33,7 +33,7 @@ import numpy as np
 from agents import BioinspiredSMC
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout_batch
-from auv_formation_env.scenario import PRESETS
+from auv_formation_env.scenario import PRESETS, Scenario
 from studies.reporting import pyplot
 
 from .policy import CHECKPOINTS, load_policy
@@ -196,11 +196,52 @@ def _plot(runs: list[Path], ppo: list[Path], path: Path) -> None:
     plt.close(fig)
 
 
+#: one change at a time to ``random8_cube_waypoints``, to find what its gap comes from
+VARIANTS: dict[str, dict[str, Any]] = {
+    "as shipped": {},
+    "line reference, 1.5 m/s": {"trajectory": {"kind": "line", "start": [0.0, 0.0, 10.0], "velocity": [1.5, 0.0, 0.0]}},
+    "ring graph": {"graph": {"preset": "ring", "pinned": [0]}},
+    "polygon formation": {"formation": {"preset": "polygon", "spacing": 8.0}},
+    "no initial spread": {"init_pos_noise": 0.0},
+}
+
+
+def variants(out: Path, preset: str = "random8_cube_waypoints") -> str:
+    """The shipped generalist and the bioinspired SMC (acceleration level, episode seed 0) on ``preset``
+    with one field changed at a time; writes ``generalist_variants.md``."""
+    import tomllib
+
+    from auv_formation_env.scenario import _PRESET_DIR
+
+    base = tomllib.loads((_PRESET_DIR / f"{preset}.toml").read_text())
+    lines = [
+        f"`{preset}` with one field changed at a time: steady formation RMS [m] (second half), episode seed 0,",
+        "acceleration level; the shipped generalist against the bioinspired SMC.",
+        "",
+        "| variant | bioinspired | generalist | ratio |",
+        "|---|---|---|---|",
+    ]
+    for label, change in VARIANTS.items():
+        sc = Scenario.from_dict(base | change)
+        rms = [
+            _cell(sc, "acceleration", make, (0,))["formation_pos_rms"]
+            for make in (BioinspiredSMC, lambda e: load_policy(NAME, e))
+        ]
+        lines.append(f"| {label} | {rms[0]:.3f} | {rms[1]:.3f} | {rms[1] / rms[0]:.2f} |")
+    text = "\n".join(lines) + "\n"
+    (out / "generalist_variants.md").write_text(text)
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m baselines.generalise", description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
     ap.add_argument("--presets", nargs="*", default=None, help="a subset of the presets (default: all)")
+    ap.add_argument("--variants", action="store_true", help="only the one-change-at-a-time study of random8")
     args = ap.parse_args(argv)
+    if args.variants:
+        print(variants(args.out))
+        return 0
     run(args.out, args.presets)
     print((args.out / "generalist.md").read_text())
     return 0
