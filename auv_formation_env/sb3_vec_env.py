@@ -8,6 +8,9 @@ Optional hooks:
 
 * ``obs_transform``: features computed from each agent's observation
   (a function of that observation only), with its ``observation_space``;
+* ``state_transform``: privileged columns for a centralised critic, a function of the
+  global state ``[B, state_dim]`` (:meth:`FormationTask.states`) giving ``[B, N, C]``,
+  appended after each agent row's own columns (terminal rows use the ended state);
 * ``prior``: a policy with ``act(obs [B, N, D]) -> [B, N, 6]`` and
   ``reset(env_ids)`` whose action is added to ``residual_scale * action``
   (the residual formulation).
@@ -98,6 +101,7 @@ class FormationVecEnv(InProcessVecEnv):
         prior: Any = None,
         residual_scale: float = 0.3,
         seed: int | None = None,
+        state_transform: Callable[[np.ndarray], np.ndarray] | None = None,
         **options: Any,
     ) -> None:
         options.setdefault("threads", default_threads())  # the fleets on every core (bit-identical results)
@@ -107,6 +111,7 @@ class FormationVecEnv(InProcessVecEnv):
         if (obs_transform is None) != (observation_space is None):
             raise ValueError("obs_transform and observation_space go together")
         self.obs_transform = obs_transform
+        self.state_transform = state_transform
         self.render_mode = None
         obs_space = observation_space or agent_observation_space(self.task)
         super().__init__(num_fleets * self.n_agents, obs_space, agent_action_space())
@@ -117,10 +122,15 @@ class FormationVecEnv(InProcessVecEnv):
         self._next_seed = seed
 
     # ------------------------------------------------------------------
-    def _out(self, raw: np.ndarray) -> np.ndarray:
-        """[fleets, N, D] raw observations -> [fleets * N, F] (one row per agent sub-environment)."""
+    def _out(self, raw: np.ndarray, states: np.ndarray | None = None) -> np.ndarray:
+        """[fleets, N, D] raw observations -> [fleets * N, F] (one row per agent sub-environment);
+        with ``state_transform``, the critic's columns of ``states`` (default: the current ones) follow."""
         x = raw if self.obs_transform is None else self.obs_transform(raw)
-        return np.asarray(x, dtype=np.float32).reshape(raw.shape[0] * raw.shape[1], -1)
+        x = np.asarray(x, dtype=np.float32)
+        if self.state_transform is not None:
+            extra = self.state_transform(self.task.states() if states is None else states)
+            x = np.concatenate([x, np.asarray(extra, dtype=np.float32)], axis=-1)
+        return x.reshape(raw.shape[0] * raw.shape[1], -1)
 
     def reset(self) -> np.ndarray:
         seeds = getattr(self, "_seeds", None) or []
@@ -149,7 +159,7 @@ class FormationVecEnv(InProcessVecEnv):
         dones = np.repeat(done_fleet, n)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if r.final_ids is not None:
-            final = self._out(r.final_obs).reshape(len(r.final_ids), n, -1)
+            final = self._out(r.final_obs, r.final_state).reshape(len(r.final_ids), n, -1)
             for k, b in enumerate(r.final_ids):
                 trunc = bool(r.truncated[b])
                 for i in range(n):

@@ -201,6 +201,8 @@ class StepResult:
     saturated: np.ndarray | None = None  # [B, N, 6] bool: the command exceeded the actuator's range
     final_ids: np.ndarray | None = None
     final_obs: np.ndarray | None = None
+    #: the global state (:meth:`FormationTask.states`) of ``final_ids`` when they ended, before the reset
+    final_state: np.ndarray | None = None
 
 
 def task_bytes(scenario: Scenario, num_envs: int) -> int:
@@ -509,17 +511,24 @@ class FormationTask:
             if len(done):
                 res.final_ids = done
                 res.final_obs = res.obs[done]  # a copy (fancy indexing)
+                res.final_state = self.states()[done]  # (a centralised critic bootstraps from it)
                 self.reset(env_ids=done, _in_place=True)
                 res.obs = self.obs
         return res
 
-    def state(self, b: int = 0) -> np.ndarray:
-        """Global state of env ``b``: per agent [eta (6), nu (6)], then t and the reference (pose, vel, acc)."""
-        ref = [r[b] for r in self.sim.reference()]
+    def states(self) -> np.ndarray:
+        """Global state of every env [B, state_dim]: per agent [eta (6), nu (6)], then t and the
+        reference (pose, vel, acc). Privileged: no agent observes it (a centralised critic may)."""
+        B = self.num_envs
+        ref = self.sim.reference()
         s = np.concatenate(
-            [np.concatenate([self.sim.eta[b], self.sim.nu[b]], axis=1).reshape(-1), [self.sim.t[b]], *ref]
+            [np.concatenate([self.sim.eta, self.sim.nu], axis=2).reshape(B, -1), self.sim.t[:, None], *ref], axis=1
         )
         return finite_report(s).astype(np.float32)
+
+    def state(self, b: int = 0) -> np.ndarray:
+        """Global state of env ``b`` (one row of :meth:`states`)."""
+        return self.states()[b]
 
     @property
     def state_dim(self) -> int:

@@ -111,6 +111,14 @@ def sb3_actor_tensors(model: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]
     return tensors, desc
 
 
+def numpy_actor(model: Any) -> NumpyActor:
+    """The deterministic actor of a live SB3 model as the shipped checkpoints run it (for evaluations
+    of models whose observation rows carry more than the actor reads, such as a centralised critic's)."""
+    tensors, desc = sb3_actor_tensors(model)
+    layers = [(tensors[f"{n}.weight"], tensors[f"{n}.bias"]) for n in desc["layers"]]
+    return NumpyActor(layers, desc["activation"], desc["squash"])
+
+
 def export_actor(model: Any, folder: Path, meta: dict[str, Any]) -> None:
     """Write ``actor.safetensors`` and ``actor.json`` for ``model`` into ``folder`` (the meta's interface)."""
     from safetensors.numpy import save_file

@@ -55,3 +55,37 @@ def body_features(obs: np.ndarray) -> np.ndarray:
 
 
 FEATURE_SPACE = spaces.Box(-CLIP, CLIP, (FEATURE_DIM,), np.float32)
+
+
+def critic_features(states: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """A centralised critic's view of the global state: [B, state_dim] -> [B, N, 12 N + 6 + N].
+
+    Every agent row gets the same fleet-wide part (each vehicle's formation error, i.e. its pose minus
+    the reference minus its slot, symmetric-log scaled, and its body velocity; the reference velocity)
+    followed by its own one-hot identity. ``offsets`` [N, 6] are the formation's slots; the layout of
+    ``states`` is :meth:`auv_formation_env.task.FormationTask.states`. Privileged: no actor sees it.
+    """
+    s = np.asarray(states, dtype=float)
+    N = offsets.shape[0]
+    B = s.shape[0]
+    per = s[:, : 12 * N].reshape(B, N, 12)
+    ref_pose, ref_vel = s[:, 12 * N + 1 : 12 * N + 7], s[:, 12 * N + 7 : 12 * N + 13]
+    err = per[..., :6] - ref_pose[:, None] - offsets[None]
+    err[..., 3:] = (err[..., 3:] + np.pi) % (2 * np.pi) - np.pi  # attitude error wrapped to [-pi, pi)
+    fleet = np.concatenate(
+        [
+            symlog(err[..., :3], 0.05).reshape(B, -1),
+            symlog(err[..., 3:], 0.005).reshape(B, -1),
+            (per[..., 6:] / np.array([5.0, 5, 5, 1, 1, 1])).reshape(B, -1),
+            ref_vel / 5.0,
+        ],
+        axis=1,
+    )
+    ident = np.broadcast_to(np.eye(N), (B, N, N))
+    out = np.concatenate([np.broadcast_to(fleet[:, None], (B, N, fleet.shape[1])), ident], axis=-1)
+    return np.clip(out, -CLIP, CLIP).astype(np.float32)
+
+
+def critic_dim(n_agents: int) -> int:
+    """Width of :func:`critic_features` for a fleet of ``n_agents``."""
+    return 13 * n_agents + 6

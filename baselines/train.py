@@ -42,8 +42,10 @@ from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout
 from auv_formation_env.sampling import ScenarioDistribution
 from auv_formation_env.sb3_vec_env import FormationVecEnv
+from auv_formation_env.scenario import make_scenario
 
-from .actor import export_actor
+from . import marl
+from .actor import export_actor, numpy_actor
 from .features import FEATURE_SPACE, FEATURE_VERSION, body_features
 from .mixed import MixedVecEnv
 from .policy import LearnedPolicy
@@ -64,9 +66,16 @@ INTERFACE_KEYS = ("action_type", "accel_max")
 
 
 def eval_env(cfg: dict[str, Any]) -> Any:
-    """The paper scenario (20 s, its own start) at the training env's action level."""
+    """The evaluation episode: ``eval_scenario`` (default the paper; its own duration and start) at the
+    training env's action level."""
     env_cfg = cfg.get("env", {})
-    return parallel_env("paper", **{k: env_cfg[k] for k in INTERFACE_KEYS if k in env_cfg})
+    return parallel_env(cfg.get("eval_scenario", "paper"), **{k: env_cfg[k] for k in INTERFACE_KEYS if k in env_cfg})
+
+
+def eval_actor(model: Any, cfg: dict[str, Any]) -> Any:
+    """What evaluations run: the model, or for a split-critic model (rows wider than the actor's
+    features) its actor alone, as the exported checkpoint runs it."""
+    return numpy_actor(model) if "critic" in cfg else model
 
 
 def residual_scale(cfg: dict[str, Any]) -> float:
@@ -113,6 +122,16 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv | MixedVecEn
         return MixedVecEnv(
             _parts(cfg, scenarios, fleets, seed, obs_transform=body_features, observation_space=FEATURE_SPACE)
         )
+    if "critic" in cfg:  # IPPO / MAPPO: the critic's privileged columns follow the actor's features
+        scenario = make_scenario(cfg.get("env", {}).get("scenario", "paper"))
+        return FormationVecEnv(
+            num_fleets=fleets,
+            obs_transform=body_features,
+            observation_space=marl.observation_space(scenario.n_agents),
+            state_transform=marl.state_transform(scenario.formation.offsets),
+            seed=seed,
+            **env_options(cfg),
+        )
     prior = None
     if residual.get("enabled"):
         prior = BioinspiredSMC(eval_env(cfg))
@@ -146,6 +165,7 @@ class Validation:
     """
 
     def __init__(self, cfg: dict[str, Any]) -> None:
+        self.cfg = cfg
         level = {k: cfg.get("env", {})[k] for k in INTERFACE_KEYS if k in cfg.get("env", {})}
         duration = cfg["scenarios"].get("eval_duration", 20.0)
         self.envs = [
@@ -156,7 +176,7 @@ class Validation:
     def __call__(self, model: Any) -> dict[str, float]:
         rows = []
         for env in self.envs:
-            pol = LearnedPolicy(model, env, action_type=env.task.action_type)
+            pol = LearnedPolicy(eval_actor(model, self.cfg), env, action_type=env.task.action_type)
             rows.append(_steady(rollout(env, pol, seed=0)))
         survived = all(r["formation_pos_rms"] < np.inf for r in rows)
         ratios = np.array([r["formation_pos_rms"] for r in rows]) / np.array(self.reference)
@@ -173,11 +193,14 @@ class Validation:
 
 
 def evaluate(model: Any, cfg: dict[str, Any], seed: int = 0) -> dict[str, float]:
-    """Paper scenario (full 20 s, the evaluation seed): metrics of the deterministic policy."""
+    """The evaluation episode (the paper's 20 s by default, the evaluation seed): metrics of the
+    deterministic policy over the last quarter (t >= 15 s on the paper)."""
     env = eval_env(cfg)
     residual = cfg.get("residual", {})
     prior = BioinspiredSMC(env) if residual.get("enabled") else None
-    pol = LearnedPolicy(model, env, prior=prior, residual_scale=residual_scale(cfg), action_type=env.task.action_type)
+    pol = LearnedPolicy(
+        eval_actor(model, cfg), env, prior=prior, residual_scale=residual_scale(cfg), action_type=env.task.action_type
+    )
     ep = rollout(env, pol, seed=seed)
     if ep.termination_reason is not None:  # it lost a vehicle: no steady window to measure
         keys = ("formation_pos_rms", "formation_pos_final", "force_tv")
@@ -188,9 +211,9 @@ def evaluate(model: Any, cfg: dict[str, Any], seed: int = 0) -> dict[str, float]
             "survived": False,
             "score": float("inf"),
         }
-    m = episode_metrics(ep, t0=15.0)  # steady window: the last 5 s
+    m = episode_metrics(ep, t0=0.75 * env.task.scenario.duration)  # the last quarter (paper: the last 5 s)
     m["steps_survived"] = len(ep.t)
-    m["survived"] = len(ep.t) >= 2000
+    m["survived"] = len(ep.t) >= env.task.max_steps
     m["score"] = m["formation_pos_rms"]
     return m
 
@@ -415,10 +438,18 @@ def _make_model(
         return cls.load(str(resume), env=venv, device="cpu", tensorboard_log=str(out / "tb")), {}
     hp = dict(cfg.get("hyperparameters", {}))
     pk = hp.pop("policy_kwargs", {})
+    policy: Any = "MlpPolicy"
+    if "critic" in cfg:  # IPPO ("local") or MAPPO ("central"): the same actor, the critic's columns differ
+        policy, pk = marl.SplitCriticPolicy, pk | {"critic": cfg["critic"]}
     model = cls(
-        "MlpPolicy", venv, seed=seed, device="cpu", tensorboard_log=str(out / "tb"), policy_kwargs=pk, verbose=0, **hp
+        policy, venv, seed=seed, device="cpu", tensorboard_log=str(out / "tb"), policy_kwargs=pk, verbose=0, **hp
     )
-    info = behaviour_cloning(model, cfg, seed) if cfg.get("bc", {}).get("enabled") else {}
+    info: dict[str, Any] = {}
+    if "init_actor" in cfg:  # start from a shipped actor (its weights; the critic starts fresh)
+        marl.load_actor_weights(model, Path(__file__).parent.parent / cfg["init_actor"])
+        info["init_actor"] = cfg["init_actor"]
+    if cfg.get("bc", {}).get("enabled"):
+        info |= behaviour_cloning(model, cfg, seed)
     return model, info
 
 
@@ -463,11 +494,12 @@ def _meta(cfg: dict[str, Any], task: Any, model: Any, cb: EvalCallback, **fields
         "start": dataclasses.asdict(task.start),
         "start_time_range": task.start_time_range,
         "scenarios": cfg.get("scenarios"),  # the generalist's draws (None: the config's one scenario)
+        "critic": cfg.get("critic"),  # "local" (IPPO) / "central" (MAPPO) for the split-critic runs
         "agent_steps": int(model.num_timesteps),
         "best_eval_score": cb.best,
         "eval": "validation scenarios (score: geometric mean of RMS / bioinspired)"
         if "scenarios" in cfg
-        else "paper scenario (score: steady formation RMS, t >= 15 s)",
+        else f"{cfg.get('eval_scenario', 'paper')} episode (score: steady formation RMS, last quarter)",
         "best_eval_agent_steps": cb.best_steps,
         "final_eval_formation_pos_rms": cb.last.get("formation_pos_rms"),
         "final_eval_steps_survived": cb.last.get("steps_survived"),

@@ -1,0 +1,107 @@
+"""IPPO vs MAPPO: ``python -m baselines.marl_study train`` then ``python -m baselines.marl_study report``.
+
+``train`` runs every (scenario, critic, seed) of the study with ``baselines.train``
+(configs ``baselines/configs/marl/<scenario>.toml``, ``--set critic=...``), two runs
+at a time with one torch and one numba thread each, into
+``baselines/checkpoints/marl/<scenario>/<ippo|mappo>/seed_<k>``; a run whose
+``meta.json`` says ``done`` is skipped, so a stopped study resumes where it was.
+
+``report`` evaluates each run's checkpoint on held-out episodes (episode seeds
+1-4, which no selection saw), aggregates over training seeds with the rliable
+protocol (interquartile mean, 95 % stratified-bootstrap confidence intervals, and
+the probability that MAPPO's run beats IPPO's) and writes ``docs/results/marl/``:
+``marl.md`` (the table), ``marl.json`` (every run), ``marl_curves.png``.
+docs/marl.md explains the design.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+CHECKPOINTS = ROOT / "baselines" / "checkpoints" / "marl"
+RESULTS = ROOT / "docs" / "results" / "marl"
+SCENARIOS = {"paper": "paper", "ring6": "ring6_hexagon_helix"}
+CRITICS = {"ippo": "local", "mappo": "central"}
+HELD_OUT = (1, 2, 3, 4)
+
+
+def run_dir(scenario: str, algo: str, seed: int) -> Path:
+    return CHECKPOINTS / scenario / algo / f"seed_{seed}"
+
+
+def _done(folder: Path) -> bool:
+    meta = folder / "meta.json"
+    return meta.is_file() and json.loads(meta.read_text()).get("status") == "done"
+
+
+def _train_one(job: tuple[str, str, int], quiet: bool) -> tuple[tuple[str, str, int], int, float]:
+    scenario, algo, seed = job
+    out = run_dir(scenario, algo, seed)
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in ("learning_curve.csv", "meta.json", "best_model.zip", "last_model.zip"):
+        (out / stale).unlink(missing_ok=True)  # a run that did not finish starts again (curves stay one run's)
+    cmd = [
+        sys.executable,
+        "-m",
+        "baselines.train",
+        "--config",
+        f"baselines/configs/marl/{scenario}.toml",
+        "--set",
+        f'critic="{CRITICS[algo]}"',
+        "--seed",
+        str(seed),
+        "--out",
+        str(out.relative_to(ROOT)),
+        "--no-progress",
+    ]
+    env = os.environ | {"OMP_NUM_THREADS": "1"}
+    start = time.perf_counter()
+    with (out / "train.log").open("w") as log:
+        rc = subprocess.run(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT).returncode
+    wall = time.perf_counter() - start
+    if not quiet:
+        print(f"  {scenario}/{algo}/seed_{seed}: rc {rc}, {wall:.0f} s", flush=True)
+    return job, rc, wall
+
+
+def train(scenarios: list[str], seeds: list[int], workers: int, quiet: bool = False) -> int:
+    """Every run not yet done, seed by seed (so a stopped study has balanced seeds), ``workers`` at a time."""
+    jobs = [(sc, algo, s) for s in seeds for sc in scenarios for algo in CRITICS]
+    todo = [j for j in jobs if not _done(run_dir(*j))]
+    if not quiet:
+        print(f"{len(jobs) - len(todo)} of {len(jobs)} runs done; {len(todo)} to train", flush=True)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        results = list(pool.map(lambda j: _train_one(j, quiet), todo))
+    return max([rc for _, rc, _ in results], default=0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m baselines.marl_study", description=__doc__)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("train", help="train every run of the study that is not done yet")
+    t.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
+    t.add_argument("--seeds", type=int, default=5, help="training seeds 0..SEEDS-1 per (scenario, critic)")
+    t.add_argument("--workers", type=int, default=2)
+    r = sub.add_parser("report", help="evaluate the runs and write docs/results/marl/")
+    r.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
+    r.add_argument("--out", type=Path, default=RESULTS)
+    r.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples for the confidence intervals")
+    args = ap.parse_args(argv)
+    if args.cmd == "train":
+        return train(args.scenarios, list(range(args.seeds)), args.workers)
+    from .marl_report import report
+
+    report(args.scenarios, args.out, args.bootstrap)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
