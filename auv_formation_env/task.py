@@ -433,6 +433,31 @@ class FormationTask:
         or communication this is one more observation of the conditions (noise drawn, messages passed)."""
         return self._evaluate(self.prev_action, self._all).obs
 
+    def ideal_observations(self) -> np.ndarray:
+        """What every agent would observe of the current state with ideal sensing and communication
+        [B, N, D]: no noise, delay or loss. Privileged (for a teacher or a critic in training; no agent
+        observes it under imperfect conditions). Changes nothing: no noise is drawn, no message passed."""
+        B, N = self.num_envs, self.n_agents
+        sim = self.sim
+        formation_error, e1, e1_dot = (np.empty((B, N, 6)) for _ in range(3))
+        obs = np.empty_like(self.obs)
+        reward, code = np.zeros((B, N)), np.zeros(B, dtype=np.int64)  # (not returned)
+        args = (
+            (sim.eta, sim.nu, sim.eta_dot),
+            (self.prev_action, self.prev_action),  # the observation's last action is the one applied
+            sim.reference(),
+            self._graph,
+            self._weights,
+            self._limits,
+            self._all,
+            (formation_error, e1, e1_dot),
+            (sim.eta, sim.nu, e1, e1_dot, self._no_recv),
+            False,
+            (obs, reward, code),
+        )
+        run_kernel(evaluate, evaluate_threaded, args, B, self.threads)
+        return obs
+
     def _evaluate(self, action: np.ndarray, mask: np.ndarray, in_place: bool = False) -> StepResult:
         B, N = self.num_envs, self.n_agents
         ref_pose, ref_vel, ref_acc = self.sim.reference()

@@ -31,6 +31,8 @@ ACTOR_JSON = "actor.json"
 ACTOR_WEIGHTS = "actor.safetensors"
 ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
 SQUASH = {"none": lambda x: x, "tanh": np.tanh}
+#: the longest observation history a memory policy may read (its input is stack x 33 features)
+MAX_STACK = 64
 #: the largest layer a shipped actor may have (a 4096 x 4096 float32 matrix is 64 MiB)
 MAX_WIDTH = 4096
 MAX_FILE_BYTES = 256 * 2**20
@@ -162,8 +164,8 @@ def read_actor(folder: Path) -> tuple[NumpyActor, dict[str, Any]]:
     desc = read_json_object(jpath)
     if desc.get("format") != ACTOR_FORMAT:
         raise _fail(jpath, f"format {desc.get('format')!r}; this package reads format {ACTOR_FORMAT}")
-    if desc.get("algo") not in ("ppo", "sac"):
-        raise _fail(jpath, f"unknown algorithm {desc.get('algo')!r}; known are 'ppo', 'sac'")
+    if desc.get("algo") not in ("ppo", "sac", "dagger"):
+        raise _fail(jpath, f"unknown algorithm {desc.get('algo')!r}; known are 'ppo', 'sac', 'dagger'")
     for key, choices in (("activation", ACTIVATIONS), ("squash", SQUASH)):
         if desc.get(key) not in choices:
             raise _fail(jpath, f"{key} {desc.get(key)!r} is not one of {sorted(choices)}")
@@ -206,8 +208,18 @@ def read_actor(folder: Path) -> tuple[NumpyActor, dict[str, Any]]:
             raise _fail(wpath, f"layer {name!r} holds non-finite weights")
         layers.append((w, b))
         width = w.shape[0]
-    if desc["obs_dim"] != FEATURE_DIM:
-        raise _fail(jpath, f"obs_dim {desc['obs_dim']}, but the policy features have {FEATURE_DIM} values")
+    stack = desc.get("stack", 1)  # a memory policy reads its last `stack` feature rows
+    if isinstance(stack, bool) or not isinstance(stack, int) or not 1 <= stack <= MAX_STACK:
+        raise _fail(jpath, f"stack must be an integer in [1, {MAX_STACK}], got {stack!r}")
+    delay_input = desc.get("delay_input", False)  # a memory policy may read the link's nominal latency
+    if not isinstance(delay_input, bool):
+        raise _fail(jpath, f"delay_input must be true or false, got {delay_input!r}")
+    width_in = FEATURE_DIM * stack + int(delay_input)
+    if desc["obs_dim"] != width_in:
+        extra = " and the delay" if delay_input else ""
+        raise _fail(
+            jpath, f"obs_dim {desc['obs_dim']}, but {stack} stacked rows of the policy features{extra} have {width_in}"
+        )
     if width != desc["act_dim"] or width != 6:
         raise _fail(jpath, f"act_dim {desc['act_dim']}, the weights give {width}; an action has 6 values")
     return NumpyActor(layers, desc["activation"], desc["squash"]), desc

@@ -100,9 +100,11 @@ def checkpoint_meta(name: str) -> dict[str, Any]:
     return _read_meta((path.parent if path.suffix == ".zip" else path) / "meta.json")
 
 
-def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False) -> LearnedPolicy:
+def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False) -> Any:
     """Load a shipped checkpoint by name (``pure_acceleration``, ``pure_force``, ``generalist``, ``ppo``,
-    ``sac``, ``residual``, ``residual_robust``) or a path to a checkpoint folder (or, trusted, an SB3 .zip).
+    ``sac``, ``residual``, ``residual_robust``, ``memory``) or a path to a checkpoint folder (or, trusted,
+    an SB3 .zip). A :class:`LearnedPolicy`, or for ``memory`` (a stacked-observation actor) a
+    :class:`~baselines.memory.MemoryPolicy`, whose ``reset()`` clears its history.
 
     By default only the pickle-free actor is read (``actor.safetensors`` + ``actor.json``,
     see :mod:`baselines.actor`): nothing in the folder can run code. ``trusted=True``
@@ -119,7 +121,7 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
         raise FileNotFoundError(f"no checkpoint at {str(path)!r}; shipped checkpoints: {known}")
     folder = path.parent if path.is_file() else path
     meta = _read_meta(folder / "meta.json")
-    if trusted:
+    if trusted and meta.get("algo") != "dagger":  # (a memory policy has no SB3 zip: its actor is all it is)
         model, desc = _load_sb3(path if path.is_file() else folder / "best_model.zip", meta, device)
     else:
         if path.is_file():
@@ -140,6 +142,11 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
                     f"checkpoint {str(folder)!r}: meta.json says {key} = {meta[key]!r}, "
                     f"{ACTOR_JSON} says {desc.get(key)!r}"
                 )
+    if desc.get("stack", 1) > 1:  # a memory policy: its own history per agent row
+        from .memory import MemoryPolicy
+
+        label = meta.get("name", desc.get("name") or name)
+        return MemoryPolicy(model, env, desc["stack"], name=label, delay_input=desc.get("delay_input", False))
     prior = None
     if desc.get("residual"):
         from agents import BioinspiredSMC

@@ -1,0 +1,248 @@
+"""The IPPO vs MAPPO report (``python -m baselines.marl_study report``): table, curves, every run's JSON.
+
+Aggregation follows the rliable protocol for one task: the interquartile mean
+(the 25 %-trimmed mean) over training seeds, with 95 % percentile-bootstrap
+confidence intervals over the seeds, and the probability of improvement
+``P(MAPPO run < IPPO run)`` (lower RMS is better) with its bootstrap interval.
+scipy's ``stats.bootstrap`` and ``trim_mean`` compute them; rliable itself is not
+used because its last release (1.2) needs ``arch < 8``, which fails to import with
+pandas 3 (and over one task its stratified bootstrap is this plain one).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from agents import BioinspiredSMC
+from auv_formation_env import parallel_env
+from auv_formation_env.metrics import episode_metrics
+from auv_formation_env.rollout import rollout_batch
+from auv_formation_env.scenario import make_scenario
+
+from .marl_study import CHECKPOINTS, CRITICS, HELD_OUT, SCENARIOS, run_dir
+from .policy import load_policy
+
+#: an evaluation that lost a vehicle counts as this steady RMS [m] in the aggregates (and is reported)
+FAILED_RMS = 10.0
+LABELS = {"ippo": "IPPO (local critic)", "mappo": "MAPPO (centralised critic)"}
+
+
+def iqm(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Interquartile mean: the mean of the middle 50 % (scipy's 25 %-trimmed mean)."""
+    return stats.trim_mean(x, 0.25, axis=axis)
+
+
+def iqm_ci(x: np.ndarray, reps: int, seed: int = 0) -> tuple[float, float, float]:
+    """IQM of the runs ``x`` and its 95 % percentile-bootstrap interval over runs."""
+    x = np.asarray(x, dtype=float)
+    if np.allclose(x, x[0]):
+        return float(x[0]), float(x[0]), float(x[0])
+    res = stats.bootstrap(
+        (x,), iqm, n_resamples=reps, confidence_level=0.95, method="percentile", rng=np.random.default_rng(seed)
+    )
+    return float(iqm(x)), float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def probability_of_improvement(a: np.ndarray, b: np.ndarray, reps: int, seed: int = 0) -> tuple[float, float, float]:
+    """P(a run of ``a`` has a lower RMS than one of ``b``) (ties count half), with its bootstrap interval."""
+
+    def p(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
+        d = x[..., :, None] - y[..., None, :]
+        return ((d < 0).astype(float) + 0.5 * (d == 0)).mean(axis=(-1, -2))
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    res = stats.bootstrap(
+        (a, b), p, n_resamples=reps, confidence_level=0.95, method="percentile", rng=np.random.default_rng(seed)
+    )
+    return float(p(a, b)), float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def read_curve(folder: Path) -> list[dict[str, Any]]:
+    with (folder / "learning_curve.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    return [
+        {
+            "agent_steps": int(r["agent_steps"]),
+            "phase": r["phase"],
+            "formation_pos_rms": float(r["formation_pos_rms"]),
+            "force_tv": float(r["force_tv"]),
+        }
+        for r in rows
+    ]
+
+
+def _steady(ep: Any, duration: float) -> dict[str, float]:
+    if ep.termination_reason is not None:
+        return {"formation_pos_rms": float("inf"), "force_tv": float("inf")}
+    m = episode_metrics(ep, t0=0.75 * duration)
+    return {"formation_pos_rms": float(m["formation_pos_rms"]), "force_tv": float(m["force_tv"])}
+
+
+def held_out(make: Any, scenario: str) -> list[dict[str, float]]:
+    """The steady metrics (last quarter) of ``make(env)`` on the held-out episodes (seeds 1-4)."""
+    sc = make_scenario(scenario)
+    eps = rollout_batch(sc, make, list(HELD_OUT), action_type="acceleration")
+    return [_steady(ep, sc.duration) for ep in eps]
+
+
+def _capped(x: list[float]) -> np.ndarray:
+    return np.minimum(np.asarray(x, dtype=float), FAILED_RMS)
+
+
+def report(scenarios: list[str], out: Path, reps: int = 2000) -> dict[str, Any]:
+    out.mkdir(parents=True, exist_ok=True)
+    runs: list[dict[str, Any]] = []
+    summary: dict[str, Any] = {}
+    for key in scenarios:
+        name = SCENARIOS[key]
+        duration = make_scenario(name).duration
+        refs = {
+            "bioinspired": held_out(lambda env: BioinspiredSMC(env), name),
+            "start (generalist actor)": held_out(lambda env: load_policy("generalist", env), name),
+        }
+        env0 = parallel_env(name, action_type="acceleration")
+        from auv_formation_env.rollout import rollout
+
+        bio_curve = _steady(rollout(env0, BioinspiredSMC(env0), seed=0), duration)["formation_pos_rms"]
+        per_algo: dict[str, dict[str, Any]] = {}
+        for algo in CRITICS:
+            seeds = sorted(int(p.name.split("_")[1]) for p in (CHECKPOINTS / key / algo).glob("seed_*"))
+            rows = []
+            for s in seeds:
+                folder = run_dir(key, algo, s)
+                meta = json.loads((folder / "meta.json").read_text())
+                if meta.get("status") != "done":
+                    continue
+                curve = read_curve(folder)
+                ho = held_out(lambda env, f=folder: load_policy(str(f), env), name)
+                row = {
+                    "scenario": key,
+                    "algo": algo,
+                    "seed": s,
+                    "wall_s": meta.get("wall_s"),
+                    "agent_steps": meta.get("agent_steps"),
+                    "best_eval_agent_steps": meta.get("best_eval_agent_steps"),
+                    "held_out": ho,
+                    "held_out_rms": float(np.mean([h["formation_pos_rms"] for h in ho])),
+                    "final_eval_rms": curve[-1]["formation_pos_rms"],
+                    "late_eval_rms": float(np.mean([c["formation_pos_rms"] for c in curve[-5:-1]])),
+                    "curve": curve,
+                }
+                rows.append(row)
+                runs.append(row)
+            per_algo[algo] = {"rows": rows}
+        entry: dict[str, Any] = {
+            "scenario": name,
+            "duration": duration,
+            "bioinspired_eval_episode_rms": bio_curve,
+            "references_held_out_rms": {
+                k: float(np.mean([h["formation_pos_rms"] for h in v])) for k, v in refs.items()
+            },
+        }
+        for algo, d in per_algo.items():
+            rows = d["rows"]
+            if not rows:
+                continue
+            entry[algo] = {
+                "seeds": [r["seed"] for r in rows],
+                "held_out_rms_iqm_ci": iqm_ci(_capped([r["held_out_rms"] for r in rows]), reps),
+                "final_eval_rms_iqm_ci": iqm_ci(_capped([r["final_eval_rms"] for r in rows]), reps),
+                "late_eval_rms_iqm_ci": iqm_ci(_capped([r["late_eval_rms"] for r in rows]), reps),
+                "held_out_rms_median": float(np.median([r["held_out_rms"] for r in rows])),
+                "held_out_rms_range": [
+                    float(min(r["held_out_rms"] for r in rows)),
+                    float(max(r["held_out_rms"] for r in rows)),
+                ],
+                "failed_held_out_episodes": int(
+                    sum(np.isinf(h["formation_pos_rms"]) for r in rows for h in r["held_out"])
+                ),
+                "wall_s_median": float(np.median([r["wall_s"] for r in rows])),
+            }
+        if all(per_algo[a]["rows"] for a in CRITICS):
+            m = {a: _capped([r["held_out_rms"] for r in per_algo[a]["rows"]]) for a in CRITICS}
+            late = {a: _capped([r["late_eval_rms"] for r in per_algo[a]["rows"]]) for a in CRITICS}
+            entry["p_mappo_better_held_out"] = probability_of_improvement(m["mappo"], m["ippo"], reps)
+            entry["p_mappo_better_late_eval"] = probability_of_improvement(late["mappo"], late["ippo"], reps)
+        summary[key] = entry
+    (out / "marl.json").write_text(json.dumps({"summary": summary, "runs": runs}, indent=1))
+    (out / "marl.md").write_text(markdown(summary))
+    figure(summary, runs, out / "marl_curves.png", reps)
+    return summary
+
+
+def _fmt(t: tuple[float, float, float] | list[float]) -> str:
+    return f"{t[0]:.3f} [{t[1]:.3f}, {t[2]:.3f}]"
+
+
+def markdown(summary: dict[str, Any]) -> str:
+    lines = [
+        "IPPO vs MAPPO: the same shared actor (started from the generalist actor), the same env, budget and "
+        "PPO settings; only the critic's input differs. IQM over training seeds [95 % percentile-bootstrap CI]; "
+        "steady formation RMS [m] over the last quarter of the episode (lower is better); a lost vehicle counts "
+        f"{FAILED_RMS:g} m. `python -m baselines.marl_study report` writes this file.",
+        "",
+        "| scenario | critic | seeds | held-out episodes (seeds 1-4), selected checkpoint | "
+        "eval episode, last 4 evaluations | eval episode, final model | median wall time per run [s] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for e in summary.values():
+        for algo in CRITICS:
+            if algo not in e:
+                continue
+            a = e[algo]
+            lines.append(
+                f"| {e['scenario']} | {LABELS[algo]} | {len(a['seeds'])} | {_fmt(a['held_out_rms_iqm_ci'])} | "
+                f"{_fmt(a['late_eval_rms_iqm_ci'])} | {_fmt(a['final_eval_rms_iqm_ci'])} | {a['wall_s_median']:.0f} |"
+            )
+    lines += ["", "| scenario | reference on the held-out episodes | steady RMS [m] |", "|---|---|---|"]
+    for e in summary.values():
+        for k, v in e["references_held_out_rms"].items():
+            lines.append(f"| {e['scenario']} | {k} | {v:.3f} |")
+    lines += [
+        "",
+        "| scenario | P(MAPPO run beats IPPO run), held-out | P(...), last 4 evaluations |",
+        "|---|---|---|",
+    ]
+    for e in summary.values():
+        if "p_mappo_better_held_out" in e:
+            lines.append(
+                f"| {e['scenario']} | {_fmt(e['p_mappo_better_held_out'])} | {_fmt(e['p_mappo_better_late_eval'])} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def figure(summary: dict[str, Any], runs: list[dict[str, Any]], path: Path, reps: int) -> None:
+    from studies.reporting import pyplot
+
+    plt = pyplot()
+    keys = list(summary)
+    fig, axes = plt.subplots(1, len(keys), figsize=(6.0 * len(keys), 4.2), squeeze=False)
+    for ax, key in zip(axes[0], keys, strict=True):
+        e = summary[key]
+        for algo, color in (("ippo", "tab:blue"), ("mappo", "tab:red")):
+            rows = [r for r in runs if r["scenario"] == key and r["algo"] == algo]
+            if not rows:
+                continue
+            steps = np.array([c["agent_steps"] for c in rows[0]["curve"]])
+            y = np.array([_capped([c["formation_pos_rms"] for c in r["curve"]]) for r in rows])  # [seeds, T]
+            mid, lo, hi = np.array([iqm_ci(y[:, t], reps) for t in range(y.shape[1])]).T
+            ax.plot(steps / 1e6, mid, color=color, label=f"{LABELS[algo]}, IQM of {len(rows)} seeds")
+            ax.fill_between(steps / 1e6, lo, hi, color=color, alpha=0.2)
+        ax.axhline(e["bioinspired_eval_episode_rms"], color="k", ls="--", lw=1, label="bioinspired SMC")
+        ax.axvline(0.25, color="grey", ls=":", lw=1)
+        ax.text(0.26, 0.97, "actor released", transform=ax.get_xaxis_transform(), fontsize=7, va="top")
+        ax.set_title(f"{e['scenario']}: evaluation episode (seed 0)")
+        ax.set_xlabel("agent-steps [M]")
+        ax.set_ylabel("steady formation RMS [m] (last quarter)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("IPPO vs MAPPO: IQM over training seeds, 95 % bootstrap CI", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,348 @@
+"""The memory policy: a stack of the last k local observations, trained under delay and noise.
+
+``python -m baselines.memory --config baselines/configs/memory.toml --seed 0`` trains it; the
+shipped one loads as ``load_policy("memory", env)`` (any env built with ``conditions=``; its
+``reset()`` clears the memory).
+
+How it is trained (docs/rl.md, "Memory under imperfect conditions"): DAgger with a
+*privileged teacher*. The teacher is the bioinspired controller acting on what the
+agent would observe with ideal sensing and communication
+(:meth:`~auv_formation_env.task.FormationTask.ideal_observations`); the student sees
+only its own, degraded observations (noisy measurements, delayed or lost neighbour
+messages): the body-frame features of its last ``stack`` observations. Round 0 rolls
+out the teacher; each further round rolls out the current student, labels the
+states it visits with the teacher's action and refits on everything collected. The
+rollouts run in parallel under a mix of condition levels (domain randomisation: the
+student never knows which one it is in), so the student learns to act as the
+controller would if it saw the truth: to filter the noise and to account for the
+delay from the history. Each round's student is scored on validation episodes
+(episode seeds that the robustness study does not use) and the best round is kept.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib
+import torch as th
+
+from agents import BioinspiredSMC
+from auv_formation_env.conditions import Conditions
+from auv_formation_env.metrics import episode_metrics
+from auv_formation_env.rollout import rollout_batch
+from auv_formation_env.sb3_vec_env import FormationVecEnv
+from auv_formation_env.scenario import make_scenario
+
+from .actor import ACTOR_FORMAT, ACTOR_JSON, ACTOR_WEIGHTS, NumpyActor
+from .features import FEATURE_DIM, FEATURE_VERSION, body_features
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class History:
+    """The last ``stack`` feature rows of each of ``rows`` agents, oldest first; a reset row is filled with
+    its first frame (so a fresh episode's input is its first observation repeated)."""
+
+    def __init__(self, stack: int) -> None:
+        self.stack = int(stack)
+        self.buf: np.ndarray | None = None
+
+    def clear(self) -> None:
+        self.buf = None
+
+    def push(self, feats: np.ndarray, fresh: np.ndarray | None = None) -> np.ndarray:
+        """``feats`` [..., 33] (one row per agent); ``fresh`` [...] bool marks rows whose episode just began.
+        Returns the stacked input [..., stack * 33]."""
+        f = np.asarray(feats, dtype=np.float32)
+        if self.buf is None or self.buf.shape[:-2] != f.shape[:-1]:
+            self.buf = np.repeat(f[..., None, :], self.stack, axis=-2)
+        else:
+            self.buf = np.concatenate([self.buf[..., 1:, :], f[..., None, :]], axis=-2)
+            if fresh is not None and fresh.any():
+                self.buf[fresh] = f[fresh][..., None, :]
+        return self.buf.reshape(*f.shape[:-1], self.stack * f.shape[-1])
+
+
+#: the nominal delay input is delay_steps / DELAY_SCALE
+DELAY_SCALE = 10.0
+
+
+def nominal_delay(env: Any) -> int:
+    """The communication latency the env's scenario is built with (control steps): a design constant of
+    the link, as the nominal vehicle model is of the plant, read once when the policy is made."""
+    base = getattr(env, "unwrapped", env)
+    return int(base.task.scenario.conditions.delay_steps)
+
+
+class MemoryPolicy:
+    """A stacked-observation actor behind the reference policies' interface (``reset()``, ``act``, dict call).
+
+    Each agent row keeps its own history of features computed from its own observations only;
+    ``reset()`` clears every history (call it at each episode start: ``rollout`` does). With
+    ``delay_input`` the actor also reads the link's nominal latency (:func:`nominal_delay`): from
+    local observations alone a constant delay cannot be told apart from a formation error
+    (docs/rl.md), as a Smith predictor also needs its delay.
+    """
+
+    def __init__(
+        self, actor: NumpyActor | Any, env: Any, stack: int, name: str = "memory", delay_input: bool = False
+    ) -> None:
+        base = getattr(env, "unwrapped", env)
+        level = getattr(getattr(base, "task", None), "action_type", "force")
+        if level != "acceleration":
+            raise ValueError(
+                f"policy {name!r} was trained at the 'acceleration' action level; this env has "
+                f"action_type={level!r} (build it with action_type='acceleration')"
+            )
+        self.actor, self.stack, self.name = actor, int(stack), name
+        self.agents = list(base.possible_agents)
+        self.history = History(stack)
+        self.extra = np.array([nominal_delay(env) / DELAY_SCALE]) if delay_input else np.zeros(0)
+
+    def reset(self) -> None:
+        self.history.clear()
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """obs [B, N, D] -> actions [B, N, 6] (each row from its own observation history)."""
+        obs = np.asarray(obs)
+        x = self.history.push(body_features(obs))
+        x = x.reshape(-1, x.shape[-1])
+        if len(self.extra):
+            x = np.concatenate([x, np.broadcast_to(self.extra, (len(x), len(self.extra)))], axis=1)
+        a = self.actor(x)
+        return np.clip(np.asarray(a, dtype=float).reshape(obs.shape[:-1] + (6,)), -1.0, 1.0)
+
+    def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        names = list(observations)
+        a = self.act(np.stack([observations[n] for n in names])[None])[0]
+        return {n: a[k].astype(np.float32) for k, n in enumerate(names)}
+
+
+# ----------------------------------------------------------------------------------------------
+def student_net(stack: int, hidden: list[int], extra: int = 0) -> th.nn.Sequential:
+    layers: list[th.nn.Module] = []
+    width = stack * FEATURE_DIM + extra
+    for w in hidden:
+        layers += [th.nn.Linear(width, w), th.nn.Tanh()]
+        width = w
+    return th.nn.Sequential(*layers, th.nn.Linear(width, 6))
+
+
+def _numpy(net: th.nn.Sequential) -> NumpyActor:
+    lins = [m for m in net if isinstance(m, th.nn.Linear)]
+    layers = [(m.weight.detach().numpy().copy(), m.bias.detach().numpy().copy()) for m in lins]
+    return NumpyActor(layers, "tanh", "none")
+
+
+def export_memory(net: th.nn.Sequential, folder: Path, stack: int, name: str, delay_input: bool = False) -> None:
+    """The pickle-free checkpoint (the format of :mod:`baselines.actor`, with ``stack``)."""
+    from safetensors.numpy import save_file
+
+    lins = [m for m in net if isinstance(m, th.nn.Linear)]
+    tensors: dict[str, np.ndarray] = {}
+    for k, m in enumerate(lins):
+        tensors[f"layer{k}.weight"] = m.weight.detach().numpy().astype(np.float32)
+        tensors[f"layer{k}.bias"] = m.bias.detach().numpy().astype(np.float32)
+    desc = {
+        "format": ACTOR_FORMAT,
+        "algo": "dagger",
+        "layers": [f"layer{k}" for k in range(len(lins))],
+        "activation": "tanh",
+        "squash": "none",
+        "obs_dim": stack * FEATURE_DIM + int(delay_input),
+        "act_dim": 6,
+        "stack": stack,
+        "delay_input": bool(delay_input),
+        "name": name,
+        "action_type": "acceleration",
+        "feature_version": FEATURE_VERSION,
+        "residual": False,
+        "residual_scale": 0.0,
+    }
+    folder.mkdir(parents=True, exist_ok=True)
+    save_file(tensors, str(folder / ACTOR_WEIGHTS))
+    (folder / ACTOR_JSON).write_text(json.dumps(desc, indent=2) + "\n")
+
+
+def _symlog(a: th.Tensor, scale: float) -> th.Tensor:
+    return th.sign(a) * th.log1p(th.abs(a) / scale)
+
+
+def _fit(net: th.nn.Sequential, x: np.ndarray, y: np.ndarray, cfg: dict[str, Any], epochs: int) -> float:
+    """Regress ``net`` on (x, y) with the symmetric-log loss (docs/rl.md); the last epoch's loss."""
+    lr = cfg.get("lr", 1e-3)
+    opt = th.optim.Adam(net.parameters(), lr=lr)
+    sched = th.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(epochs, 1), eta_min=lr * 0.01)
+    scale = float(cfg.get("symlog_scale", 0.01))
+    X, Y = th.as_tensor(x), th.as_tensor(y)
+    n, total = len(X), 0.0
+    for epoch in range(epochs):
+        perm = th.randperm(n)
+        total = 0.0
+        for k in range(0, n, 4096):
+            idx = perm[k : k + 4096]
+            loss = ((_symlog(net(X[idx]), scale) - _symlog(Y[idx], scale)) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item() * len(idx)
+        sched.step()
+        print(f"  epoch {epoch + 1}: loss {total / n:.5f}", file=sys.stderr, flush=True)
+    return total / n
+
+
+def training_conditions(cfg: dict[str, Any]) -> list[tuple[str, Conditions]]:
+    """The domain randomisation: ``[[conditions]]`` tables (a ``name`` and Conditions fields)."""
+    out = []
+    for entry in cfg["conditions"]:
+        fields = {k: v for k, v in entry.items() if k != "name"}
+        out.append((str(entry["name"]), Conditions.from_dict(fields)))
+    return out
+
+
+def _scenario(cfg: dict[str, Any]) -> Any:
+    sc = make_scenario(cfg.get("scenario", "paper"))
+    return sc.replace(init_pos_noise=cfg.get("init_pos_noise", 1.0), init_att_noise=cfg.get("init_att_noise", 0.05))
+
+
+def validate(actor: Any, cfg: dict[str, Any]) -> dict[str, float]:
+    """Steady formation RMS (second half) on the validation conditions and seeds; inf where a run failed."""
+    sc = _scenario(cfg)
+    seeds = list(cfg.get("validation_seeds", [100, 101]))
+    out: dict[str, float] = {}
+    for name, cond in training_conditions({"conditions": cfg["validation"]}):
+        eps = rollout_batch(
+            sc.replace(conditions=cond),
+            lambda env: MemoryPolicy(actor, env, cfg["stack"], delay_input=bool(cfg.get("delay_input"))),
+            seeds,
+            action_type="acceleration",
+        )
+        vals = [
+            np.inf if ep.termination_reason else episode_metrics(ep, t0=sc.duration / 2)["formation_pos_rms"]
+            for ep in eps
+        ]
+        out[f"val_{name}"] = float(np.mean(vals))
+    out["score"] = float(np.exp(np.mean(np.log(list(out.values())))))
+    return out
+
+
+def train(cfg: dict[str, Any], seed: int, out: Path) -> dict[str, Any]:
+    """DAgger with the privileged teacher over the condition mix; writes the best round's checkpoint."""
+    th.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    stack = int(cfg["stack"])
+    sc = _scenario(cfg)
+    conds = training_conditions(cfg)
+    fleets = int(cfg.get("fleets", 4))
+    start = cfg.get("start", {"scenario": 0.4, "near": 0.4, "offset": 0.2, "time_range": 20.0})
+    venvs = [
+        FormationVecEnv(
+            num_fleets=fleets,
+            scenario=sc.replace(conditions=c),
+            seed=seed * 100_000 + 1000 * k,
+            action_type="acceleration",
+            start=start,
+            threads=1,
+        )
+        for k, (_, c) in enumerate(conds)
+    ]
+    teachers = [BioinspiredSMC(v) for v in venvs]
+    N = venvs[0].n_agents
+    delay_input = bool(cfg.get("delay_input", False))
+    net = student_net(stack, list(cfg.get("hidden", [256, 256])), int(delay_input))
+    delays = [c.delay_steps / DELAY_SCALE for _, c in conds]
+    xs: list[np.ndarray] = []
+    ys: list[np.ndarray] = []
+    rounds = 1 + int(cfg.get("dagger_rounds", 3))
+    every = int(cfg.get("record_every", 2))
+    history: list[dict[str, Any]] = []
+    best = (np.inf, -1)
+    t_start = time.perf_counter()
+    for rnd in range(rounds):
+        student = _numpy(net) if rnd else None
+        hists = [History(stack) for _ in venvs]
+        raws = [v.reset().reshape(v.num_fleets, N, -1) for v in venvs]
+        for t in teachers:
+            t.reset()
+        fresh = [np.zeros((v.num_fleets, N), dtype=bool) for v in venvs]
+        for step in range(int(cfg.get("rollout_steps", 2000))):
+            for k, (venv, teacher) in enumerate(zip(venvs, teachers, strict=True)):
+                label = teacher.act(venv.task.ideal_observations())  # the privileged teacher
+                x = hists[k].push(body_features(raws[k]), fresh[k]).reshape(-1, stack * FEATURE_DIM)
+                if delay_input:
+                    x = np.concatenate([x, np.full((len(x), 1), delays[k], dtype=np.float32)], axis=1)
+                if step % every == 0:
+                    xs.append(x.copy())
+                    ys.append(label.reshape(-1, 6).astype(np.float32))
+                act = label.reshape(-1, 6) if student is None else student(x)
+                noisy = np.clip(act + rng.normal(0, cfg.get("noise", 0.03), act.shape), -1, 1)
+                venv.step_async(noisy)
+                obs, _, dones, _ = venv.step_wait()
+                raws[k] = obs.reshape(venv.num_fleets, N, -1)
+                done_fleets = dones.reshape(venv.num_fleets, N)[:, 0]
+                fresh[k] = np.repeat(done_fleets[:, None], N, axis=1)
+                if done_fleets.any():
+                    teacher.reset(env_ids=np.flatnonzero(done_fleets))
+        epochs = cfg.get("epochs", 30) if rnd == 0 else cfg.get("dagger_epochs", 15)
+        loss = _fit(net, np.concatenate(xs), np.concatenate(ys), cfg, int(epochs))
+        val = validate(_numpy(net), cfg)
+        history.append({"round": rnd, "samples": int(sum(len(x) for x in xs)), "loss": loss, **val})
+        print(f"round {rnd}: {history[-1]}", file=sys.stderr, flush=True)
+        if val["score"] < best[0]:
+            best = (val["score"], rnd)
+            export_memory(net, out, stack, cfg.get("name", "memory"), delay_input)
+    if best[1] < 0:  # no round survived every validation episode: keep the last one, and say so
+        print("warning: no round survived validation; writing the last round's student", file=sys.stderr)
+        export_memory(net, out, stack, cfg.get("name", "memory"), delay_input)
+    return {
+        "rounds": history,
+        "best_round": best[1] if best[1] >= 0 else None,
+        "best_validation_score": best[0],
+        "wall_s": round(time.perf_counter() - t_start, 1),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m baselines.memory", description=__doc__)
+    ap.add_argument("--config", type=Path, default=ROOT / "baselines" / "configs" / "memory.toml")
+    ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    cfg = tomllib.loads(args.config.read_text())
+    seed = cfg.get("seed", 0) if args.seed is None else args.seed
+    out = args.out or ROOT / "baselines" / "checkpoints" / cfg.get("name", "memory") / f"seed_{seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    th.set_num_threads(int(cfg.get("torch_threads", 1)))
+    command = "python -m baselines.memory " + " ".join(sys.argv[1:] if argv is None else argv)
+    result = train(cfg, seed, out)
+    meta = {
+        "name": cfg.get("name", "memory"),
+        "algo": "dagger",
+        "teacher": "bioinspired SMC on ideal observations (privileged)",
+        "action_type": "acceleration",
+        "feature_version": FEATURE_VERSION,
+        "residual": False,
+        "stack": int(cfg["stack"]),
+        "delay_input": bool(cfg.get("delay_input", False)),
+        "seed": seed,
+        "config": cfg,
+        "command": command,
+        **result,
+    }
+    (out / "meta.json").write_text(json.dumps(meta, indent=2))
+    print(json.dumps({k: v for k, v in meta.items() if k != "config"}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
