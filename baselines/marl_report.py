@@ -27,6 +27,7 @@ from auv_formation_env.scenario import make_scenario
 
 from .marl_study import CHECKPOINTS, CRITICS, HELD_OUT, SCENARIOS, run_dir
 from .policy import load_policy
+from .report import HELD_OUT as PAPER_HELD_OUT
 
 #: an evaluation that lost a vehicle counts as this steady RMS [m] in the aggregates (and is reported)
 FAILED_RMS = 10.0
@@ -85,8 +86,10 @@ def _steady(ep: Any, duration: float) -> dict[str, float]:
 
 
 def held_out(make: Any, scenario: str) -> list[dict[str, float]]:
-    """The steady metrics (last quarter) of ``make(env)`` on the held-out episodes (seeds 1-4)."""
-    sc = make_scenario(scenario)
+    """The steady metrics (last quarter) of ``make(env)`` on the held-out episodes (seeds 1-4). The paper
+    scenario starts every episode the same: its held-out episodes randomise the initial poses (+-3 m,
+    +-0.1 rad, as ``baselines.report``'s); ring6 randomises its own (+-2 m, +-0.1 rad)."""
+    sc = make_scenario(scenario, **(PAPER_HELD_OUT if scenario == "paper" else {}))
     eps = rollout_batch(sc, make, list(HELD_OUT), action_type="acceleration")
     return [_steady(ep, sc.duration) for ep in eps]
 
@@ -187,7 +190,7 @@ def markdown(summary: dict[str, Any]) -> str:
         "steady formation RMS [m] over the last quarter of the episode (lower is better); a lost vehicle counts "
         f"{FAILED_RMS:g} m. `python -m baselines.marl_study report` writes this file.",
         "",
-        "| scenario | critic | seeds | held-out episodes (seeds 1-4), selected checkpoint | "
+        "| scenario | critic | seeds | held-out episodes (seeds 1-4: other initial poses), selected checkpoint | "
         "eval episode, last 4 evaluations | eval episode, final model | median wall time per run [s] |",
         "|---|---|---|---|---|---|---|",
     ]
@@ -236,12 +239,12 @@ def figure(summary: dict[str, Any], runs: list[dict[str, Any]], path: Path, reps
             ax.fill_between(steps / 1e6, lo, hi, color=color, alpha=0.2)
         ax.axhline(e["bioinspired_eval_episode_rms"], color="k", ls="--", lw=1, label="bioinspired SMC")
         ax.axvline(0.25, color="grey", ls=":", lw=1)
-        ax.text(0.26, 0.97, "actor released", transform=ax.get_xaxis_transform(), fontsize=7, va="top")
+        ax.text(0.26, 0.02, "actor released", transform=ax.get_xaxis_transform(), fontsize=7, va="bottom")
         ax.set_title(f"{e['scenario']}: evaluation episode (seed 0)")
         ax.set_xlabel("agent-steps [M]")
         ax.set_ylabel("steady formation RMS [m] (last quarter)")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="upper left")
     fig.suptitle("IPPO vs MAPPO: IQM over training seeds, 95 % bootstrap CI", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

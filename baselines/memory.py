@@ -312,13 +312,32 @@ def train(cfg: dict[str, Any], seed: int, out: Path) -> dict[str, Any]:
     }
 
 
+def select(folder: Path) -> dict[str, Any]:
+    """Write ``selected.json``: the training seed with the median validation score (never the best)."""
+    scores = {}
+    for meta_path in sorted(folder.glob("seed_*/meta.json")):
+        meta = json.loads(meta_path.read_text())
+        scores[meta_path.parent.name] = float(meta["best_validation_score"])
+    if not scores:
+        raise FileNotFoundError(f"no trained seeds (seed_*/meta.json) under {folder}")
+    order = sorted(scores, key=scores.get)
+    chosen = order[(len(order) - 1) // 2]
+    sel = {"seed_folder": chosen, "rule": "median validation score over seeds", "validation_scores": scores}
+    (folder / "selected.json").write_text(json.dumps(sel, indent=2) + "\n")
+    return sel
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m baselines.memory", description=__doc__)
     ap.add_argument("--config", type=Path, default=ROOT / "baselines" / "configs" / "memory.toml")
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--select", action="store_true", help="only write selected.json (the median seed) and stop")
     args = ap.parse_args(argv)
     cfg = tomllib.loads(args.config.read_text())
+    if args.select:
+        print(json.dumps(select(ROOT / "baselines" / "checkpoints" / cfg.get("name", "memory")), indent=2))
+        return 0
     seed = cfg.get("seed", 0) if args.seed is None else args.seed
     out = args.out or ROOT / "baselines" / "checkpoints" / cfg.get("name", "memory") / f"seed_{seed}"
     out.mkdir(parents=True, exist_ok=True)
