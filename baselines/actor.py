@@ -211,12 +211,12 @@ def read_actor(folder: Path) -> tuple[NumpyActor, dict[str, Any]]:
     stack = desc.get("stack", 1)  # a memory policy reads its last `stack` feature rows
     if isinstance(stack, bool) or not isinstance(stack, int) or not 1 <= stack <= MAX_STACK:
         raise _fail(jpath, f"stack must be an integer in [1, {MAX_STACK}], got {stack!r}")
-    delay_input = desc.get("delay_input", False)  # a memory policy may read the link's nominal latency
-    if not isinstance(delay_input, bool):
-        raise _fail(jpath, f"delay_input must be true or false, got {delay_input!r}")
-    width_in = FEATURE_DIM * stack + int(delay_input)
+    inputs = desc.get("inputs", [])  # a memory policy's constant inputs (baselines.memory.EXTRA_INPUTS)
+    if not isinstance(inputs, list) or not all(i in ("delay", "degree", "pinning") for i in inputs):
+        raise _fail(jpath, f"inputs must be a list of 'delay', 'degree', 'pinning', got {inputs!r}")
+    width_in = FEATURE_DIM * stack + len(inputs)
     if desc["obs_dim"] != width_in:
-        extra = " and the delay" if delay_input else ""
+        extra = f" and {len(inputs)} inputs" if inputs else ""
         raise _fail(
             jpath, f"obs_dim {desc['obs_dim']}, but {stack} stacked rows of the policy features{extra} have {width_in}"
         )

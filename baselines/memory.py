@@ -38,6 +38,7 @@ import torch as th
 
 from agents import BioinspiredSMC
 from auv_formation_env.conditions import Conditions
+from auv_formation_env.kernel import split_observation
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout_batch
 from auv_formation_env.sb3_vec_env import FormationVecEnv
@@ -75,6 +76,8 @@ class History:
 
 #: the nominal delay input is delay_steps / DELAY_SCALE
 DELAY_SCALE = 10.0
+#: constant inputs a memory policy may read besides its history (see :func:`extra_inputs`)
+EXTRA_INPUTS = ("delay", "degree", "pinning")
 
 
 def nominal_delay(env: Any) -> int:
@@ -84,18 +87,32 @@ def nominal_delay(env: Any) -> int:
     return int(base.task.scenario.conditions.delay_steps)
 
 
+def extra_inputs(obs: np.ndarray, names: tuple[str, ...] | list[str], delay_steps: int) -> np.ndarray:
+    """The constant inputs ``names`` per agent row, [..., len(names)]: ``delay`` (the link's nominal
+    latency / 10 steps), ``degree`` (the sum of the agent's link weights a_ij) and ``pinning`` (b_i), the
+    last two from the agent's own observation. A delay biases the consensus error by about
+    delay x degree x velocity (docs/rl.md); the history holds the velocity, these the other two."""
+    p = split_observation(np.asarray(obs, dtype=float))
+    cols = {
+        "delay": np.full(obs.shape[:-1], delay_steps / DELAY_SCALE),
+        "degree": (p["neighbours"]["weight"] * p["neighbours"]["mask"]).sum(-1),
+        "pinning": p["pinning"],
+    }
+    return np.stack([cols[n] for n in names], axis=-1).astype(np.float32) if names else np.zeros(obs.shape[:-1] + (0,))
+
+
 class MemoryPolicy:
     """A stacked-observation actor behind the reference policies' interface (``reset()``, ``act``, dict call).
 
     Each agent row keeps its own history of features computed from its own observations only;
-    ``reset()`` clears every history (call it at each episode start: ``rollout`` does). With
-    ``delay_input`` the actor also reads the link's nominal latency (:func:`nominal_delay`): from
-    local observations alone a constant delay cannot be told apart from a formation error
-    (docs/rl.md), as a Smith predictor also needs its delay.
+    ``reset()`` clears every history (call it at each episode start: ``rollout`` does). ``inputs``
+    (:func:`extra_inputs`) adds constant inputs: the link's nominal latency (:func:`nominal_delay`;
+    from local observations alone a constant delay cannot be told apart from a formation error,
+    docs/rl.md, as a Smith predictor also needs its delay) and the agent's own link weights.
     """
 
     def __init__(
-        self, actor: NumpyActor | Any, env: Any, stack: int, name: str = "memory", delay_input: bool = False
+        self, actor: NumpyActor | Any, env: Any, stack: int, name: str = "memory", inputs: tuple[str, ...] = ()
     ) -> None:
         base = getattr(env, "unwrapped", env)
         level = getattr(getattr(base, "task", None), "action_type", "force")
@@ -107,7 +124,11 @@ class MemoryPolicy:
         self.actor, self.stack, self.name = actor, int(stack), name
         self.agents = list(base.possible_agents)
         self.history = History(stack)
-        self.extra = np.array([nominal_delay(env) / DELAY_SCALE]) if delay_input else np.zeros(0)
+        unknown = [n for n in inputs if n not in EXTRA_INPUTS]
+        if unknown:
+            raise ValueError(f"policy {name!r}: unknown inputs {unknown}; known are {EXTRA_INPUTS}")
+        self.inputs = tuple(inputs)
+        self.delay = nominal_delay(env) if "delay" in self.inputs else 0
 
     def reset(self) -> None:
         self.history.clear()
@@ -116,10 +137,8 @@ class MemoryPolicy:
         """obs [B, N, D] -> actions [B, N, 6] (each row from its own observation history)."""
         obs = np.asarray(obs)
         x = self.history.push(body_features(obs))
-        x = x.reshape(-1, x.shape[-1])
-        if len(self.extra):
-            x = np.concatenate([x, np.broadcast_to(self.extra, (len(x), len(self.extra)))], axis=1)
-        a = self.actor(x)
+        x = np.concatenate([x, extra_inputs(obs, self.inputs, self.delay)], axis=-1)
+        a = self.actor(x.reshape(-1, x.shape[-1]))
         return np.clip(np.asarray(a, dtype=float).reshape(obs.shape[:-1] + (6,)), -1.0, 1.0)
 
     def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -144,7 +163,7 @@ def _numpy(net: th.nn.Sequential) -> NumpyActor:
     return NumpyActor(layers, "tanh", "none")
 
 
-def export_memory(net: th.nn.Sequential, folder: Path, stack: int, name: str, delay_input: bool = False) -> None:
+def export_memory(net: th.nn.Sequential, folder: Path, stack: int, name: str, inputs: tuple[str, ...] = ()) -> None:
     """The pickle-free checkpoint (the format of :mod:`baselines.actor`, with ``stack``)."""
     from safetensors.numpy import save_file
 
@@ -159,10 +178,10 @@ def export_memory(net: th.nn.Sequential, folder: Path, stack: int, name: str, de
         "layers": [f"layer{k}" for k in range(len(lins))],
         "activation": "tanh",
         "squash": "none",
-        "obs_dim": stack * FEATURE_DIM + int(delay_input),
+        "obs_dim": stack * FEATURE_DIM + len(inputs),
         "act_dim": 6,
         "stack": stack,
-        "delay_input": bool(delay_input),
+        "inputs": list(inputs),
         "name": name,
         "action_type": "acceleration",
         "feature_version": FEATURE_VERSION,
@@ -223,7 +242,7 @@ def validate(actor: Any, cfg: dict[str, Any]) -> dict[str, float]:
     for name, cond in training_conditions({"conditions": cfg["validation"]}):
         eps = rollout_batch(
             sc.replace(conditions=cond),
-            lambda env: MemoryPolicy(actor, env, cfg["stack"], delay_input=bool(cfg.get("delay_input"))),
+            lambda env: MemoryPolicy(actor, env, cfg["stack"], inputs=tuple(cfg.get("inputs", ()))),
             seeds,
             action_type="acceleration",
         )
@@ -258,9 +277,8 @@ def train(cfg: dict[str, Any], seed: int, out: Path) -> dict[str, Any]:
     ]
     teachers = [BioinspiredSMC(v) for v in venvs]
     N = venvs[0].n_agents
-    delay_input = bool(cfg.get("delay_input", False))
-    net = student_net(stack, list(cfg.get("hidden", [256, 256])), int(delay_input))
-    delays = [c.delay_steps / DELAY_SCALE for _, c in conds]
+    inputs = tuple(cfg.get("inputs", ()))
+    net = student_net(stack, list(cfg.get("hidden", [256, 256])), len(inputs))
     xs: list[np.ndarray] = []
     ys: list[np.ndarray] = []
     rounds = 1 + int(cfg.get("dagger_rounds", 3))
@@ -279,8 +297,7 @@ def train(cfg: dict[str, Any], seed: int, out: Path) -> dict[str, Any]:
             for k, (venv, teacher) in enumerate(zip(venvs, teachers, strict=True)):
                 label = teacher.act(venv.task.ideal_observations())  # the privileged teacher
                 x = hists[k].push(body_features(raws[k]), fresh[k]).reshape(-1, stack * FEATURE_DIM)
-                if delay_input:
-                    x = np.concatenate([x, np.full((len(x), 1), delays[k], dtype=np.float32)], axis=1)
+                x = np.concatenate([x, extra_inputs(raws[k], inputs, conds[k][1].delay_steps).reshape(len(x), -1)], 1)
                 if step % every == 0:
                     xs.append(x.copy())
                     ys.append(label.reshape(-1, 6).astype(np.float32))
@@ -300,10 +317,10 @@ def train(cfg: dict[str, Any], seed: int, out: Path) -> dict[str, Any]:
         print(f"round {rnd}: {history[-1]}", file=sys.stderr, flush=True)
         if val["score"] < best[0]:
             best = (val["score"], rnd)
-            export_memory(net, out, stack, cfg.get("name", "memory"), delay_input)
+            export_memory(net, out, stack, cfg.get("name", "memory"), inputs)
     if best[1] < 0:  # no round survived every validation episode: keep the last one, and say so
         print("warning: no round survived validation; writing the last round's student", file=sys.stderr)
-        export_memory(net, out, stack, cfg.get("name", "memory"), delay_input)
+        export_memory(net, out, stack, cfg.get("name", "memory"), inputs)
     return {
         "rounds": history,
         "best_round": best[1] if best[1] >= 0 else None,
@@ -352,7 +369,7 @@ def main(argv: list[str] | None = None) -> int:
         "feature_version": FEATURE_VERSION,
         "residual": False,
         "stack": int(cfg["stack"]),
-        "delay_input": bool(cfg.get("delay_input", False)),
+        "inputs": list(cfg.get("inputs", [])),
         "seed": seed,
         "config": cfg,
         "command": command,

@@ -146,7 +146,7 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
         from .memory import MemoryPolicy
 
         label = meta.get("name", desc.get("name") or name)
-        return MemoryPolicy(model, env, desc["stack"], name=label, delay_input=desc.get("delay_input", False))
+        return MemoryPolicy(model, env, desc["stack"], name=label, inputs=tuple(desc.get("inputs", [])))
     prior = None
     if desc.get("residual"):
         from agents import BioinspiredSMC
