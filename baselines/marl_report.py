@@ -21,13 +21,13 @@ from scipy import stats
 
 from agents import BioinspiredSMC
 from auv_formation_env import parallel_env
-from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout_batch
 from auv_formation_env.scenario import make_scenario
 
 from .marl_study import CHECKPOINTS, CRITICS, HELD_OUT, SCENARIOS, run_dir
 from .policy import load_policy
 from .report import HELD_OUT as PAPER_HELD_OUT
+from .train import steady_metrics
 
 #: an evaluation that lost a vehicle counts as this steady RMS [m] in the aggregates (and is reported)
 FAILED_RMS = 10.0
@@ -79,9 +79,8 @@ def read_curve(folder: Path) -> list[dict[str, Any]]:
 
 
 def _steady(ep: Any, duration: float) -> dict[str, float]:
-    if ep.termination_reason is not None:
-        return {"formation_pos_rms": float("inf"), "force_tv": float("inf")}
-    m = episode_metrics(ep, t0=0.75 * duration)
+    """The last quarter's RMS and force TV (inf if a vehicle was lost), as the training evaluates."""
+    m = steady_metrics(ep, t0=0.75 * duration)
     return {"formation_pos_rms": float(m["formation_pos_rms"]), "force_tv": float(m["force_tv"])}
 
 

@@ -146,12 +146,13 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv | MixedVecEn
     )
 
 
-def _steady(ep: Any) -> dict[str, float]:
-    """Metrics of the second half of an episode (inf if it lost a vehicle: no steady window)."""
+def steady_metrics(ep: Any, t0: float | None = None) -> dict[str, float]:
+    """Metrics from ``t0`` on (default: the second half of the episode); inf if it lost a vehicle
+    (no steady window). The one steady-window rule of the training, validation and MARL reports."""
     if ep.termination_reason is not None:
         keys = ("formation_pos_rms", "formation_pos_final", "force_tv")
         return {**dict.fromkeys(keys, float("inf")), "return": ep.episode_return, "steps_survived": len(ep.t)}
-    m = episode_metrics(ep, t0=float(ep.t[-1]) / 2)
+    m = episode_metrics(ep, t0=float(ep.t[-1]) / 2 if t0 is None else t0)
     m["steps_survived"] = len(ep.t)
     return m
 
@@ -171,13 +172,15 @@ class Validation:
         self.envs = [
             parallel_env(sc.replace(duration=duration), **level) for sc in sampled_scenarios(cfg, "validation")
         ]
-        self.reference = [_steady(rollout(env, BioinspiredSMC(env), seed=0))["formation_pos_rms"] for env in self.envs]
+        self.reference = [
+            steady_metrics(rollout(env, BioinspiredSMC(env), seed=0))["formation_pos_rms"] for env in self.envs
+        ]
 
     def __call__(self, model: Any) -> dict[str, float]:
         rows = []
         for env in self.envs:
             pol = LearnedPolicy(eval_actor(model, self.cfg), env, action_type=env.task.action_type)
-            rows.append(_steady(rollout(env, pol, seed=0)))
+            rows.append(steady_metrics(rollout(env, pol, seed=0)))
         survived = all(r["formation_pos_rms"] < np.inf for r in rows)
         ratios = np.array([r["formation_pos_rms"] for r in rows]) / np.array(self.reference)
         return {
