@@ -21,7 +21,7 @@ from scipy import stats
 
 from agents import BioinspiredSMC
 from auv_formation_env import parallel_env
-from auv_formation_env.rollout import rollout_batch
+from auv_formation_env.rollout import rollout, rollout_batch
 from auv_formation_env.scenario import make_scenario
 
 from .marl_study import CHECKPOINTS, CRITICS, HELD_OUT, SCENARIOS, run_dir
@@ -109,8 +109,6 @@ def report(scenarios: list[str], out: Path, reps: int = 2000) -> dict[str, Any]:
             "start (generalist actor)": held_out(lambda env: load_policy("generalist", env), name),
         }
         env0 = parallel_env(name, action_type="acceleration")
-        from auv_formation_env.rollout import rollout
-
         bio_curve = _steady(rollout(env0, BioinspiredSMC(env0), seed=0), duration)["formation_pos_rms"]
         per_algo: dict[str, dict[str, Any]] = {}
         for algo in CRITICS:

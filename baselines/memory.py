@@ -39,13 +39,13 @@ import torch as th
 from agents import BioinspiredSMC
 from auv_formation_env.conditions import Conditions
 from auv_formation_env.kernel import split_observation
-from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout_batch
 from auv_formation_env.sb3_vec_env import FormationVecEnv
 from auv_formation_env.scenario import make_scenario
 
 from .actor import ACTOR_FORMAT, ACTOR_JSON, ACTOR_WEIGHTS, NumpyActor
 from .features import FEATURE_DIM, FEATURE_VERSION, body_features
+from .train import fit_regression, steady_metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -157,25 +157,28 @@ def student_net(stack: int, hidden: list[int], extra: int = 0) -> th.nn.Sequenti
     return th.nn.Sequential(*layers, th.nn.Linear(width, 6))
 
 
-def _numpy(net: th.nn.Sequential) -> NumpyActor:
+def _layers(net: th.nn.Sequential) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The network's (weight, bias) pairs as float32 copies, in order."""
     lins = [m for m in net if isinstance(m, th.nn.Linear)]
-    layers = [(m.weight.detach().numpy().copy(), m.bias.detach().numpy().copy()) for m in lins]
-    return NumpyActor(layers, "tanh", "none")
+    return [(m.weight.detach().numpy().astype(np.float32), m.bias.detach().numpy().astype(np.float32)) for m in lins]
+
+
+def _numpy(net: th.nn.Sequential) -> NumpyActor:
+    return NumpyActor(_layers(net), "tanh", "none")
 
 
 def export_memory(net: th.nn.Sequential, folder: Path, stack: int, name: str, inputs: tuple[str, ...] = ()) -> None:
     """The pickle-free checkpoint (the format of :mod:`baselines.actor`, with ``stack``)."""
     from safetensors.numpy import save_file
 
-    lins = [m for m in net if isinstance(m, th.nn.Linear)]
+    layers = _layers(net)
     tensors: dict[str, np.ndarray] = {}
-    for k, m in enumerate(lins):
-        tensors[f"layer{k}.weight"] = m.weight.detach().numpy().astype(np.float32)
-        tensors[f"layer{k}.bias"] = m.bias.detach().numpy().astype(np.float32)
+    for k, (w, b) in enumerate(layers):
+        tensors[f"layer{k}.weight"], tensors[f"layer{k}.bias"] = w, b
     desc = {
         "format": ACTOR_FORMAT,
         "algo": "dagger",
-        "layers": [f"layer{k}" for k in range(len(lins))],
+        "layers": [f"layer{k}" for k in range(len(layers))],
         "activation": "tanh",
         "squash": "none",
         "obs_dim": stack * FEATURE_DIM + len(inputs),
@@ -193,31 +196,10 @@ def export_memory(net: th.nn.Sequential, folder: Path, stack: int, name: str, in
     (folder / ACTOR_JSON).write_text(json.dumps(desc, indent=2) + "\n")
 
 
-def _symlog(a: th.Tensor, scale: float) -> th.Tensor:
-    return th.sign(a) * th.log1p(th.abs(a) / scale)
-
-
 def _fit(net: th.nn.Sequential, x: np.ndarray, y: np.ndarray, cfg: dict[str, Any], epochs: int) -> float:
     """Regress ``net`` on (x, y) with the symmetric-log loss (docs/rl.md); the last epoch's loss."""
-    lr = cfg.get("lr", 1e-3)
-    opt = th.optim.Adam(net.parameters(), lr=lr)
-    sched = th.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(epochs, 1), eta_min=lr * 0.01)
-    scale = float(cfg.get("symlog_scale", 0.01))
-    X, Y = th.as_tensor(x), th.as_tensor(y)
-    n, total = len(X), 0.0
-    for epoch in range(epochs):
-        perm = th.randperm(n)
-        total = 0.0
-        for k in range(0, n, 4096):
-            idx = perm[k : k + 4096]
-            loss = ((_symlog(net(X[idx]), scale) - _symlog(Y[idx], scale)) ** 2).mean()
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += loss.item() * len(idx)
-        sched.step()
-        print(f"  epoch {epoch + 1}: loss {total / n:.5f}", file=sys.stderr, flush=True)
-    return total / n
+    lr, scale = cfg.get("lr", 1e-3), float(cfg.get("symlog_scale", 0.01))
+    return fit_regression(net.parameters(), net, x, y, lr, scale, epochs)
 
 
 def training_conditions(cfg: dict[str, Any]) -> list[tuple[str, Conditions]]:
@@ -246,10 +228,7 @@ def validate(actor: Any, cfg: dict[str, Any]) -> dict[str, float]:
             seeds,
             action_type="acceleration",
         )
-        vals = [
-            np.inf if ep.termination_reason else episode_metrics(ep, t0=sc.duration / 2)["formation_pos_rms"]
-            for ep in eps
-        ]
+        vals = [steady_metrics(ep, t0=sc.duration / 2)["formation_pos_rms"] for ep in eps]  # inf if lost
         out[f"val_{name}"] = float(np.mean(vals))
     out["score"] = float(np.exp(np.mean(np.log(list(out.values())))))
     return out

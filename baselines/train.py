@@ -205,19 +205,10 @@ def evaluate(model: Any, cfg: dict[str, Any], seed: int = 0) -> dict[str, float]
         eval_actor(model, cfg), env, prior=prior, residual_scale=residual_scale(cfg), action_type=env.task.action_type
     )
     ep = rollout(env, pol, seed=seed)
-    if ep.termination_reason is not None:  # it lost a vehicle: no steady window to measure
-        keys = ("formation_pos_rms", "formation_pos_final", "force_tv")
-        return {
-            **dict.fromkeys(keys, float("inf")),
-            "return": ep.episode_return,
-            "steps_survived": len(ep.t),
-            "survived": False,
-            "score": float("inf"),
-        }
-    m = episode_metrics(ep, t0=0.75 * env.task.scenario.duration)  # the last quarter (paper: the last 5 s)
-    m["steps_survived"] = len(ep.t)
-    m["survived"] = len(ep.t) >= env.task.max_steps
-    m["score"] = m["formation_pos_rms"]
+    m = steady_metrics(ep, t0=0.75 * env.task.scenario.duration)  # the last quarter (paper: the last 5 s)
+    lost = ep.termination_reason is not None  # no steady window to measure: inf
+    m["survived"] = not lost and len(ep.t) >= env.task.max_steps
+    m["score"] = float("inf") if lost else m["formation_pos_rms"]
     return m
 
 
@@ -232,19 +223,20 @@ def _mean_action(model: Any, feats: np.ndarray) -> np.ndarray:
     return np.clip(a.numpy().astype(float), -1.0, 1.0)
 
 
-def _fit(model: Any, x: Any, y: Any, bc: dict[str, Any], epochs: int) -> float:
-    """Regress the actor's mean action on (x, y); returns the last epoch's loss."""
-    policy = model.policy
-    lr = bc.get("lr", 1e-3)
-    opt = th.optim.Adam(policy.parameters(), lr=lr)
-    # cosine decay to 1 % of lr: the last epochs refine the small steady-state actions
+def fit_regression(params: Any, predict: Any, x: Any, y: Any, lr: float, symlog_scale: float, epochs: int) -> float:
+    """Regress ``predict(x_batch)`` on ``y`` by Adam over ``params`` (batches of 4096, cosine decay to
+    1 % of ``lr``: the last epochs refine the small steady-state actions); the last epoch's loss.
+
+    With ``symlog_scale > 0`` prediction and target are compared as sign(a) log(1 + |a| / scale), so
+    that a 10 % error of a steady-state action (~0.01) costs as much as one of a saturated transient
+    action (1): plain MSE fits the transients. The behaviour cloning of every learned policy uses it.
+    """
+    x, y = th.as_tensor(x), th.as_tensor(y)
+    opt = th.optim.Adam(params, lr=lr)
     sched = th.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(epochs, 1), eta_min=lr * 0.01)
-    # "symlog": compare sign(a) log(1 + |a| / scale), so that a 10 % error of a steady-state action
-    # (~0.01) costs as much as one of a saturated transient action (1): plain MSE fits the transients
-    log_scale = float(bc.get("symlog_scale", 0.0))
 
     def transform(a: Any) -> Any:
-        return th.sign(a) * th.log1p(th.abs(a) / log_scale) if log_scale > 0 else a
+        return th.sign(a) * th.log1p(th.abs(a) / symlog_scale) if symlog_scale > 0 else a
 
     n, total = len(x), 0.0
     for epoch in range(epochs):
@@ -252,18 +244,27 @@ def _fit(model: Any, x: Any, y: Any, bc: dict[str, Any], epochs: int) -> float:
         total = 0.0
         for k in range(0, n, 4096):
             idx = perm[k : k + 4096]
-            if isinstance(model, SAC):
-                pred = policy.actor(x[idx], deterministic=True)
-            else:
-                pred = policy.get_distribution(x[idx]).distribution.mean
-            loss = ((transform(pred) - transform(y[idx])) ** 2).mean()
+            loss = ((transform(predict(x[idx])) - transform(y[idx])) ** 2).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()
             total += loss.item() * len(idx)
         sched.step()
-        print(f"  BC epoch {epoch + 1}: loss {total / n:.6f}", file=sys.stderr)
+        print(f"  BC epoch {epoch + 1}: loss {total / n:.6f}", file=sys.stderr, flush=True)
     return total / n
+
+
+def _fit(model: Any, x: Any, y: Any, bc: dict[str, Any], epochs: int) -> float:
+    """Regress the SB3 actor's mean action on (x, y); returns the last epoch's loss."""
+    policy = model.policy
+
+    def predict(xb: Any) -> Any:
+        if isinstance(model, SAC):
+            return policy.actor(xb, deterministic=True)
+        return policy.get_distribution(xb).distribution.mean
+
+    lr, scale = bc.get("lr", 1e-3), float(bc.get("symlog_scale", 0.0))
+    return fit_regression(policy.parameters(), predict, x, y, lr, scale, epochs)
 
 
 def behaviour_cloning(model: Any, cfg: dict[str, Any], seed: int) -> dict[str, Any]:
