@@ -15,6 +15,7 @@ from .disturbance import SinusoidalDisturbance
 from .formation import Formation
 from .graph import CommGraph
 from .kernel import TERMINATION_REASONS, split_observation
+from .ladder import LADDER, LADDER_NAMES, Rung, rung
 from .parallel_env import AUVFormationParallelEnv, parallel_env
 from .scenario import PRESETS, Scenario, make_scenario
 from .task import (
@@ -39,12 +40,16 @@ __all__ = [
     "TERMINATION_REASONS",
     "auv_formation_v0",
     "auv_formation_v1",
+    "auv_formation_v2",
     "Circle",
     "CommGraph",
     "Conditions",
     "Formation",
     "FormationSim",
     "FormationTask",
+    "LADDER",
+    "LADDER_NAMES",
+    "Rung",
     "Helix",
     "Lawnmower",
     "PRESETS",
@@ -58,6 +63,7 @@ __all__ = [
     "WaypointPath",
     "make_scenario",
     "parallel_env",
+    "rung",
     "split_observation",
 ]
 
@@ -72,4 +78,15 @@ for _version in ENV_VERSIONS:
             kwargs={"env_version": _version},
         )
 
-from . import auv_formation_v0, auv_formation_v1  # noqa: E402 (PettingZoo's versioned modules)
+# the task ladder's rungs (version-2 reward, 20 Hz, acceleration level), easiest first
+for _rung in LADDER:
+    if _rung.gym_id not in registry:
+        register(
+            id=_rung.gym_id,
+            entry_point="auv_formation_env.gym_env:AUVFormationEnv",
+            vector_entry_point="auv_formation_env.gym_env:AUVFormationVectorEnv",
+            max_episode_steps=None,
+            kwargs={"scenario": _rung.scenario, **_rung.env_options},
+        )
+
+from . import auv_formation_v0, auv_formation_v1, auv_formation_v2  # noqa: E402 (PettingZoo's versioned modules)

@@ -32,7 +32,7 @@ from .task import FormationTask, reset_start
 
 
 class AUVFormationEnv(gym.Env):
-    """Centralised view of the formation task (``gymnasium.make("AUVFormation-v1")``).
+    """Centralised view of the formation task (``gymnasium.make("AUVFormation-v2")``).
 
     ## Description
     The same task as the PettingZoo env
@@ -67,11 +67,13 @@ class AUVFormationEnv(gym.Env):
     arrays; ``t``.
 
     ## Arguments
-    ``gymnasium.make("AUVFormation-v1", scenario="paper", render_mode=None, **options)``
+    ``gymnasium.make("AUVFormation-v2", scenario="paper", render_mode=None, **options)``
     with the options of the PettingZoo env (``reward_weights``, ``pitch_limit``,
     ``start_time_range``, ``start``, ``action_type``, ``accel_max``, scenario fields).
 
     ## Version History
+    * v2 (package 0.6.0): version-2 reward (positive multi-scale tracking kernels,
+      docs/reward.md); dynamics, observations and spaces unchanged.
     * v1 (package 0.3.0): version-1 reward (formation error, clip 10, penalty
       2000), ``action_type`` and ``start`` options, frames at the control rate,
       the env seeds its task with the reset seed itself (as the PettingZoo env).

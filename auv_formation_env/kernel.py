@@ -134,8 +134,21 @@ LIMIT_NAMES = ("pitch_limit", "position_limit", "velocity_limit", "obs_bound")
 L_PITCH, L_POSITION, L_VELOCITY, L_OBS = range(len(LIMIT_NAMES))
 
 #: Order of the packed reward weights (``RewardWeights.array``).
-WEIGHT_NAMES = ("pos", "att", "vel", "effort", "smooth", "termination_penalty", "clip", "form_pos", "form_att")
-W_POS, W_ATT, W_VEL, W_EFFORT, W_SMOOTH, W_PENALTY, W_CLIP, W_FORM_POS, W_FORM_ATT = range(len(WEIGHT_NAMES))
+WEIGHT_NAMES = (
+    "pos", "att", "vel", "effort", "smooth", "termination_penalty", "clip", "form_pos", "form_att",
+    "track_pos", "track_att", "track_vel", "alive",
+)  # fmt: skip
+(
+    W_POS, W_ATT, W_VEL, W_EFFORT, W_SMOOTH, W_PENALTY, W_CLIP, W_FORM_POS, W_FORM_ATT,
+    W_TRACK_POS, W_TRACK_ATT, W_TRACK_VEL, W_ALIVE,
+) = range(len(WEIGHT_NAMES))  # fmt: skip
+
+#: Length scales of the tracking kernels exp(-|x| / sigma) of the version-2 reward (docs/reward.md):
+#: half-decade steps, so that the mean of the kernels falls roughly linearly in log |x| over the whole
+#: range and every distance from a centimetre to a hundred metres has a slope.
+TRACK_POS_SCALES = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)  # m, formation position error
+TRACK_ATT_SCALES = (0.01, 0.03, 0.1, 0.3, 1.0)  # rad, formation attitude error
+TRACK_VEL_SCALES = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0)  # m/s, Earth-frame velocity error to the reference
 
 
 # --------------------------------------------------------------------------
@@ -216,8 +229,19 @@ def _observe_agent(o, b, i, state, errors, refs, graph, seen, use_recv, bound, c
 
 
 @_inline
-def _agent_reward(b, i, formation_error, e1, e1_dot, action, prev_action, weights, code):  # noqa: ANN001, ANN202
-    """Agent i's reward (true state): weighted error norms and action terms, clipped, minus the penalty."""
+def _kernel_mean(x: float, scales: tuple[float, ...]) -> float:
+    """Mean over ``scales`` of exp(-x / sigma): 1 at x = 0, smoothly to 0 far beyond the largest scale."""
+    acc = 0.0
+    for sigma in scales:
+        acc += np.exp(-x / sigma)
+    return acc / len(scales)
+
+
+@_inline
+def _agent_reward(b, i, errors, eta_dot, ref_vel, action, prev_action, weights, code):  # noqa: ANN001, ANN202
+    """Agent i's reward (true state): tracking kernels (version 2) and weighted error norms (versions 0, 1),
+    action terms, clipped, minus the penalty."""
+    formation_error, e1, e1_dot = errors
     ep = 0.0
     ea = 0.0
     ev = 0.0
@@ -248,6 +272,18 @@ def _agent_reward(b, i, formation_error, e1, e1_dot, action, prev_action, weight
         r -= weights[W_FORM_ATT] * np.sqrt(fa)
     if weights[W_CLIP] > 0 and r < -weights[W_CLIP]:
         r = -weights[W_CLIP]
+    # version 2: positive tracking kernels plus a constant for being alive (only where weighted, so the
+    # older versions' arithmetic is untouched); a non-finite error gives exp(-inf) = 0 or NaN, caught below
+    if weights[W_TRACK_POS] > 0 or weights[W_TRACK_ATT] > 0 or weights[W_TRACK_VEL] > 0 or weights[W_ALIVE] > 0:
+        ev_track = 0.0
+        for k in range(3):
+            ev_track += (eta_dot[b, i, k] - ref_vel[b, k]) ** 2
+        r += (
+            weights[W_TRACK_POS] * _kernel_mean(np.sqrt(fp), TRACK_POS_SCALES)
+            + weights[W_TRACK_ATT] * _kernel_mean(np.sqrt(fa), TRACK_ATT_SCALES)
+            + weights[W_TRACK_VEL] * _kernel_mean(np.sqrt(ev_track), TRACK_VEL_SCALES)
+            + weights[W_ALIVE]
+        )
     if not np.isfinite(r):
         r = 0.0  # the episode ends (non-finite or exploded): only the termination penalty counts
     if code != RUNNING:
@@ -296,7 +332,7 @@ def evaluate(state, actions, refs, graph, weights, limits, env_mask, errors, see
             if code == NON_FINITE_STATE:
                 reward[b, i] = -weights[W_PENALTY]
             else:
-                reward[b, i] = _agent_reward(b, i, formation_error, e1, e1_dot, action, prev_action, weights, code)
+                reward[b, i] = _agent_reward(b, i, errors, eta_dot, ref_vel, action, prev_action, weights, code)
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)

@@ -78,14 +78,16 @@ class AUVFormationParallelEnv(ParallelEnv):
     slots hold the last received, possibly delayed, neighbour data.
 
     ## Rewards
-    Per agent (Python float):
-    ``-(w_form_pos |xi_pos| + w_form_att |xi_att| + w_pos |e1_pos| + w_att |e1_att| + w_vel |e1_dot|
-    + w_effort mean(a^2) + w_smooth mean(da^2))``, clipped below at ``-clip``, minus
-    ``termination_penalty`` once on termination, with the weights of
-    :class:`RewardWeights` (``reward_weights=``: a RewardWeights or a dict of
-    overrides). ``xi`` is the formation error the metrics report. Version 1's
-    defaults (clip 10, penalty 2000) make surviving better than terminating
-    for any discount up to 0.995; docs/reward.md gives the reasoning.
+    Per agent (Python float), version 2 (the default):
+    ``track_pos K_pos(|xi_pos|) + track_att K_att(|xi_att|) + track_vel K_vel(|xi_dot|) + alive
+    - effort mean(a^2) - smooth mean(da^2)``, minus ``termination_penalty`` once on
+    termination. ``xi`` is the formation error the metrics report and ``K(x)`` the mean
+    of ``exp(-x / sigma)`` over length scales from 3 cm to 100 m (positions), so the
+    reward has a slope at every distance; ``alive`` covers the largest action cost, so
+    every step is worth >= 0 and surviving beats dying for any discount. Versions 0
+    and 1 (``env_version=``) subtract weighted error norms instead (v1: clipped at
+    10, penalty 2000). Weights: :class:`RewardWeights` (``reward_weights=``: a
+    RewardWeights or a dict of overrides); docs/reward.md gives the reasoning.
 
     ## Episode End
     Terminated (all agents) when a vehicle's |theta| exceeds ``pitch_limit``
@@ -109,13 +111,17 @@ class AUVFormationParallelEnv(ParallelEnv):
     ## Arguments
     ``parallel_env(scenario="paper", render_mode=None, reward_weights=None,
     pitch_limit=1.4, start_time_range=0.0, start=None, action_type="force",
-    accel_max=None, env_version=1, **scenario_fields)``:
+    accel_max=None, env_version=2, **scenario_fields)``:
     ``scenario`` is a preset name (``auv_formation_env.PRESETS``), a
     ``.toml``/``.yaml`` scenario file, a dict or a :class:`Scenario`; extra
     keywords replace scenario fields (``dt``, ``duration``, ``substeps``,
     ``init_pos_noise``, ``conditions`` ...).
 
     ## Version History
+    * v2 (package 0.6.0): the default reward is positive and bounded: multi-scale
+      tracking kernels of the formation error and its rate, an alive constant, small
+      action costs (docs/reward.md); learnable from scratch (the task ladder,
+      ``auv_formation_env.LADDER``). Dynamics and observations unchanged.
     * v1 (package 0.3.0): the default reward tracks the formation error, is
       clipped at 10 per step, and the termination penalty is 2000, so that
       surviving always beats dying (see docs/reward.md); ``action_type`` and
@@ -126,7 +132,7 @@ class AUVFormationParallelEnv(ParallelEnv):
 
     metadata = {
         "render_modes": ["human", "rgb_array"],
-        "name": "auv_formation_v1",
+        "name": "auv_formation_v2",
         "render_fps": 100,
         "is_parallelizable": True,
     }

@@ -31,17 +31,23 @@ from .kernel import (
 )
 from .scenario import Scenario, ScenarioLike, make_scenario
 
-#: Latest version of the registered envs (``AUVFormation-v1``, ``auv_formation_v1``); see CHANGELOG.md.
-ENV_VERSION = 1
-ENV_VERSIONS = (0, 1)
+#: Latest version of the registered envs (``AUVFormation-v2``, ``auv_formation_v2``); see CHANGELOG.md.
+ENV_VERSION = 2
+ENV_VERSIONS = (0, 1, 2)
 
 
 @dataclass(frozen=True)
 class RewardWeights:
     """Per-agent reward weights (see docs/reward.md for the reasoning behind the defaults).
 
-    ``r_i = -(form_pos |xi_pos| + form_att |xi_att| + pos |e1_pos| + att |e1_att| + vel |e1_dot|
+    ``r_i = track_pos K_pos(|xi_pos|) + track_att K_att(|xi_att|) + track_vel K_vel(|xi_dot_pos|) + alive
+    - (form_pos |xi_pos| + form_att |xi_att| + pos |e1_pos| + att |e1_att| + vel |e1_dot|
     + effort mean(a^2) + smooth mean(da^2))``
+
+    ``K(x)`` is the mean of exp(-x / sigma) over the length scales of
+    :data:`.kernel.TRACK_POS_SCALES` (and the attitude and velocity tables): 1 on
+    the slot, a slope at every distance from a centimetre to a hundred metres.
+    ``xi_dot_pos`` is the Earth-frame velocity error to the reference.
 
     ``|.|`` is the Euclidean norm; ``xi_i = eta_i - eta^d - c_i`` the agent's
     formation error (the quantity the metrics report; privileged information:
@@ -67,10 +73,49 @@ class RewardWeights:
     smooth: float = 0.5
     termination_penalty: float = 2000.0
     clip: float = 10.0
+    track_pos: float = 0.0
+    track_att: float = 0.0
+    track_vel: float = 0.0
+    alive: float = 0.0
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
             check_number(getattr(self, name), f"reward_weights.{name}")
+
+    @classmethod
+    def v1(cls) -> RewardWeights:
+        """The reward of version 1 (clipped error norms, penalty 2000)."""
+        return cls()
+
+    @classmethod
+    def v2(cls) -> RewardWeights:
+        """The reward of version 2: positive multi-scale tracking kernels of the formation error, an
+        alive constant that covers the largest action cost (so every step is worth >= 0 and surviving
+        always beats dying, for any discount), small effort and smoothness costs, no clip."""
+        return cls(
+            form_pos=0.0, form_att=0.0, pos=0.0, att=0.0, vel=0.0, effort=0.02, smooth=0.05,
+            termination_penalty=1.0, clip=0.0, track_pos=1.0, track_att=0.25, track_vel=0.25, alive=0.22,
+        )  # fmt: skip
+
+    @classmethod
+    def for_version(cls, env_version: int) -> RewardWeights:
+        """The defaults of a registered env version."""
+        return {0: cls.v0, 1: cls.v1, 2: cls.v2}[env_version]()
+
+    def bounds(self) -> tuple[float, float]:
+        """(lowest, highest) per-step reward before the termination penalty, when the linear error terms
+        are off (version 2); (-inf or -clip, the kernels' sum) otherwise."""
+        action_cost = self.effort + 4.0 * self.smooth  # mean(a^2) <= 1, mean(da^2) <= 4
+        top = self.track_pos + self.track_att + self.track_vel + self.alive
+        linear = self.form_pos + self.form_att + self.pos + self.att + self.vel
+        if linear > 0:
+            return (-self.clip if self.clip > 0 else -np.inf), top
+        low = self.alive - action_cost
+        return (max(low, -self.clip) if self.clip > 0 else low), top
+
+    def never_negative(self) -> bool:
+        """True if every step is worth >= 0 (so dying, which ends the sum, never beats surviving)."""
+        return self.bounds()[0] >= 0.0
 
     @classmethod
     def v0(cls) -> RewardWeights:
@@ -93,7 +138,7 @@ def resolve_reward_weights(
 ) -> RewardWeights:
     """A RewardWeights from itself, or None (the env version's defaults), or a dict of fields
     (overrides of the env version's defaults)."""
-    base = RewardWeights.v0() if env_version == 0 else RewardWeights()
+    base = RewardWeights.for_version(env_version) if env_version in ENV_VERSIONS else RewardWeights.v2()
     if rw is None:
         return base
     if isinstance(rw, RewardWeights):

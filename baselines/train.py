@@ -37,7 +37,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecMonitor
 
 from agents import BioinspiredSMC
-from auv_formation_env import parallel_env
+from auv_formation_env import parallel_env, rung
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout
 from auv_formation_env.sampling import ScenarioDistribution
@@ -66,9 +66,11 @@ INTERFACE_KEYS = ("action_type", "accel_max")
 
 
 def eval_env(cfg: dict[str, Any]) -> Any:
-    """The evaluation episode: ``eval_scenario`` (default the paper; its own duration and start) at the
-    training env's action level."""
+    """The evaluation episode: a ladder rung's own env (``rung = "..."``), or ``eval_scenario`` (default the
+    paper; its own duration and start) at the training env's action level."""
     env_cfg = cfg.get("env", {})
+    if "rung" in cfg:
+        return rung(cfg["rung"]).parallel_env(**{k: env_cfg[k] for k in INTERFACE_KEYS if k in env_cfg})
     return parallel_env(cfg.get("eval_scenario", "paper"), **{k: env_cfg[k] for k in INTERFACE_KEYS if k in env_cfg})
 
 
@@ -99,8 +101,14 @@ def sampled_scenarios(cfg: dict[str, Any], which: str) -> list[Any]:
 
 def env_options(cfg: dict[str, Any], *drop: str) -> dict[str, Any]:
     """The ``[env]`` table as env options: without ``num_fleets`` (a training size) and ``drop``, and one
-    numba thread unless ``[env] threads`` says otherwise (two training processes share the machine)."""
-    return {"threads": 1} | {k: v for k, v in cfg.get("env", {}).items() if k not in ("num_fleets", *drop)}
+    numba thread unless ``[env] threads`` says otherwise (two training processes share the machine).
+    With ``rung = "..."`` the rung's scenario, options and training starts come first ([env] overrides them)."""
+    base: dict[str, Any] = {"threads": 1}
+    if "rung" in cfg:
+        r = rung(cfg["rung"])
+        base |= {"scenario": r.scenario, **r.env_options, "start": r.train_start}
+    opts = base | {k: v for k, v in cfg.get("env", {}).items() if k != "num_fleets"}
+    return {k: v for k, v in opts.items() if k not in drop}
 
 
 def _parts(cfg: dict[str, Any], scenarios: list[Any], fleets: int, seed: int, **kw: Any) -> list[FormationVecEnv]:
@@ -123,7 +131,7 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv | MixedVecEn
             _parts(cfg, scenarios, fleets, seed, obs_transform=body_features, observation_space=FEATURE_SPACE)
         )
     if "critic" in cfg:  # IPPO / MAPPO: the critic's privileged columns follow the actor's features
-        scenario = make_scenario(cfg.get("env", {}).get("scenario", "paper"))
+        scenario = make_scenario(env_options(cfg).get("scenario", "paper"))
         return FormationVecEnv(
             num_fleets=fleets,
             obs_transform=body_features,
@@ -395,9 +403,12 @@ class EvalCallback(BaseCallback):
         return True
 
 
-def save_best(model: Any, cfg: dict[str, Any], out: Path) -> None:
-    """The checkpoint: the SB3 zip (for resuming; it unpickles) and the pickle-free actor load_policy reads."""
-    model.save(out / "best_model.zip")
+def save_best(model: Any, cfg: dict[str, Any], out: Path, zip_name: str | None = "best_model.zip") -> None:
+    """The checkpoint: the SB3 zip (for resuming; it unpickles; skipped with ``zip_name=None``) and the
+    pickle-free actor load_policy reads."""
+    out.mkdir(parents=True, exist_ok=True)
+    if zip_name:
+        model.save(out / zip_name)
     residual = cfg.get("residual", {})
     interface = {
         "name": cfg.get("name"),
@@ -574,6 +585,9 @@ def main(argv: list[str] | None = None) -> int:
     _learn(model, cfg, cb, steps, name, fresh=args.resume is None, progress=not args.no_progress)
     cb.evaluate_now("final", model)
     wall = time.perf_counter() - start
+    # the policy the run ended with, beside the selected one: out/final/ (actor) and out/last_model.zip
+    model.save(out / "last_model.zip")
+    save_best(model, cfg, out / "final", zip_name=None)
     if not (out / "best_model.zip").exists():
         save_best(model, cfg, out)
         cb.best_steps = int(model.num_timesteps)
@@ -591,7 +605,6 @@ def main(argv: list[str] | None = None) -> int:
         **info,
     )
     (out / "meta.json").write_text(json.dumps(meta, indent=2))
-    (out / "last_model.zip").unlink(missing_ok=True)
     print(json.dumps(meta, indent=2))
     return 0
 

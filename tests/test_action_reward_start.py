@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -15,6 +17,7 @@ from auv_formation_env import (
     StraightLine,
     auv_formation_v0,
     auv_formation_v1,
+    auv_formation_v2,
 )
 from auv_formation_env.disturbance import SinusoidalDisturbance
 from auv_formation_env.dynamics import coriolis_matrix, damping_matrix, mass_matrix
@@ -97,11 +100,11 @@ def test_action_type_on_every_front_end(maker):
     _step_all(ref, a)
     want = ref.task.sim.nu[0]
     if maker == "gym":
-        env = gym.make("AUVFormation-v1", **opts)
+        env = gym.make("AUVFormation-v2", **opts)
         env.reset(seed=0)
         env.step(np.tile(a, 4))
     elif maker == "vector":
-        env = gym.make_vec("AUVFormation-v1", num_envs=2, vectorization_mode="vector_entry_point", **opts)
+        env = gym.make_vec("AUVFormation-v2", num_envs=2, vectorization_mode="vector_entry_point", **opts)
         env.reset(seed=0)
         env.step(np.tile(a, (2, 4)))
     else:
@@ -150,10 +153,10 @@ def test_reward_tracks_the_formation_error():
     # the whole fleet displaced by d from its slots: e1 = 0 except the pinned agent's (b_0 d)
     d = np.array([0.3, -0.4, 0.0])
     sc = _calm(initial_eta=None, trajectory=StraightLine(velocity=(0.0, 0.0, 0.0)))
-    env = parallel_env(sc.replace(initial_eta=sc.initial_eta + np.r_[d, 0, 0, 0]))
+    env = auv_formation_v1.parallel_env(sc.replace(initial_eta=sc.initial_eta + np.r_[d, 0, 0, 0]))
     env.reset(seed=0)
     _, rew, *_ = _step_all(env, np.zeros(6))
-    w = RewardWeights()
+    w = RewardWeights.v1()
     # a reference at rest: after one step the errors are still d
     assert rew["auv_3"] == pytest.approx(-w.form_pos * 0.5, rel=1e-3)
     assert rew["auv_0"] == pytest.approx(-(w.form_pos + w.pos) * 0.5, rel=1e-3)
@@ -165,6 +168,8 @@ def test_reward_tracks_the_formation_error():
 
 def test_reward_override_keeps_the_version_defaults():
     env = parallel_env("paper", reward_weights={"smooth": 0.0})
+    assert env.task.reward_weights == dataclasses.replace(RewardWeights.v2(), smooth=0.0)
+    env = auv_formation_v1.parallel_env("paper", reward_weights={"smooth": 0.0})
     assert env.task.reward_weights == RewardWeights(smooth=0.0)
     env = auv_formation_v0.parallel_env("paper", reward_weights={"smooth": 0.0})
     assert env.task.reward_weights.termination_penalty == 100.0 and env.task.reward_weights.form_pos == 0.0
@@ -172,10 +177,15 @@ def test_reward_override_keeps_the_version_defaults():
 
 # --- versions ----------------------------------------------------------------------
 def test_versions_are_registered_and_keep_their_defaults():
-    assert auv_formation_env.ENV_VERSION == 1
-    assert gym.make("AUVFormation-v0").unwrapped.task.reward_weights == RewardWeights.v0()
-    assert gym.make("AUVFormation-v1").unwrapped.task.reward_weights == RewardWeights()
-    assert auv_formation_v1.parallel_env().metadata["name"] == "auv_formation_v1"
+    assert auv_formation_env.ENV_VERSION == 2
+    with pytest.warns(DeprecationWarning, match="out of date"):  # Gymnasium's word for an older version
+        assert gym.make("AUVFormation-v0").unwrapped.task.reward_weights == RewardWeights.v0()
+    with pytest.warns(DeprecationWarning, match="out of date"):
+        assert gym.make("AUVFormation-v1").unwrapped.task.reward_weights == RewardWeights.v1() == RewardWeights()
+    assert gym.make("AUVFormation-v2").unwrapped.task.reward_weights == RewardWeights.v2()
+    assert auv_formation_v2.parallel_env().metadata["name"] == "auv_formation_v2"
+    assert auv_formation_v2.parallel_env().task.reward_weights == RewardWeights.v2()
+    assert auv_formation_v1.parallel_env().task.reward_weights == RewardWeights.v1()
     assert auv_formation_v0.parallel_env().metadata["name"] == "auv_formation_v0"
     with pytest.raises(ValueError, match="auv_formation_v0 builds env_version=0"):
         auv_formation_v0.parallel_env(env_version=1)

@@ -11,20 +11,20 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test, render_test
 
-from auv_formation_env import PRESETS, auv_formation_v1
+from auv_formation_env import PRESETS, auv_formation_v2
 
 README = Path(__file__).parent.parent / "README.md"
 
 
 @pytest.mark.parametrize("preset", PRESETS)
 def test_pettingzoo_suites_on_every_preset(preset):
-    parallel_api_test(auv_formation_v1.parallel_env(preset), num_cycles=30)
-    parallel_seed_test(partial(auv_formation_v1.parallel_env, preset, init_pos_noise=0.5), num_cycles=30)
+    parallel_api_test(auv_formation_v2.parallel_env(preset), num_cycles=30)
+    parallel_seed_test(partial(auv_formation_v2.parallel_env, preset, init_pos_noise=0.5), num_cycles=30)
 
 
 @pytest.mark.parametrize("preset", PRESETS)
 def test_pettingzoo_render_test(preset):
-    render_test(partial(auv_formation_v1.env, preset))
+    render_test(partial(auv_formation_v2.env, preset))
 
 
 def check_vector_env(venv: gym.vector.VectorEnv, steps: int = 50) -> None:
@@ -52,13 +52,13 @@ def check_vector_env(venv: gym.vector.VectorEnv, steps: int = 50) -> None:
 @pytest.mark.parametrize("mode", ["NEXT_STEP", "SAME_STEP"])
 def test_vector_env_check(mode):
     venv = gym.make_vec(
-        "AUVFormation-v1", num_envs=3, vectorization_mode="vector_entry_point", autoreset_mode=mode, duration=0.2
+        "AUVFormation-v2", num_envs=3, vectorization_mode="vector_entry_point", autoreset_mode=mode, duration=0.2
     )
     check_vector_env(venv)
 
 
 def test_gymnasium_single_env_lifecycle():
-    env = gym.make("AUVFormation-v1", duration=0.05)
+    env = gym.make("AUVFormation-v2", duration=0.05)
     with pytest.raises(RuntimeError, match="before reset"):
         env.unwrapped.step(np.zeros(24))
     env.reset(seed=1)

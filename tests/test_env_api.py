@@ -123,7 +123,7 @@ def test_rgb_array_frame():
 def test_gymnasium_check_env():
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make("AUVFormation-v1")
+    env = gym.make("AUVFormation-v2")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped)
@@ -137,11 +137,11 @@ def test_sb3_check_env():
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(gym.make("AUVFormation-v1").unwrapped, warn=True)
+        check_env(gym.make("AUVFormation-v2").unwrapped, warn=True)
 
 
 def test_gym_matches_parallel():
-    genv = gym.make("AUVFormation-v1", init_pos_noise=1.0)
+    genv = gym.make("AUVFormation-v2", init_pos_noise=1.0)
     penv = parallel_env(init_pos_noise=1.0)
     go, _ = genv.reset(seed=5)
     po, _ = penv.reset(seed=5)  # one seed, one episode, whichever front end
@@ -154,7 +154,7 @@ def test_gym_matches_parallel():
 
 
 def test_registered_id():
-    assert "AUVFormation-v1" in gym.registry
+    assert "AUVFormation-v2" in gym.registry
     assert auv_formation_env.__version__
 
 

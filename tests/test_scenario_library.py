@@ -71,7 +71,7 @@ def test_toml_yaml_and_envs_accept_files(tmp_path):
         env = parallel_env(scenario=spec)
         obs, _ = env.reset(seed=0)
         assert len(obs) == env.unwrapped.scenario.n_agents
-        genv = gym.make("AUVFormation-v1", scenario=spec)
+        genv = gym.make("AUVFormation-v2", scenario=spec)
         o, _ = genv.reset(seed=0)
         assert o.shape == genv.observation_space.shape
 

@@ -40,7 +40,7 @@ def test_batched_constructors_default_to_every_core_and_threads_are_checked():
 
     import auv_formation_env  # noqa: F401
 
-    venv = gym.make_vec("AUVFormation-v1", num_envs=2, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec("AUVFormation-v2", num_envs=2, vectorization_mode="vector_entry_point")
     assert venv.unwrapped.task.threads == default_threads()
     assert FormationTask(make_scenario("paper")).threads == 1
     with pytest.raises(ValueError, match="threads = 1000 is above the limit"):

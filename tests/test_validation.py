@@ -103,7 +103,7 @@ def test_non_finite_action(bad):
 
 
 def test_gym_bad_actions():
-    env = gym.make("AUVFormation-v1").unwrapped
+    env = gym.make("AUVFormation-v2").unwrapped
     env.reset(seed=0)
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(23))

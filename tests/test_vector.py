@@ -11,7 +11,7 @@ KW = dict(init_pos_noise=2.0, init_att_noise=0.1, duration=0.8)  # short: severa
 
 
 def test_make_vec_returns_batched_env():
-    venv = gym.make_vec("AUVFormation-v1", num_envs=3, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec("AUVFormation-v2", num_envs=3, vectorization_mode="vector_entry_point")
     assert isinstance(venv.unwrapped, AUVFormationVectorEnv)
     assert venv.observation_space.shape == (3, 4 * 83)
 
@@ -19,9 +19,9 @@ def test_make_vec_returns_batched_env():
 def test_vector_env_matches_single_envs_over_many_steps_same_step_autoreset():
     B, steps = 3, 250
     venv = gym.make_vec(
-        "AUVFormation-v1", num_envs=B, vectorization_mode="vector_entry_point", autoreset_mode="SAME_STEP", **KW
+        "AUVFormation-v2", num_envs=B, vectorization_mode="vector_entry_point", autoreset_mode="SAME_STEP", **KW
     )
-    singles = [gym.make("AUVFormation-v1", **KW) for _ in range(B)]
+    singles = [gym.make("AUVFormation-v2", **KW) for _ in range(B)]
     rng = np.random.default_rng(1)
     acts = rng.uniform(-0.5, 0.5, (steps, B, 24)).astype(np.float32)
     vo, _ = venv.reset(seed=10)
@@ -45,8 +45,8 @@ def test_vector_env_matches_single_envs_over_many_steps_same_step_autoreset():
 def test_next_step_autoreset_matches_gymnasium_sync_mode():
     """The default (next-step) mode steps like Gymnasium's own SyncVectorEnv over the single env, infos included."""
     B, steps = 2, 200
-    venv = gym.make_vec("AUVFormation-v1", num_envs=B, vectorization_mode="vector_entry_point", **KW)
-    sync = gym.make_vec("AUVFormation-v1", num_envs=B, vectorization_mode="sync", **KW)
+    venv = gym.make_vec("AUVFormation-v2", num_envs=B, vectorization_mode="vector_entry_point", **KW)
+    sync = gym.make_vec("AUVFormation-v2", num_envs=B, vectorization_mode="sync", **KW)
     assert venv.metadata["autoreset_mode"] == sync.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
     rng = np.random.default_rng(3)
     vo, _ = venv.reset(seed=7)
@@ -72,7 +72,7 @@ def test_next_step_autoreset_matches_gymnasium_sync_mode():
 
 
 def test_vector_env_works_with_gymnasium_vector_wrappers():
-    venv = gym.make_vec("AUVFormation-v1", num_envs=3, vectorization_mode="vector_entry_point", **KW)
+    venv = gym.make_vec("AUVFormation-v2", num_envs=3, vectorization_mode="vector_entry_point", **KW)
     venv = gym.wrappers.vector.NormalizeObservation(gym.wrappers.vector.RecordEpisodeStatistics(venv))
     venv.reset(seed=0)
     for _ in range(100):
@@ -81,7 +81,7 @@ def test_vector_env_works_with_gymnasium_vector_wrappers():
 
 
 def test_vector_env_renders_its_first_fleet_and_seeds_with_numpy_ints():
-    venv = gym.make_vec("AUVFormation-v1", num_envs=2, vectorization_mode="vector_entry_point", render_mode="rgb_array")
+    venv = gym.make_vec("AUVFormation-v2", num_envs=2, vectorization_mode="vector_entry_point", render_mode="rgb_array")
     venv.reset(seed=np.int64(5))
     venv.step(np.zeros((2, 24), dtype=np.float32))
     frame = venv.render()
@@ -89,7 +89,7 @@ def test_vector_env_renders_its_first_fleet_and_seeds_with_numpy_ints():
     with pytest.raises(TypeError, match="seed must be an int"):
         venv.reset(seed=1.5)
     with pytest.raises(ValueError, match="autoreset_mode must be one of"):
-        gym.make_vec("AUVFormation-v1", num_envs=2, vectorization_mode="vector_entry_point", autoreset_mode="LATER")
+        gym.make_vec("AUVFormation-v2", num_envs=2, vectorization_mode="vector_entry_point", autoreset_mode="LATER")
 
 
 def test_sb3_vec_env_matches_parallel_env():

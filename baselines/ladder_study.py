@@ -1,0 +1,96 @@
+"""PPO from scratch on the task ladder: ``python -m baselines.ladder_study train`` then ``... report``.
+
+``train`` runs every (rung, seed) with ``baselines.train`` (configs ``baselines/configs/scratch/<rung>.toml``:
+no cloning, no controller in the loop), two runs at a time with one torch and one numba thread each,
+into ``baselines/checkpoints/scratch/<rung>/seed_<k>``; a run whose ``meta.json`` says ``done`` is
+skipped, so a stopped study resumes where it was (a run stopped midway starts again).
+
+``report`` evaluates each run's selected checkpoint and its final policy on held-out episodes (episode
+seeds 1001-1010 of the rung's evaluation env: initial poses the selection, which used seed 0, never
+saw) and writes ``docs/results/scratch/``: ``ladder.md`` (median and range over the training seeds of
+the steady formation RMS, survival, force TV/s, wall time), ``ladder.json`` (every run and episode)
+and ``ladder_curves.png`` (learning curves against agent-steps and wall time). docs/rl.md explains
+the recipe.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from auv_formation_env.ladder import LADDER_NAMES
+
+ROOT = Path(__file__).resolve().parent.parent
+CHECKPOINTS = ROOT / "baselines" / "checkpoints" / "scratch"
+RESULTS = ROOT / "docs" / "results" / "scratch"
+HELD_OUT = tuple(range(1001, 1011))
+
+
+def run_dir(rung: str, seed: int) -> Path:
+    return CHECKPOINTS / rung / f"seed_{seed}"
+
+
+def read_meta(folder: Path) -> dict[str, Any]:
+    meta = folder / "meta.json"
+    return json.loads(meta.read_text()) if meta.is_file() else {}
+
+
+def _train_one(job: tuple[str, int], quiet: bool) -> tuple[tuple[str, int], int, float]:
+    rung, seed = job
+    out = run_dir(rung, seed)
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in ("learning_curve.csv", "meta.json", "best_model.zip", "last_model.zip"):
+        (out / stale).unlink(missing_ok=True)  # a run that did not finish starts again (curves stay one run's)
+    cmd = [
+        sys.executable, "-m", "baselines.train", "--config", f"baselines/configs/scratch/{rung}.toml",
+        "--seed", str(seed), "--out", str(out.relative_to(ROOT)), "--no-progress",
+    ]  # fmt: skip
+    env = os.environ | {"OMP_NUM_THREADS": "1"}
+    start = time.perf_counter()
+    with (out / "train.log").open("w") as log:
+        rc = subprocess.run(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT).returncode
+    wall = time.perf_counter() - start
+    if not quiet:
+        print(f"  {rung}/seed_{seed}: rc {rc}, {wall:.0f} s", flush=True)
+    return job, rc, wall
+
+
+def train(rungs: list[str], seeds: list[int], workers: int, quiet: bool = False) -> int:
+    """Every run not yet done, rung by rung in the order given, ``workers`` at a time."""
+    jobs = [(r, s) for r in rungs for s in seeds]
+    todo = [j for j in jobs if read_meta(run_dir(*j)).get("status") != "done"]
+    if not quiet:
+        print(f"{len(jobs) - len(todo)} of {len(jobs)} runs done; {len(todo)} to train", flush=True)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        results = list(pool.map(lambda j: _train_one(j, quiet), todo))
+    return max([rc for _, rc, _ in results], default=0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m baselines.ladder_study", description=__doc__)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("train", help="train every run of the study that is not done yet")
+    t.add_argument("--rungs", nargs="+", default=list(LADDER_NAMES), choices=list(LADDER_NAMES))
+    t.add_argument("--seeds", type=int, default=3, help="training seeds 0..SEEDS-1 per rung")
+    t.add_argument("--workers", type=int, default=2, help="runs at a time (one core each)")
+    r = sub.add_parser("report", help="evaluate the runs on held-out episodes and write docs/results/scratch/")
+    r.add_argument("--rungs", nargs="+", default=list(LADDER_NAMES), choices=list(LADDER_NAMES))
+    r.add_argument("--out", type=Path, default=RESULTS)
+    args = ap.parse_args(argv)
+    if args.cmd == "train":
+        return train(args.rungs, list(range(args.seeds)), args.workers)
+    from .ladder_report import report
+
+    report(args.rungs, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
