@@ -115,13 +115,18 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
     Every bad checkpoint raises :class:`~baselines.actor.CheckpointError` (or
     ``FileNotFoundError``) naming the file and the problem.
     """
+    if not isinstance(trusted, bool):  # a "False" from a config file or a 1 must never unpickle
+        raise TypeError(
+            f"load_policy: trusted must be True or False (a Python bool), got {type(trusted).__name__} "
+            f"{str(trusted)[:40]!r}; only trusted=True unpickles an SB3 zip"
+        )
     path = checkpoint_path(name)
     if not path.exists():
         known = sorted(p.name for p in CHECKPOINTS.iterdir() if p.is_dir()) if CHECKPOINTS.exists() else []
         raise FileNotFoundError(f"no checkpoint at {str(path)!r}; shipped checkpoints: {known}")
     folder = path.parent if path.is_file() else path
     meta = _read_meta(folder / "meta.json")
-    if trusted and meta.get("algo") != "dagger":  # (a memory policy has no SB3 zip: its actor is all it is)
+    if trusted is True and meta.get("algo") != "dagger":  # (a memory policy has no SB3 zip: its actor is all it is)
         model, desc = _load_sb3(path if path.is_file() else folder / "best_model.zip", meta, device)
     else:
         if path.is_file():

@@ -412,7 +412,7 @@ def save_best(model: Any, cfg: dict[str, Any], out: Path, zip_name: str | None =
     residual = cfg.get("residual", {})
     interface = {
         "name": cfg.get("name"),
-        "action_type": cfg.get("env", {}).get("action_type", "force"),
+        "action_type": env_options(cfg).get("action_type", "force"),
         "feature_version": FEATURE_VERSION,
         "residual": bool(residual.get("enabled")),
         "residual_scale": residual_scale(cfg),

@@ -75,6 +75,10 @@ def test_smoke_training_and_resume(tmp_path, name, algo, residual, bc):
     )
     meta2 = json.loads((out / "meta.json").read_text())
     assert meta2["agent_steps"] > meta["agent_steps"]
+    # the policy the run ended with is kept beside the selected one (resumable zip, pickle-free actor)
+    assert (out / "last_model.zip").is_file() and (out / "final" / "actor.json").is_file()
+    final = load_policy(str(out / "final"), parallel_env())
+    assert set(final(parallel_env().reset(seed=0)[0])) == set(parallel_env().possible_agents)
     pol = load_policy(str(out), parallel_env())
     obs, _ = parallel_env().reset(seed=0)
     acts = pol(obs)
@@ -136,6 +140,42 @@ def test_shipped_residual_beats_bioinspired():
     mb = episode_metrics(rollout(env, BioinspiredSMC(env), seed=0), t0=15)
     assert mr["formation_pos_rms"] < 0.95 * mb["formation_pos_rms"]
     assert mr["force_tv"] < 1.05 * mb["force_tv"]
+
+
+@pytest.mark.parametrize("rung_name", ["single_line", "paper"])
+def test_scratch_config_trains_on_its_rung(tmp_path, rung_name):
+    """The from-scratch configs run on their rung's env (scenario, 20 Hz, acceleration level, v2 reward)
+    and evaluate on the rung's own episode (a few hundred steps here)."""
+    from auv_formation_env import rung
+
+    out = tmp_path / rung_name
+    cfg = CHECKPOINTS.parent / "configs" / "scratch" / f"{rung_name}.toml"
+    small = ["env.num_fleets=2", "hyperparameters.n_steps=32", "hyperparameters.batch_size=64", "eval_freq=1000000"]
+    args = ["--config", str(cfg), "--out", str(out), "--steps", "256", "--no-progress"]
+    assert train_main(args + [x for s in small for x in ("--set", s)]) == 0
+    meta = json.loads((out / "meta.json").read_text())
+    r = rung(rung_name)
+    assert (
+        meta["env_version"] == 2
+        and meta["action_type"] == "acceleration"
+        and meta["accel_max"] == [2, 2, 2, 0.5, 0.5, 0.5]
+    )
+    assert meta["start"]["near"] == r.train_start["near"] and "bc_samples" not in meta  # no cloning
+    rows = (out / "learning_curve.csv").read_text().splitlines()
+    assert int(rows[1].split(",")[7]) == 400  # the rung's 20 s evaluation episode at 20 Hz
+    pol = load_policy(str(out), r.parallel_env())
+    assert pol.name == f"scratch/{rung_name}"
+
+
+@pytest.mark.slow
+def test_ppo_from_scratch_learns_the_first_rung(tmp_path):
+    """PPO from scratch on rung 1 (4 M agent-steps, about 75 s on one core): the target of 0.1 m is reached
+    by the selected checkpoint on its evaluation episode, with no cloning and no controller in the loop."""
+    out = tmp_path / "run"
+    cfg = CHECKPOINTS.parent / "configs" / "scratch" / "single_line.toml"
+    assert train_main(["--config", str(cfg), "--out", str(out), "--steps", "4000000", "--no-progress"]) == 0
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["best_eval_score"] <= 0.1
 
 
 @pytest.mark.slow

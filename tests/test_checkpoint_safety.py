@@ -39,6 +39,19 @@ def _malicious_zip(path, marker) -> None:
         z.writestr("_stable_baselines3_version", "2.3.0")
 
 
+@pytest.mark.parametrize("trusted", ["False", "True", "yes", 1, 0, 1.0, np.bool_(True), np.True_, [True], None])
+def test_only_a_real_true_unpickles(tmp_path, trusted):
+    """A truthy string from a config file or a command line, an int or a numpy bool never unpickles."""
+    marker = tmp_path / "pwned"
+    folder = tmp_path / "evil"
+    folder.mkdir()
+    _malicious_zip(folder / "best_model.zip", marker)
+    (folder / "meta.json").write_text(json.dumps({"algo": "ppo"}))
+    with pytest.raises(TypeError, match="trusted must be True or False"):
+        load_policy(str(folder), parallel_env(), trusted=trusted)
+    assert not marker.exists()
+
+
 def test_the_payload_really_runs_when_unpickled(tmp_path):
     """The test's attack is real: SB3's own loader executes it (so refusing it below means something)."""
     from stable_baselines3.common.save_util import json_to_data

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from agents import BioinspiredSMC, ConventionalSMC
-from auv_formation_env import parallel_env
+from auv_formation_env import parallel_env, rung
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import Episode
 
@@ -49,7 +49,17 @@ CASES: dict[str, dict[str, Any]] = {
     "paper_bioinspired": {"scenario": "paper", "policy": "bioinspired", "seed": 0},
     "paper_smc": {"scenario": "paper", "policy": "smc", "seed": 0},
     "rough_sea_bioinspired": {"scenario": "paper_rough_sea", "policy": "bioinspired", "seed": 3},
-}
+    # the version-1 and version-2 rewards (v1's values were computed with the code before v2 existed)
+    "paper_bioinspired_v1": {"scenario": "paper", "policy": "bioinspired", "seed": 0, "options": {"env_version": 1}},
+    "rough_sea_bioinspired_v1": {
+        "scenario": "paper_rough_sea", "policy": "bioinspired", "seed": 3, "options": {"env_version": 1},
+    },
+    "paper_bioinspired_v2": {"scenario": "paper", "policy": "bioinspired", "seed": 0, "options": {"env_version": 2}},
+    "rung_paper_bioinspired_v2": {
+        "scenario": "paper", "policy": "bioinspired", "seed": 1001,
+        "options": rung("paper").env_options,
+    },
+}  # fmt: skip
 
 
 def _run(case: dict[str, Any]) -> dict[str, Any]:
