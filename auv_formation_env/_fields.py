@@ -21,6 +21,23 @@ def check_keys(data: dict[str, Any], known: Iterable[str], where: str) -> None:
         raise ValueError(f"{where}: unknown key(s) {sorted(unknown)}; known keys are {sorted(known)}")
 
 
+def unexpected_keyword(owner: str, unknown: list[str], valid: Iterable[str]) -> TypeError:
+    """The TypeError of an unknown keyword, worded as Python words it (``... got an unexpected keyword
+    argument 'x'``: clients such as TorchRL's ``GymEnv`` recognise that wording and retry without the
+    keyword), with the closest valid option and the list of every valid one."""
+    import difflib
+
+    valid = sorted(set(valid))
+    first = unknown[0]
+    msg = f"{owner}() got an unexpected keyword argument {first!r}"
+    close = difflib.get_close_matches(str(first), valid, n=1)
+    if close:
+        msg += f" (did you mean {close[0]!r}?)"
+    if len(unknown) > 1:
+        msg += f"; also unknown: {', '.join(repr(k) for k in unknown[1:])}"
+    return TypeError(f"{msg}. Valid options: {', '.join(valid)}")
+
+
 def tuples(value: Any) -> Any:
     """Lists (from TOML/YAML/JSON) as tuples, nested ones too: the frozen dataclasses hold tuples."""
     return tuple(tuples(v) for v in value) if isinstance(value, list) else value

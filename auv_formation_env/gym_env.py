@@ -84,7 +84,9 @@ class AUVFormationEnv(gym.Env):
 
     def __init__(self, scenario: ScenarioLike = "paper", render_mode: str | None = None, **options: Any) -> None:
         self.render_mode = check_render_mode(render_mode)
-        self.task = FormationTask.build(scenario, 1, autoreset=False, **options)
+        self.task = FormationTask.build(
+            scenario, 1, autoreset=False, owner="AUVFormationEnv", owner_options=("render_mode",), **options
+        )
         self.metadata = {**self.metadata, **render_metadata(self.task)}
         self.scenario = self.task.scenario
         self.n_agents = self.scenario.n_agents
@@ -164,7 +166,14 @@ class AUVFormationVectorEnv(VectorEnv):
     ) -> None:
         mode = _autoreset_mode(autoreset_mode)
         options.setdefault("threads", default_threads())  # the fleets on every core (bit-identical results)
-        self.task = FormationTask.build(scenario, num_envs, autoreset=mode == AutoresetMode.SAME_STEP, **options)
+        self.task = FormationTask.build(
+            scenario,
+            num_envs,
+            autoreset=mode == AutoresetMode.SAME_STEP,
+            owner="AUVFormationVectorEnv",
+            owner_options=("num_envs", "autoreset_mode", "render_mode"),
+            **options,
+        )
         self.metadata = {**self.metadata, **render_metadata(self.task), "autoreset_mode": mode}
         self.autoreset_mode = mode
         self.render_mode = check_render_mode(render_mode)
@@ -228,13 +237,16 @@ class AUVFormationVectorEnv(VectorEnv):
 
 
 def _autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:
+    """An AutoresetMode from itself or a name in any of Gymnasium's spellings (``"SAME_STEP"``,
+    ``"SameStep"``, ``"same_step"``: case and underscores do not matter)."""
     if isinstance(mode, AutoresetMode):
         mode_ = mode
     else:
-        names = {m.name: m for m in AutoresetMode} | {m.value: m for m in AutoresetMode}
-        if mode not in names:
+        key = mode.replace("_", "").lower() if isinstance(mode, str) else None
+        names = {m.name.replace("_", "").lower(): m for m in AutoresetMode}
+        if key not in names:
             raise ValueError(f"autoreset_mode must be one of {[m.name for m in AutoresetMode]}, got {mode!r}")
-        mode_ = names[mode]
+        mode_ = names[key]
     if mode_ == AutoresetMode.DISABLED:
         raise ValueError("autoreset_mode DISABLED is not supported: every sub-environment resets itself")
     return mode_

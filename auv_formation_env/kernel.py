@@ -136,11 +136,11 @@ L_PITCH, L_POSITION, L_VELOCITY, L_OBS = range(len(LIMIT_NAMES))
 #: Order of the packed reward weights (``RewardWeights.array``).
 WEIGHT_NAMES = (
     "pos", "att", "vel", "effort", "smooth", "termination_penalty", "clip", "form_pos", "form_att",
-    "track_pos", "track_att", "track_vel", "alive",
+    "track_pos", "track_att", "track_vel", "alive", "track_consensus",
 )  # fmt: skip
 (
     W_POS, W_ATT, W_VEL, W_EFFORT, W_SMOOTH, W_PENALTY, W_CLIP, W_FORM_POS, W_FORM_ATT,
-    W_TRACK_POS, W_TRACK_ATT, W_TRACK_VEL, W_ALIVE,
+    W_TRACK_POS, W_TRACK_ATT, W_TRACK_VEL, W_ALIVE, W_TRACK_CONS,
 ) = range(len(WEIGHT_NAMES))  # fmt: skip
 
 #: Length scales of the tracking kernels exp(-|x| / sigma) of the version-2 reward (docs/reward.md):
@@ -148,7 +148,11 @@ WEIGHT_NAMES = (
 #: range and every distance from a centimetre to a hundred metres has a slope.
 TRACK_POS_SCALES = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)  # m, formation position error
 TRACK_ATT_SCALES = (0.01, 0.03, 0.1, 0.3, 1.0)  # rad, formation attitude error
-TRACK_VEL_SCALES = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0)  # m/s, Earth-frame velocity error to the reference
+TRACK_VEL_SCALES = (0.03, 0.1, 0.3, 1.0, 3.0, 10.0)  # m/s, the approach-velocity error (below)
+#: Time constant [s] of the approach the velocity kernel rewards: its argument is the sliding variable
+#: |xi_dot + xi / tau| (Earth frame, positions), zero when the vehicle closes on its slot as exp(-t / tau).
+#: A plain velocity match (xi_dot alone) would pay a vehicle far behind its slot for *not* catching up.
+TRACK_VEL_TAU = 1.0
 
 
 # --------------------------------------------------------------------------
@@ -274,14 +278,18 @@ def _agent_reward(b, i, errors, eta_dot, ref_vel, action, prev_action, weights, 
         r = -weights[W_CLIP]
     # version 2: positive tracking kernels plus a constant for being alive (only where weighted, so the
     # older versions' arithmetic is untouched); a non-finite error gives exp(-inf) = 0 or NaN, caught below
-    if weights[W_TRACK_POS] > 0 or weights[W_TRACK_ATT] > 0 or weights[W_TRACK_VEL] > 0 or weights[W_ALIVE] > 0:
+    if (
+        weights[W_TRACK_POS] > 0 or weights[W_TRACK_ATT] > 0 or weights[W_TRACK_VEL] > 0 or weights[W_ALIVE] > 0
+        or weights[W_TRACK_CONS] > 0
+    ):  # fmt: skip
         ev_track = 0.0
         for k in range(3):
-            ev_track += (eta_dot[b, i, k] - ref_vel[b, k]) ** 2
+            ev_track += (eta_dot[b, i, k] - ref_vel[b, k] + formation_error[b, i, k] / TRACK_VEL_TAU) ** 2
         r += (
             weights[W_TRACK_POS] * _kernel_mean(np.sqrt(fp), TRACK_POS_SCALES)
             + weights[W_TRACK_ATT] * _kernel_mean(np.sqrt(fa), TRACK_ATT_SCALES)
             + weights[W_TRACK_VEL] * _kernel_mean(np.sqrt(ev_track), TRACK_VEL_SCALES)
+            + weights[W_TRACK_CONS] * _kernel_mean(np.sqrt(ep), TRACK_POS_SCALES)
             + weights[W_ALIVE]
         )
     if not np.isfinite(r):

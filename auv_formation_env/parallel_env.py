@@ -139,7 +139,9 @@ class AUVFormationParallelEnv(ParallelEnv):
 
     def __init__(self, scenario: ScenarioLike = "paper", render_mode: str | None = None, **options: Any) -> None:
         check_render_mode(render_mode)
-        self.task = FormationTask.build(scenario, 1, autoreset=False, **options)
+        self.task = FormationTask.build(
+            scenario, 1, autoreset=False, owner="AUVFormationParallelEnv", owner_options=("render_mode",), **options
+        )
         self.metadata = {
             **self.metadata,
             **render_metadata(self.task),
@@ -149,6 +151,7 @@ class AUVFormationParallelEnv(ParallelEnv):
         self.render_mode = render_mode
         self.possible_agents = [f"auv_{i}" for i in range(self.scenario.n_agents)]
         self.agents: list[str] = []
+        self._started = False  # (step() before the first reset() says so)
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self._obs_space = agent_observation_space(self.task)
         self._act_space = agent_action_space()
@@ -186,12 +189,15 @@ class AUVFormationParallelEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
         obs = self.task.reset(seeds=[check_seed(seed)], start=reset_start(options))
         self.agents = list(self.possible_agents)
+        self._started = True
         self._view.restart()
         o = obs[0]
         return {a: o[i] for i, a in enumerate(self.agents)}, {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
+            if not self._started:
+                raise RuntimeError("step() called before reset(): no episode has started; call reset() first")
             raise RuntimeError("step() called on an ended episode (no live agents); call reset() first")
         r = self.task.step(agent_actions(actions, self.agents)[None])
         term, trunc = bool(r.terminated[0]), bool(r.truncated[0])

@@ -56,6 +56,12 @@ class InProcessVecEnv(VecEnv):
         return [indices] if isinstance(indices, int) else list(indices)
 
 
+#: FormationVecEnv's own keywords (besides the env options), listed when an unknown one is given.
+FRONT_END_OPTIONS = (
+    "num_fleets", "obs_transform", "observation_space", "prior", "residual_scale", "seed", "state_transform",
+)  # fmt: skip
+
+
 class FormationVecEnv(InProcessVecEnv):
     """SB3 VecEnv with one sub-environment per agent of ``num_fleets`` fleets (parameter sharing).
 
@@ -105,7 +111,9 @@ class FormationVecEnv(InProcessVecEnv):
         **options: Any,
     ) -> None:
         options.setdefault("threads", default_threads())  # the fleets on every core (bit-identical results)
-        self.task = FormationTask.build(scenario, num_fleets, autoreset=True, **options)
+        self.task = FormationTask.build(
+            scenario, num_fleets, autoreset=True, owner="FormationVecEnv", owner_options=FRONT_END_OPTIONS, **options
+        )
         self.scenario = self.task.scenario
         self.num_fleets, self.n_agents = num_fleets, self.scenario.n_agents
         if (obs_transform is None) != (observation_space is None):

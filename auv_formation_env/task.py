@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 
-from ._fields import check_int, check_keys, check_number, limit
+from ._fields import check_int, check_keys, check_number, limit, unexpected_keyword
 from .conditions import ConditionState
 from .core import FormationSim, run_kernel
 from .dynamics import jacobian_inverse, state_derivative
@@ -40,14 +40,18 @@ ENV_VERSIONS = (0, 1, 2)
 class RewardWeights:
     """Per-agent reward weights (see docs/reward.md for the reasoning behind the defaults).
 
-    ``r_i = track_pos K_pos(|xi_pos|) + track_att K_att(|xi_att|) + track_vel K_vel(|xi_dot_pos|) + alive
+    ``r_i = track_pos K_pos(|xi_pos|) + track_att K_att(|xi_att|) + track_vel K_vel(|xi_dot_pos + xi_pos / tau|)
+    + track_consensus K_pos(|e1_pos|) + alive
     - (form_pos |xi_pos| + form_att |xi_att| + pos |e1_pos| + att |e1_att| + vel |e1_dot|
     + effort mean(a^2) + smooth mean(da^2))``
 
     ``K(x)`` is the mean of exp(-x / sigma) over the length scales of
     :data:`.kernel.TRACK_POS_SCALES` (and the attitude and velocity tables): 1 on
     the slot, a slope at every distance from a centimetre to a hundred metres.
-    ``xi_dot_pos`` is the Earth-frame velocity error to the reference.
+    ``xi_dot_pos`` is the Earth-frame velocity error to the reference and ``tau`` = 1 s
+    (:data:`.kernel.TRACK_VEL_TAU`): the velocity kernel rewards closing on the slot with that time
+    constant, not merely matching the reference's velocity. The consensus kernel is
+    on what the agent observes (its own consensus error), the others on privileged errors.
 
     ``|.|`` is the Euclidean norm; ``xi_i = eta_i - eta^d - c_i`` the agent's
     formation error (the quantity the metrics report; privileged information:
@@ -77,6 +81,7 @@ class RewardWeights:
     track_att: float = 0.0
     track_vel: float = 0.0
     alive: float = 0.0
+    track_consensus: float = 0.0
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -106,7 +111,7 @@ class RewardWeights:
         """(lowest, highest) per-step reward before the termination penalty, when the linear error terms
         are off (version 2); (-inf or -clip, the kernels' sum) otherwise."""
         action_cost = self.effort + 4.0 * self.smooth  # mean(a^2) <= 1, mean(da^2) <= 4
-        top = self.track_pos + self.track_att + self.track_vel + self.alive
+        top = self.track_pos + self.track_att + self.track_vel + self.track_consensus + self.alive
         linear = self.form_pos + self.form_att + self.pos + self.att + self.vel
         if linear > 0:
             return (-self.clip if self.clip > 0 else -np.inf), top
@@ -386,10 +391,26 @@ class FormationTask:
         self._nominal_packed = np.stack([v.packed() for v in nominal])  # [N, P]
 
     @classmethod
-    def build(cls, scenario: ScenarioLike, num_envs: int, autoreset: bool, **options: Any) -> FormationTask:
+    def build(
+        cls,
+        scenario: ScenarioLike,
+        num_envs: int,
+        autoreset: bool,
+        *,
+        owner: str = "FormationTask.build",
+        owner_options: tuple[str, ...] = (),
+        **options: Any,
+    ) -> FormationTask:
         """The one constructor behind every front end: split ``options`` into the task options
         (:data:`TASK_OPTIONS`) and scenario-field overrides, resolve the scenario (preset name,
-        file, dict or Scenario), the reward weights and the start distribution, then build."""
+        file, dict or Scenario), the reward weights and the start distribution, then build.
+
+        An unknown option raises the ``TypeError`` Python raises for an unknown keyword of ``owner``
+        (the front end's name), listing every valid option (``owner_options``: the front end's own)."""
+        known = (*TASK_OPTIONS, *Scenario.__dataclass_fields__)
+        unknown = [k for k in options if k not in known]
+        if unknown:
+            raise unexpected_keyword(owner, unknown, (*known, "scenario", *owner_options))
         task_opts = {k: options.pop(k) for k in TASK_OPTIONS if k in options}
         # (an unknown env_version is refused by the constructor)
         version = task_opts.get("env_version", ENV_VERSION)

@@ -147,6 +147,13 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
                     f"checkpoint {str(folder)!r}: meta.json says {key} = {meta[key]!r}, "
                     f"{ACTOR_JSON} says {desc.get(key)!r}"
                 )
+    required = meta.get("accel_max_required")
+    task = getattr(getattr(env, "unwrapped", env), "task", None)
+    if required is not None and task is not None and not np.allclose(task.accel_max, required):
+        raise ValueError(
+            f"policy {name!r} was trained with accel_max = {required}; this env has accel_max = "
+            f"{task.accel_max.tolist()} (build it with accel_max={required}, e.g. the rung's env)"
+        )
     if desc.get("stack", 1) > 1:  # a memory policy: its own history per agent row
         from .memory import MemoryPolicy
 

@@ -34,7 +34,7 @@ except ImportError:  # Python 3.10
 import torch as th
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import VecMonitor
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from agents import BioinspiredSMC
 from auv_formation_env import parallel_env, rung
@@ -503,6 +503,9 @@ def _meta(cfg: dict[str, Any], task: Any, model: Any, cb: EvalCallback, **fields
         "residual_scale": residual_scale(cfg),
         "action_type": task.action_type,
         "accel_max": task.accel_max.tolist(),
+        # the scale the policy's actions mean, where the config fixed it (a rung, or [env] accel_max): an env at
+        # another scale is refused by load_policy (without it, the scenario's default scale is used)
+        "accel_max_required": task.accel_max.tolist() if "accel_max" in env_options(cfg) else None,
         "feature_version": FEATURE_VERSION,
         "env_version": task.env_version,
         "reward_weights": dataclasses.asdict(task.reward_weights),
@@ -510,6 +513,7 @@ def _meta(cfg: dict[str, Any], task: Any, model: Any, cb: EvalCallback, **fields
         "start_time_range": task.start_time_range,
         "scenarios": cfg.get("scenarios"),  # the generalist's draws (None: the config's one scenario)
         "critic": cfg.get("critic"),  # "local" (IPPO) / "central" (MAPPO) for the split-critic runs
+        "normalize_reward": bool(cfg.get("normalize_reward")),
         "agent_steps": int(model.num_timesteps),
         "best_eval_score": cb.best,
         "eval": "validation scenarios (score: geometric mean of RMS / bioinspired)"
@@ -524,8 +528,11 @@ def _meta(cfg: dict[str, Any], task: Any, model: Any, cb: EvalCallback, **fields
 
 
 def _task(venv: Any) -> Any:
-    """The (first) batched task under the monitor: its action level, reward and starts are every part's."""
+    """The (first) batched task under the monitor (and the reward normaliser): its action level, reward and
+    starts are every part's."""
     inner = venv.venv
+    while not isinstance(inner, (MixedVecEnv, FormationVecEnv)):
+        inner = inner.venv
     return inner.parts[0].task if isinstance(inner, MixedVecEnv) else inner.task
 
 
@@ -556,6 +563,11 @@ def main(argv: list[str] | None = None) -> int:
     th.manual_seed(seed)
     th.set_num_threads(cfg.get("torch_threads", 2))
     venv = VecMonitor(make_vec_env(cfg, seed))
+    if cfg.get("normalize_reward"):
+        # value targets of order one whatever the reward's scale: PPO clips the gradient norm of actor and
+        # critic together, so a critic fitting returns of ~50 would shrink the actor's steps (docs/rl.md)
+        gamma = cfg.get("hyperparameters", {}).get("gamma", 0.99)
+        venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=gamma)
     start = time.perf_counter()
     model, info = _make_model(cfg, venv, seed, out, args.resume)
     cb = EvalCallback(cfg, out, cfg.get("eval_freq", 100_000))

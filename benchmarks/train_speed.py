@@ -6,6 +6,12 @@ on both paths and prints agent-steps/s and the ratio, measured in the same run,
 for the VecEnv step alone and for ``PPO.learn`` end to end (where the torch
 update dominates).
 
+``--recipe [RUNG ...]`` times the from-scratch recipe exactly as ``baselines.train`` builds it
+(the rung's config in ``baselines/configs/scratch/``: its VecEnv, features, network and PPO settings,
+one torch and one numba thread), end to end: rollouts, updates and the evaluation episodes the
+config schedules, as agent-steps/s over ``--steps`` after one warm-up rollout. Run it on an idle
+machine: the figure is one core's.
+
 ``--threads`` instead trains the pure policies' PPO (256x256, 128 sub-environments: 32 fleets x 4
 agents, body-frame features) on the batched env at numba threads 1 and 2 (torch 1 and 2 threads
 alike) and splits the wall time: the env's ``step_wait``, PPO's update (``train``), and the rest
@@ -105,12 +111,41 @@ def breakdown(threads: int, steps: int) -> dict[str, float]:
     return {"rate": steps / wall, "wall": wall, **clock, "rest": wall - clock["env"] - clock["update"]}
 
 
+def recipe(rung: str, steps: int) -> dict[str, float]:
+    """The from-scratch recipe of ``rung`` (its config, as baselines.train builds it): agent-steps/s end to end."""
+    import tempfile
+    import tomllib
+    from pathlib import Path
+
+    from baselines.train import EvalCallback, _make_model, make_vec_env
+
+    cfg = tomllib.loads((Path(__file__).parent.parent / "baselines/configs/scratch" / f"{rung}.toml").read_text())
+    torch.set_num_threads(cfg.get("torch_threads", 1))
+    venv = VecMonitor(make_vec_env(cfg, 0))
+    with tempfile.TemporaryDirectory() as tmp:
+        model, _ = _make_model(cfg, venv, 0, Path(tmp), None)
+        rollout = cfg["hyperparameters"]["n_steps"] * venv.num_envs
+        model.learn(rollout)  # warm-up (compilation, the first evaluation's env)
+        cb = EvalCallback(cfg, Path(tmp), cfg.get("eval_freq", 100_000))
+        t = time.perf_counter()
+        model.learn(steps, reset_num_timesteps=False, callback=cb)
+        wall = time.perf_counter() - t
+    return {"rate": (model.num_timesteps - rollout) / wall, "wall": wall, "steps": model.num_timesteps - rollout}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--steps", type=int, default=65536)
     ap.add_argument("--fleets", type=int, default=16)
     ap.add_argument("--threads", action="store_true", help="PPO at 1 and 2 threads, with the time split")
+    ap.add_argument("--recipe", nargs="*", metavar="RUNG", help="time the from-scratch recipe of these rungs")
     args = ap.parse_args()
+    if args.recipe is not None:
+        print(f"{'rung':16s} {'agent-steps':>12s} {'wall [s]':>9s} {'agent-steps/s':>14s}")
+        for rung in args.recipe or ["single_line", "paper"]:
+            r = recipe(rung, args.steps)
+            print(f"{rung:16s} {r['steps']:12,.0f} {r['wall']:9.1f} {r['rate']:14,.0f}")
+        return
     if args.threads:
         print(f"{'threads':>7s} {'agent-steps/s':>14s} {'wall [s]':>9s} {'env':>12s} {'PPO update':>12s} {'rest':>12s}")
         for k in (1, 2):

@@ -165,6 +165,9 @@ def test_scratch_config_trains_on_its_rung(tmp_path, rung_name):
     assert int(rows[1].split(",")[7]) == 400  # the rung's 20 s evaluation episode at 20 Hz
     pol = load_policy(str(out), r.parallel_env())
     assert pol.name == f"scratch/{rung_name}"
+    # the same action level at another scale would mean other accelerations: refused
+    with pytest.raises(ValueError, match="trained with accel_max"):
+        load_policy(str(out), parallel_env(r.scenario, action_type="acceleration"))
 
 
 @pytest.mark.slow

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from auv_formation_env import CommGraph, Formation, Scenario, VehicleParams, parallel_env
+from auv_formation_env.sb3_vec_env import FormationVecEnv
 
 
 def live_env():
@@ -69,8 +70,28 @@ def test_bad_scenario_fields():
         Scenario.paper(initial_eta=np.full((4, 6), 1.6))
     with pytest.raises(ValueError, match="unknown scenario preset 'nope'; known presets are"):
         parallel_env("nope")
-    with pytest.raises(TypeError, match="unknown scenario option"):
+    with pytest.raises(TypeError, match="unexpected keyword argument 'not_a_field'"):
         parallel_env(not_a_field=1)
+
+
+@pytest.mark.parametrize(
+    "make, owner",
+    [
+        (lambda **kw: parallel_env(**kw), "AUVFormationParallelEnv"),
+        (lambda **kw: gym.make("AUVFormation-v2", **kw), "AUVFormationEnv"),
+        (lambda **kw: gym.make_vec("AUVFormation-v2", 2, vectorization_mode="vector_entry_point", **kw),
+         "AUVFormationVectorEnv"),
+        (lambda **kw: FormationVecEnv(num_fleets=1, **kw), "FormationVecEnv"),
+    ],
+)  # fmt: skip
+def test_unknown_options_are_worded_as_python_words_them(make, owner):
+    """Python's own wording (TorchRL's GymEnv recognises it and retries without frameskip), the closest
+    valid option, every unknown key at once, and every valid option, front-end keywords included."""
+    with pytest.raises(TypeError, match=rf"{owner}\(\) got an unexpected keyword argument 'frameskip'") as err:
+        make(frameskip=4)
+    assert "reward_weights" in str(err.value) and "start_time_range" in str(err.value) and "dt" in str(err.value)
+    with pytest.raises(TypeError, match=r"'action_typ' \(did you mean 'action_type'\?\); also unknown: 'zzz'"):
+        make(action_typ="force", zzz=1)
 
 
 def test_wrong_action_shape():
@@ -118,3 +139,19 @@ def test_bad_reward_weights_and_render_mode():
         parallel_env(reward_weights={"nope": 1.0})
     with pytest.raises(ValueError, match="render_mode"):
         parallel_env(render_mode="video")
+
+
+@pytest.mark.parametrize("spelling", ["SAME_STEP", "SameStep", "same_step", "samestep"])
+def test_autoreset_mode_in_any_of_gymnasiums_spellings(spelling):
+    from gymnasium.vector import AutoresetMode
+
+    venv = gym.make_vec("AUVFormation-v2", 2, vectorization_mode="vector_entry_point", autoreset_mode=spelling)
+    assert venv.unwrapped.autoreset_mode == AutoresetMode.SAME_STEP
+    with pytest.raises(ValueError, match="autoreset_mode must be one of"):
+        gym.make_vec("AUVFormation-v2", 2, vectorization_mode="vector_entry_point", autoreset_mode="same step later")
+
+
+def test_step_before_reset_says_no_episode_has_started():
+    env = parallel_env()
+    with pytest.raises(RuntimeError, match="before reset\\(\\): no episode has started"):
+        env.step({a: np.zeros(6, np.float32) for a in env.possible_agents})
