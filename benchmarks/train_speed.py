@@ -114,8 +114,9 @@ def breakdown(threads: int, steps: int) -> dict[str, float]:
 def recipe(rung: str, steps: int) -> dict[str, float]:
     """The from-scratch recipe of ``rung`` (its config, as baselines.train builds it): agent-steps/s end to end."""
     import tempfile
-    import tomllib
     from pathlib import Path
+
+    import tomllib
 
     from baselines.train import EvalCallback, _make_model, make_vec_env
 
