@@ -14,14 +14,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-#: The decision period and action scale every rung shares (docs/reward.md, "Action scale"): 20 Hz
-#: decisions, a body acceleration of up to 2 m/s^2 and 0.5 rad/s^2, the scale at which a saturated
-#: PD on each vehicle's own formation error tracks the paper's reference to a few centimetres.
+#: The decision period and action scale every rung shares (docs/rl.md, "The task ladder"): 20 Hz
+#: decisions, a body acceleration of up to 4 m/s^2 and 1 rad/s^2. At 2 m/s^2 a privileged PD on each
+#: vehicle's own formation error still tracks the paper's reference to 7 cm, but a law on the local
+#: consensus errors alone does not (the fleet's lag reaches the followers only through the chain):
+#: 0.6 m at best among the gains tried, against 0.2 m at 4 m/s^2.
 RUNG_OPTIONS: dict[str, Any] = {
     "dt": 0.05,
     "substeps": 5,
     "action_type": "acceleration",
-    "accel_max": (2.0, 2.0, 2.0, 0.5, 0.5, 0.5),
+    "accel_max": (4.0, 4.0, 4.0, 1.0, 1.0, 1.0),
     "env_version": 2,
 }
 

@@ -156,9 +156,7 @@ def test_scratch_config_trains_on_its_rung(tmp_path, rung_name):
     meta = json.loads((out / "meta.json").read_text())
     r = rung(rung_name)
     assert (
-        meta["env_version"] == 2
-        and meta["action_type"] == "acceleration"
-        and meta["accel_max"] == [2, 2, 2, 0.5, 0.5, 0.5]
+        meta["env_version"] == 2 and meta["action_type"] == "acceleration" and meta["accel_max"] == [4, 4, 4, 1, 1, 1]
     )
     assert meta["start"]["near"] == r.train_start["near"] and "bc_samples" not in meta  # no cloning
     rows = (out / "learning_curve.csv").read_text().splitlines()
