@@ -159,8 +159,11 @@ def test_scratch_config_trains_on_its_rung(tmp_path, rung_name):
         meta["env_version"] == 2 and meta["action_type"] == "acceleration" and meta["accel_max"] == [4, 4, 4, 1, 1, 1]
     )
     assert meta["start"]["near"] == r.train_start["near"] and "bc_samples" not in meta  # no cloning
-    rows = (out / "learning_curve.csv").read_text().splitlines()
-    assert int(rows[1].split(",")[7]) == 400  # the rung's 20 s evaluation episode at 20 Hz
+    from baselines.train import eval_env, tomllib
+
+    ev = eval_env(tomllib.loads(cfg.read_text()))  # the selection's episode: the rung's own env
+    assert ev.scenario.name == r.parallel_env().scenario.name and ev.scenario.max_steps == 400
+    assert ev.task.accel_max.tolist() == [4, 4, 4, 1, 1, 1] and ev.task.start == r.parallel_env().task.start
     pol = load_policy(str(out), r.parallel_env())
     assert pol.name == f"scratch/{rung_name}"
     # the same action level at another scale would mean other accelerations: refused
