@@ -48,7 +48,7 @@ def _curve(folder: Path) -> dict[str, list[float]]:
         return {}
     with path.open() as f:
         rows = [r for r in csv.DictReader(f) if r["phase"] not in ("start",)]
-    return {k: [float(r[k]) for r in rows] for k in ("agent_steps", "wall_s", "formation_pos_rms")}
+    return {k: [float(r[k]) for r in rows] for k in ("agent_steps", "wall_s", "formation_pos_rms", "force_tv")}
 
 
 def _summary(values: list[float]) -> dict[str, float]:
@@ -192,3 +192,37 @@ def _select(results: list[dict[str, Any]]) -> None:
             (CHECKPOINTS / "selected.json").write_text(
                 json.dumps({"seed_folder": f"paper/{folder.name}", "rule": "the paper rung's " + rule}, indent=2) + "\n"
             )
+
+
+ABLATIONS = Path(__file__).resolve().parent.parent / "docs" / "results" / "scratch" / "ablations"
+
+
+def _at(curve: dict[str, list[float]], steps: float) -> float:
+    """The evaluation at the last point at or before ``steps`` agent-steps (nan if the run stopped before)."""
+    xs = np.asarray(curve["agent_steps"])
+    if not len(xs) or xs[-1] < steps:
+        return float("nan")
+    return float(np.asarray(curve["formation_pos_rms"])[np.flatnonzero(xs <= steps)[-1]])
+
+
+def ablation_table(folder: Path = ABLATIONS) -> str:
+    """The pilot runs that chose the recipe (``index.json`` + each run's curve): what changed, and the
+    evaluation episode's steady RMS at 8 M agent-steps, at its best and at its last evaluation."""
+    index = json.loads((folder / "index.json").read_text())
+    lines = [
+        "| run | rung | velocity kernel | accel [m/s^2] | gamma | reward norm. | consensus kernel | smooth | "
+        "agent-steps run | RMS at 8 M [m] | best RMS [m] (at M steps) | force TV there [N/s] | last RMS [m] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for run in index["runs"]:
+        c = _curve(folder / run["name"])
+        rms = np.asarray(c["formation_pos_rms"])
+        k = int(np.argmin(rms))
+        lines.append(
+            f"| {run['name']} | {run['rung']} | {run['velocity_kernel']} | {run['accel']:g} | {run['gamma']:g} | "
+            f"{'yes' if run['normalize_reward'] else 'no'} | {run['track_consensus']:g} | {run['smooth']:g} | "
+            f"{c['agent_steps'][-1] / 1e6:.1f} M | {_fmt(_at(c, 8e6))} | {_fmt(rms[k])} ({c['agent_steps'][k] / 1e6:.1f}) | "
+            f"{c['force_tv'][k]:.0f} | "
+            f"{_fmt(rms[-1])} |"
+        )
+    return "\n".join(lines).replace("| nan |", "| — |")

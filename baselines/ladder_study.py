@@ -5,6 +5,8 @@ no cloning, no controller in the loop), two runs at a time with one torch and on
 into ``baselines/checkpoints/scratch/<rung>/seed_<k>``; a run whose ``meta.json`` says ``done`` is
 skipped, so a stopped study resumes where it was (a run stopped midway starts again).
 
+``ablations`` tabulates the single-seed pilot runs that chose the recipe (``docs/results/scratch/ablations/``).
+
 ``report`` evaluates each run's selected checkpoint and its final policy on held-out episodes (episode
 seeds 1001-1010 of the rung's evaluation env: initial poses the selection, which used seed 0, never
 saw) and writes ``docs/results/scratch/``: ``ladder.md`` (median and range over the training seeds of
@@ -83,11 +85,19 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("report", help="evaluate the runs on held-out episodes and write docs/results/scratch/")
     r.add_argument("--rungs", nargs="+", default=list(LADDER_NAMES), choices=list(LADDER_NAMES))
     r.add_argument("--out", type=Path, default=RESULTS)
+    sub.add_parser("ablations", help="write docs/results/scratch/ablations.md from the pilot runs' curves")
     args = ap.parse_args(argv)
     if args.cmd == "train":
         return train(args.rungs, list(range(args.seeds)), args.workers)
-    from .ladder_report import report
+    from .ladder_report import ablation_table, report
 
+    if args.cmd == "ablations":
+        index = json.loads((RESULTS / "ablations" / "index.json").read_text())
+        md = ["# Pilot runs of the from-scratch recipe", "", "Written by `python -m baselines.ladder_study ablations`.",
+              "", index["about"], "", ablation_table(), ""]  # fmt: skip
+        (RESULTS / "ablations.md").write_text("\n".join(md))
+        print("\n".join(md))
+        return 0
     report(args.rungs, args.out)
     return 0
 
