@@ -86,6 +86,9 @@ def evaluate_rung(name: str) -> dict[str, Any]:
 
 
 def _fmt(x: float) -> str:
+    """A steady RMS for a table: ``lost`` (inf: a vehicle was lost), ``—`` (nan: not measured)."""
+    if np.isnan(x):
+        return "—"
     return "lost" if not np.isfinite(x) else (f"{x:.3f}" if x < 10 else f"{x:.1f}")
 
 
@@ -200,9 +203,14 @@ ABLATIONS = Path(__file__).resolve().parent.parent / "docs" / "results" / "scrat
 def _at(curve: dict[str, list[float]], steps: float) -> float:
     """The evaluation at the last point at or before ``steps`` agent-steps (nan if the run stopped before)."""
     xs = np.asarray(curve["agent_steps"])
-    if not len(xs) or xs[-1] < steps:
+    if not len(xs) or xs[-1] < steps or xs[0] > steps:
         return float("nan")
     return float(np.asarray(curve["formation_pos_rms"])[np.flatnonzero(xs <= steps)[-1]])
+
+
+def _span(steps: list[float]) -> str:
+    """Agent-steps a run covered: ``12.0 M``, or ``9.5-14.5 M`` for a run resumed from another's model."""
+    return f"{steps[-1] / 1e6:.1f} M" if steps[0] < 1e6 else f"{steps[0] / 1e6:.1f}-{steps[-1] / 1e6:.1f} M"
 
 
 def ablation_table(folder: Path = ABLATIONS) -> str:
@@ -211,8 +219,9 @@ def ablation_table(folder: Path = ABLATIONS) -> str:
     index = json.loads((folder / "index.json").read_text())
     lines = [
         "| run | rung | velocity kernel | accel [m/s^2] | gamma | reward norm. | consensus kernel | smooth | "
-        "agent-steps run | RMS at 8 M [m] | best RMS [m] (at M steps) | force TV there [N/s] | last RMS [m] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "agent-steps run | RMS at 8 M [m] | best RMS [m] (at M steps) | force TV there [N/s] | last RMS [m] | "
+        "force TV, last [N/s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for run in index["runs"]:
         c = _curve(folder / run["name"])
@@ -221,8 +230,7 @@ def ablation_table(folder: Path = ABLATIONS) -> str:
         lines.append(
             f"| {run['name']} | {run['rung']} | {run['velocity_kernel']} | {run['accel']:g} | {run['gamma']:g} | "
             f"{'yes' if run['normalize_reward'] else 'no'} | {run['track_consensus']:g} | {run['smooth']:g} | "
-            f"{c['agent_steps'][-1] / 1e6:.1f} M | {_fmt(_at(c, 8e6))} | {_fmt(rms[k])} ({c['agent_steps'][k] / 1e6:.1f}) | "
-            f"{c['force_tv'][k]:.0f} | "
-            f"{_fmt(rms[-1])} |"
+            f"{_span(c['agent_steps'])} | {_fmt(_at(c, 8e6))} | {_fmt(rms[k])} ({c['agent_steps'][k] / 1e6:.1f}) | "
+            f"{c['force_tv'][k]:.0f} | {_fmt(rms[-1])} | {c['force_tv'][-1]:.0f} |"
         )
-    return "\n".join(lines).replace("| nan |", "| — |")
+    return "\n".join(lines)

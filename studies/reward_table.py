@@ -1,6 +1,6 @@
 """The per-step reward of simple policies under each reward version: ``python -m studies.reward_table``.
 
-Writes ``docs/results/reward/reward_table.md`` (included in docs/reward.md):
+Writes ``docs/results/reward/reward_table.md`` and the same tables into docs/reward.md (between its markers):
 
 * the mean per-step reward (per agent) of the zero action, of random actions and of the bioinspired
   controller from each start kind (the scenario's, near the reference, offset at rest), under the
@@ -22,6 +22,8 @@ from auv_formation_env import RewardWeights, SinusoidalDisturbance, StraightLine
 from auv_formation_env.rollout import rollout
 
 OUT = Path(__file__).resolve().parent.parent / "docs" / "results" / "reward"
+DOC = Path(__file__).resolve().parent.parent / "docs" / "reward.md"
+MARK_BEGIN, MARK_END = "<!-- reward_table: begin (python -m studies.reward_table) -->", "<!-- reward_table: end -->"
 KINDS = ("scenario", "near", "offset")
 SEEDS = (0, 1, 2)
 
@@ -121,8 +123,12 @@ def main(argv: list[str] | None = None) -> int:
         *distance_table(),
         "",
     ]
-    (args.out / "reward_table.md").write_text("\n".join(md))
-    print("\n".join(md))
+    text = "\n".join(md)
+    (args.out / "reward_table.md").write_text(text)
+    page = DOC.read_text()
+    begin, end = page.index(MARK_BEGIN) + len(MARK_BEGIN), page.index(MARK_END)
+    DOC.write_text(page[:begin] + "\n" + text.split("\n", 1)[1] + page[end:])  # (without the first comment line)
+    print(text)
     return 0
 
 
