@@ -21,10 +21,11 @@ from scipy import stats
 
 from agents import BioinspiredSMC
 from auv_formation_env import parallel_env
+from auv_formation_env.ladder import RUNG_OPTIONS
 from auv_formation_env.rollout import rollout, rollout_batch
 from auv_formation_env.scenario import make_scenario
 
-from .marl_study import CHECKPOINTS, CRITICS, HELD_OUT, SCENARIOS, run_dir
+from .marl_study import CRITICS, HELD_OUT, RECIPES, SCENARIOS, run_dir
 from .policy import load_policy
 from .report import HELD_OUT as PAPER_HELD_OUT
 from .train import steady_metrics
@@ -84,12 +85,18 @@ def _steady(ep: Any, duration: float) -> dict[str, float]:
     return {"formation_pos_rms": float(m["formation_pos_rms"]), "force_tv": float(m["force_tv"])}
 
 
-def held_out(make: Any, scenario: str) -> list[dict[str, float]]:
+def env_options(recipe: str) -> dict[str, Any]:
+    """The env options of a recipe's evaluations: the acceleration level (cloned), or the ladder's rung
+    defaults (scratch: 20 Hz, 4 m/s^2 and 1 rad/s^2, version 2)."""
+    return {"action_type": "acceleration"} if recipe == "cloned" else dict(RUNG_OPTIONS)
+
+
+def held_out(make: Any, scenario: str, recipe: str = "cloned") -> list[dict[str, float]]:
     """The steady metrics (last quarter) of ``make(env)`` on the held-out episodes (seeds 1-4). The paper
     scenario starts every episode the same: its held-out episodes randomise the initial poses (+-3 m,
-    +-0.1 rad, as ``baselines.report``'s); ring6 randomises its own (+-2 m, +-0.1 rad)."""
+    +-0.1 rad, as ``baselines.report``'s and the paper rung's); ring6 randomises its own (+-2 m, +-0.1 rad)."""
     sc = make_scenario(scenario, **(PAPER_HELD_OUT if scenario == "paper" else {}))
-    eps = rollout_batch(sc, make, list(HELD_OUT), action_type="acceleration")
+    eps = rollout_batch(sc, make, list(HELD_OUT), **env_options(recipe))
     return [_steady(ep, sc.duration) for ep in eps]
 
 
@@ -97,30 +104,34 @@ def _capped(x: list[float]) -> np.ndarray:
     return np.minimum(np.asarray(x, dtype=float), FAILED_RMS)
 
 
-def report(scenarios: list[str], out: Path, reps: int = 2000) -> dict[str, Any]:
+def report(scenarios: list[str], out: Path, reps: int = 2000, recipe: str = "cloned") -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
+    checkpoints = RECIPES[recipe][1]
     runs: list[dict[str, Any]] = []
     summary: dict[str, Any] = {}
     for key in scenarios:
         name = SCENARIOS[key]
         duration = make_scenario(name).duration
-        refs = {
-            "bioinspired": held_out(lambda env: BioinspiredSMC(env), name),
-            "start (generalist actor)": held_out(lambda env: load_policy("generalist", env), name),
-        }
-        env0 = parallel_env(name, action_type="acceleration")
+        refs = {"bioinspired": held_out(lambda env: BioinspiredSMC(env), name, recipe)}
+        if recipe == "cloned":
+            refs["start (generalist actor)"] = held_out(lambda env: load_policy("generalist", env), name)
+        else:  # the controller at its own rate (100 Hz) and the actuator's full range, on the same poses
+            sc = make_scenario(name, **(PAPER_HELD_OUT if name == "paper" else {}))
+            eps = rollout_batch(sc, BioinspiredSMC, list(HELD_OUT), action_type="acceleration", env_version=2)
+            refs["bioinspired, 100 Hz, full actuator range"] = [_steady(ep, sc.duration) for ep in eps]
+        env0 = parallel_env(name, action_type="acceleration")  # (the controller at its own 100 Hz, full range)
         bio_curve = _steady(rollout(env0, BioinspiredSMC(env0), seed=0), duration)["formation_pos_rms"]
         per_algo: dict[str, dict[str, Any]] = {}
         for algo in CRITICS:
-            seeds = sorted(int(p.name.split("_")[1]) for p in (CHECKPOINTS / key / algo).glob("seed_*"))
+            seeds = sorted(int(p.name.split("_")[1]) for p in (checkpoints / key / algo).glob("seed_*"))
             rows = []
             for s in seeds:
-                folder = run_dir(key, algo, s)
+                folder = run_dir(key, algo, s, recipe)
                 meta = json.loads((folder / "meta.json").read_text())
                 if meta.get("status") != "done":
                     continue
                 curve = read_curve(folder)
-                ho = held_out(lambda env, f=folder: load_policy(str(f), env), name)
+                ho = held_out(lambda env, f=folder: load_policy(str(f), env), name, recipe)
                 row = {
                     "scenario": key,
                     "algo": algo,
@@ -171,8 +182,8 @@ def report(scenarios: list[str], out: Path, reps: int = 2000) -> dict[str, Any]:
             entry["p_mappo_better_late_eval"] = probability_of_improvement(late["mappo"], late["ippo"], reps)
         summary[key] = entry
     (out / "marl.json").write_text(json.dumps({"summary": summary, "runs": runs}, indent=1))
-    (out / "marl.md").write_text(markdown(summary))
-    figure(summary, runs, out / "marl_curves.png", reps)
+    (out / "marl.md").write_text(markdown(summary, recipe))
+    figure(summary, runs, out / "marl_curves.png", reps, recipe)
     return summary
 
 
@@ -180,12 +191,17 @@ def _fmt(t: tuple[float, float, float] | list[float]) -> str:
     return f"{t[0]:.3f} [{t[1]:.3f}, {t[2]:.3f}]"
 
 
-def markdown(summary: dict[str, Any]) -> str:
+def markdown(summary: dict[str, Any], recipe: str = "cloned") -> str:
+    start = (
+        "started from the generalist actor"
+        if recipe == "cloned"
+        else "from scratch: no cloning, version-2 reward, 20 Hz, acceleration level at 4 m/s^2"
+    )
     lines = [
-        "IPPO vs MAPPO: the same shared actor (started from the generalist actor), the same env, budget and "
+        f"IPPO vs MAPPO: the same shared actor ({start}), the same env, budget and "
         "PPO settings; only the critic's input differs. IQM over training seeds [95 % percentile-bootstrap CI]; "
         "steady formation RMS [m] over the last quarter of the episode (lower is better); a lost vehicle counts "
-        f"{FAILED_RMS:g} m. `python -m baselines.marl_study report` writes this file.",
+        f"{FAILED_RMS:g} m. `python -m baselines.marl_study report --recipe {recipe}` writes this file.",
         "",
         "| scenario | critic | seeds | held-out episodes (seeds 1-4: other initial poses), selected checkpoint | "
         "eval episode, last 4 evaluations | eval episode, final model | median wall time per run [s] |",
@@ -217,7 +233,7 @@ def markdown(summary: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def figure(summary: dict[str, Any], runs: list[dict[str, Any]], path: Path, reps: int) -> None:
+def figure(summary: dict[str, Any], runs: list[dict[str, Any]], path: Path, reps: int, recipe: str = "cloned") -> None:
     from studies.reporting import pyplot
 
     plt = pyplot()
@@ -235,8 +251,11 @@ def figure(summary: dict[str, Any], runs: list[dict[str, Any]], path: Path, reps
             ax.plot(steps / 1e6, mid, color=color, label=f"{LABELS[algo]}, IQM of {len(rows)} seeds")
             ax.fill_between(steps / 1e6, lo, hi, color=color, alpha=0.2)
         ax.axhline(e["bioinspired_eval_episode_rms"], color="k", ls="--", lw=1, label="bioinspired SMC")
-        ax.axvline(0.25, color="grey", ls=":", lw=1)
-        ax.text(0.26, 0.02, "actor released", transform=ax.get_xaxis_transform(), fontsize=7, va="bottom")
+        if recipe == "cloned":  # (the critic warm-up of the cloned start)
+            ax.axvline(0.25, color="grey", ls=":", lw=1)
+            ax.text(0.26, 0.02, "actor released", transform=ax.get_xaxis_transform(), fontsize=7, va="bottom")
+        else:
+            ax.set_yscale("log")
         ax.set_title(f"{e['scenario']}: evaluation episode (seed 0)")
         ax.set_xlabel("agent-steps [M]")
         ax.set_ylabel("steady formation RMS [m] (last quarter)")

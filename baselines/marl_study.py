@@ -31,10 +31,18 @@ RESULTS = ROOT / "docs" / "results" / "marl"
 SCENARIOS = {"paper": "paper", "ring6": "ring6_hexagon_helix"}
 CRITICS = {"ippo": "local", "mappo": "central"}
 HELD_OUT = (1, 2, 3, 4)
+#: The study's two recipes: ``cloned`` (0.5: the actor starts from the generalist's DAgger actor, version-1
+#: reward, 100 Hz) and ``scratch`` (the ladder's from-scratch recipe: version-2 reward, 20 Hz, no cloning).
+#: name -> (configs folder, checkpoints folder, results folder)
+RECIPES = {
+    "cloned": ("baselines/configs/marl", CHECKPOINTS, RESULTS),
+    "scratch": ("baselines/configs/marl_scratch", ROOT / "baselines" / "checkpoints" / "marl_scratch",
+                ROOT / "docs" / "results" / "marl_scratch"),
+}  # fmt: skip
 
 
-def run_dir(scenario: str, algo: str, seed: int) -> Path:
-    return CHECKPOINTS / scenario / algo / f"seed_{seed}"
+def run_dir(scenario: str, algo: str, seed: int, recipe: str = "cloned") -> Path:
+    return RECIPES[recipe][1] / scenario / algo / f"seed_{seed}"
 
 
 def _done(folder: Path) -> bool:
@@ -42,9 +50,11 @@ def _done(folder: Path) -> bool:
     return meta.is_file() and json.loads(meta.read_text()).get("status") == "done"
 
 
-def _train_one(job: tuple[str, str, int], quiet: bool) -> tuple[tuple[str, str, int], int, float]:
+def _train_one(
+    job: tuple[str, str, int], quiet: bool, recipe: str = "cloned"
+) -> tuple[tuple[str, str, int], int, float]:
     scenario, algo, seed = job
-    out = run_dir(scenario, algo, seed)
+    out = run_dir(scenario, algo, seed, recipe)
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("learning_curve.csv", "meta.json", "best_model.zip", "last_model.zip"):
         (out / stale).unlink(missing_ok=True)  # a run that did not finish starts again (curves stay one run's)
@@ -53,7 +63,7 @@ def _train_one(job: tuple[str, str, int], quiet: bool) -> tuple[tuple[str, str, 
         "-m",
         "baselines.train",
         "--config",
-        f"baselines/configs/marl/{scenario}.toml",
+        f"{RECIPES[recipe][0]}/{scenario}.toml",
         "--set",
         f'critic="{CRITICS[algo]}"',
         "--seed",
@@ -72,14 +82,14 @@ def _train_one(job: tuple[str, str, int], quiet: bool) -> tuple[tuple[str, str, 
     return job, rc, wall
 
 
-def train(scenarios: list[str], seeds: list[int], workers: int, quiet: bool = False) -> int:
+def train(scenarios: list[str], seeds: list[int], workers: int, quiet: bool = False, recipe: str = "cloned") -> int:
     """Every run not yet done, seed by seed (so a stopped study has balanced seeds), ``workers`` at a time."""
     jobs = [(sc, algo, s) for s in seeds for sc in scenarios for algo in CRITICS]
-    todo = [j for j in jobs if not _done(run_dir(*j))]
+    todo = [j for j in jobs if not _done(run_dir(*j, recipe))]
     if not quiet:
         print(f"{len(jobs) - len(todo)} of {len(jobs)} runs done; {len(todo)} to train", flush=True)
     with ThreadPoolExecutor(max_workers=workers) as pool:
-        results = list(pool.map(lambda j: _train_one(j, quiet), todo))
+        results = list(pool.map(lambda j: _train_one(j, quiet, recipe), todo))
     return max([rc for _, rc, _ in results], default=0)
 
 
@@ -90,16 +100,19 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
     t.add_argument("--seeds", type=int, default=5, help="training seeds 0..SEEDS-1 per (scenario, critic)")
     t.add_argument("--workers", type=int, default=2)
-    r = sub.add_parser("report", help="evaluate the runs and write docs/results/marl/")
+    r = sub.add_parser("report", help="evaluate the runs and write docs/results/marl/ (marl_scratch/)")
     r.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
-    r.add_argument("--out", type=Path, default=RESULTS)
+    r.add_argument("--out", type=Path, default=None, help="default: the recipe's results folder")
     r.add_argument("--bootstrap", type=int, default=2000, help="bootstrap resamples for the confidence intervals")
+    for p in (t, r):
+        p.add_argument("--recipe", choices=list(RECIPES), default="cloned",
+                       help="cloned: from the generalist's actor (0.5); scratch: the ladder's from-scratch recipe")  # fmt: skip
     args = ap.parse_args(argv)
     if args.cmd == "train":
-        return train(args.scenarios, list(range(args.seeds)), args.workers)
+        return train(args.scenarios, list(range(args.seeds)), args.workers, recipe=args.recipe)
     from .marl_report import report
 
-    report(args.scenarios, args.out, args.bootstrap)
+    report(args.scenarios, args.out or RECIPES[args.recipe][2], args.bootstrap, recipe=args.recipe)
     return 0
 
 

@@ -67,10 +67,13 @@ INTERFACE_KEYS = ("action_type", "accel_max")
 
 def eval_env(cfg: dict[str, Any]) -> Any:
     """The evaluation episode: a ladder rung's own env (``rung = "..."``), or ``eval_scenario`` (default the
-    paper; its own duration and start) at the training env's action level."""
+    paper; its own duration and start) with the ``[eval_options]`` table, or by default at the training
+    env's action level."""
     env_cfg = cfg.get("env", {})
     if "rung" in cfg:
         return rung(cfg["rung"]).parallel_env(**{k: env_cfg[k] for k in INTERFACE_KEYS if k in env_cfg})
+    if "eval_options" in cfg:  # the evaluation env spelled out (decision period, action scale, ...)
+        return parallel_env(cfg.get("eval_scenario", "paper"), **cfg["eval_options"])
     return parallel_env(cfg.get("eval_scenario", "paper"), **{k: env_cfg[k] for k in INTERFACE_KEYS if k in env_cfg})
 
 

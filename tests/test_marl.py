@@ -1,5 +1,7 @@
 """IPPO / MAPPO plumbing: the global state, the critic's columns, the split-critic policy, the report's statistics."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -162,3 +164,27 @@ def test_report_statistics():
     assert p == 1.0 and plo == 1.0
     p, _, _ = probability_of_improvement(np.array([0.1, 0.5]), np.array([0.5, 0.2]), reps=200)
     assert p == pytest.approx(0.625)  # 0.1<0.5, 0.1<0.2, 0.5=0.5 (half), 0.5>0.2
+
+
+@pytest.mark.parametrize("scenario", ["paper", "ring6"])
+@pytest.mark.parametrize("critic", ["local", "central"])
+def test_marl_scratch_configs_train_at_the_rung_defaults(tmp_path, scenario, critic):
+    """The from-scratch IPPO/MAPPO configs: no initial actor, version 2, 20 Hz, 4 m/s^2; the selection
+    episode at the same settings (a few hundred steps here)."""
+    import json
+
+    from auv_formation_env.ladder import RUNG_OPTIONS
+    from baselines.train import eval_env, tomllib
+    from baselines.train import main as train_main
+
+    cfg_path = Path(__file__).parent.parent / "baselines" / "configs" / "marl_scratch" / f"{scenario}.toml"
+    cfg = tomllib.loads(cfg_path.read_text())
+    assert "init_actor" not in cfg and "bc" not in cfg
+    ev = eval_env(cfg)
+    assert ev.scenario.dt == RUNG_OPTIONS["dt"] and ev.task.accel_max.tolist() == list(RUNG_OPTIONS["accel_max"])
+    small = ["env.num_fleets=2", "hyperparameters.n_steps=32", "hyperparameters.batch_size=64", "eval_freq=1000000"]
+    args = ["--config", str(cfg_path), "--out", str(tmp_path / "run"), "--steps", "256", "--no-progress"]
+    args += ["--set", f'critic="{critic}"'] + [x for s in small for x in ("--set", s)]
+    assert train_main(args) == 0
+    meta = json.loads((tmp_path / "run" / "meta.json").read_text())
+    assert meta["critic"] == critic and meta["env_version"] == 2 and meta["accel_max_required"] == [4, 4, 4, 1, 1, 1]
