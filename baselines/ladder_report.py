@@ -156,6 +156,16 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
+def write_between_markers(path: Path, name: str, text: str) -> None:
+    """Replace what stands between ``<!-- name: begin ... -->`` and ``<!-- name: end -->`` in ``path``
+    (a README or docs page keeps a command's table in step with the command's output)."""
+    page = path.read_text()
+    begin = page.index(f"<!-- {name}: begin")
+    begin = page.index("-->", begin) + 3
+    end = page.index(f"<!-- {name}: end -->")
+    path.write_text(page[:begin] + "\n" + text.strip("\n") + "\n" + page[end:])
+
+
 def report(rungs: list[str], out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     results = [evaluate_rung(name) for name in rungs]
@@ -172,6 +182,10 @@ def report(rungs: list[str], out: Path) -> None:
         "",
     ]
     (out / "ladder.md").write_text("\n".join(md))
+    root = Path(__file__).resolve().parent.parent
+    for page in (root / "README.md", root / "docs" / "rl.md"):
+        if "<!-- ladder_table: begin" in page.read_text():
+            write_between_markers(page, "ladder_table", table(results))
     (out / "ladder.json").write_text(json.dumps(results, indent=1))
     plot(results, out / "ladder_curves.png")
     _select(results)

@@ -19,17 +19,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
-import sys
-import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-from typing import Any
 
 from auv_formation_env.ladder import LADDER_NAMES
 
-ROOT = Path(__file__).resolve().parent.parent
+from .study_runs import ROOT, read_meta, run_queue, train_run
+
+__all__ = ["CHECKPOINTS", "HELD_OUT", "RESULTS", "read_meta", "run_dir", "train"]
+
 CHECKPOINTS = ROOT / "baselines" / "checkpoints" / "scratch"
 RESULTS = ROOT / "docs" / "results" / "scratch"
 HELD_OUT = tuple(range(1001, 1011))
@@ -39,40 +36,16 @@ def run_dir(rung: str, seed: int) -> Path:
     return CHECKPOINTS / rung / f"seed_{seed}"
 
 
-def read_meta(folder: Path) -> dict[str, Any]:
-    meta = folder / "meta.json"
-    return json.loads(meta.read_text()) if meta.is_file() else {}
-
-
-def _train_one(job: tuple[str, int], quiet: bool) -> tuple[tuple[str, int], int, float]:
-    rung, seed = job
-    out = run_dir(rung, seed)
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in ("learning_curve.csv", "meta.json", "best_model.zip", "last_model.zip"):
-        (out / stale).unlink(missing_ok=True)  # a run that did not finish starts again (curves stay one run's)
-    cmd = [
-        sys.executable, "-m", "baselines.train", "--config", f"baselines/configs/scratch/{rung}.toml",
-        "--seed", str(seed), "--out", str(out.relative_to(ROOT)), "--no-progress",
-    ]  # fmt: skip
-    env = os.environ | {"OMP_NUM_THREADS": "1"}
-    start = time.perf_counter()
-    with (out / "train.log").open("w") as log:
-        rc = subprocess.run(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT).returncode
-    wall = time.perf_counter() - start
-    if not quiet:
-        print(f"  {rung}/seed_{seed}: rc {rc}, {wall:.0f} s", flush=True)
-    return job, rc, wall
-
-
 def train(rungs: list[str], seeds: list[int], workers: int, quiet: bool = False) -> int:
     """Every run not yet done, rung by rung in the order given, ``workers`` at a time."""
+
+    def run(job: tuple[str, int]) -> int:
+        rung, seed = job
+        config = f"baselines/configs/scratch/{rung}.toml"
+        return train_run(config, run_dir(rung, seed), ["--seed", str(seed)], f"{rung}/seed_{seed}", quiet)[0]
+
     jobs = [(r, s) for r in rungs for s in seeds]
-    todo = [j for j in jobs if read_meta(run_dir(*j)).get("status") != "done"]
-    if not quiet:
-        print(f"{len(jobs) - len(todo)} of {len(jobs)} runs done; {len(todo)} to train", flush=True)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        results = list(pool.map(lambda j: _train_one(j, quiet), todo))
-    return max([rc for _, rc, _ in results], default=0)
+    return run_queue(jobs, lambda j: run_dir(*j), run, workers, quiet)
 
 
 def main(argv: list[str] | None = None) -> int:

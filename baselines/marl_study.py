@@ -17,15 +17,10 @@ docs/marl.md explains the design.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import subprocess
-import sys
-import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from .study_runs import ROOT, run_queue, train_run
+
 CHECKPOINTS = ROOT / "baselines" / "checkpoints" / "marl"
 RESULTS = ROOT / "docs" / "results" / "marl"
 SCENARIOS = {"paper": "paper", "ring6": "ring6_hexagon_helix"}
@@ -45,52 +40,17 @@ def run_dir(scenario: str, algo: str, seed: int, recipe: str = "cloned") -> Path
     return RECIPES[recipe][1] / scenario / algo / f"seed_{seed}"
 
 
-def _done(folder: Path) -> bool:
-    meta = folder / "meta.json"
-    return meta.is_file() and json.loads(meta.read_text()).get("status") == "done"
-
-
-def _train_one(
-    job: tuple[str, str, int], quiet: bool, recipe: str = "cloned"
-) -> tuple[tuple[str, str, int], int, float]:
-    scenario, algo, seed = job
-    out = run_dir(scenario, algo, seed, recipe)
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in ("learning_curve.csv", "meta.json", "best_model.zip", "last_model.zip"):
-        (out / stale).unlink(missing_ok=True)  # a run that did not finish starts again (curves stay one run's)
-    cmd = [
-        sys.executable,
-        "-m",
-        "baselines.train",
-        "--config",
-        f"{RECIPES[recipe][0]}/{scenario}.toml",
-        "--set",
-        f'critic="{CRITICS[algo]}"',
-        "--seed",
-        str(seed),
-        "--out",
-        str(out.relative_to(ROOT)),
-        "--no-progress",
-    ]
-    env = os.environ | {"OMP_NUM_THREADS": "1"}
-    start = time.perf_counter()
-    with (out / "train.log").open("w") as log:
-        rc = subprocess.run(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT).returncode
-    wall = time.perf_counter() - start
-    if not quiet:
-        print(f"  {scenario}/{algo}/seed_{seed}: rc {rc}, {wall:.0f} s", flush=True)
-    return job, rc, wall
-
-
 def train(scenarios: list[str], seeds: list[int], workers: int, quiet: bool = False, recipe: str = "cloned") -> int:
     """Every run not yet done, seed by seed (so a stopped study has balanced seeds), ``workers`` at a time."""
+
+    def run(job: tuple[str, str, int]) -> int:
+        scenario, algo, seed = job
+        config = f"{RECIPES[recipe][0]}/{scenario}.toml"
+        extra = ["--set", f'critic="{CRITICS[algo]}"', "--seed", str(seed)]
+        return train_run(config, run_dir(*job, recipe), extra, f"{scenario}/{algo}/seed_{seed}", quiet)[0]
+
     jobs = [(sc, algo, s) for s in seeds for sc in scenarios for algo in CRITICS]
-    todo = [j for j in jobs if not _done(run_dir(*j, recipe))]
-    if not quiet:
-        print(f"{len(jobs) - len(todo)} of {len(jobs)} runs done; {len(todo)} to train", flush=True)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        results = list(pool.map(lambda j: _train_one(j, quiet, recipe), todo))
-    return max([rc for _, rc, _ in results], default=0)
+    return run_queue(jobs, lambda j: run_dir(*j, recipe), run, workers, quiet)
 
 
 def main(argv: list[str] | None = None) -> int:

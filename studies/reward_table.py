@@ -20,10 +20,10 @@ import numpy as np
 from agents import BioinspiredSMC, ZeroPolicy
 from auv_formation_env import RewardWeights, SinusoidalDisturbance, StraightLine, make_scenario, parallel_env, rung
 from auv_formation_env.rollout import rollout
+from baselines.ladder_report import write_between_markers
 
 OUT = Path(__file__).resolve().parent.parent / "docs" / "results" / "reward"
 DOC = Path(__file__).resolve().parent.parent / "docs" / "reward.md"
-MARK_BEGIN, MARK_END = "<!-- reward_table: begin (python -m studies.reward_table) -->", "<!-- reward_table: end -->"
 KINDS = ("scenario", "near", "offset")
 SEEDS = (0, 1, 2)
 
@@ -125,9 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     ]
     text = "\n".join(md)
     (args.out / "reward_table.md").write_text(text)
-    page = DOC.read_text()
-    begin, end = page.index(MARK_BEGIN) + len(MARK_BEGIN), page.index(MARK_END)
-    DOC.write_text(page[:begin] + "\n" + text.split("\n", 1)[1] + page[end:])  # (without the first comment line)
+    write_between_markers(DOC, "reward_table", text.split("\n", 1)[1])  # (without the first comment line)
     print(text)
     return 0
 

@@ -290,3 +290,49 @@ def test_mixed_vec_env_is_its_parts_end_to_end():
         assert [i.keys() for i in got[3]] == [i.keys() for w in want for i in w[3]]
     with pytest.raises(ValueError, match="expected 13 rows"):
         mixed.step_async(np.zeros((12, 6)))
+
+
+def _ladder_report() -> dict:
+    path = CHECKPOINTS.parent.parent / "docs" / "results" / "scratch" / "ladder.json"
+    if not path.exists():
+        pytest.fail("docs/results/scratch/ladder.json is missing (python -m baselines.ladder_study report)")
+    return {r["rung"]: r for r in json.loads(path.read_text())}
+
+
+def test_scratch_shipped_result():
+    """load_policy("scratch") is the paper rung's median from-scratch seed, pickle-free, and reproduces its
+    held-out episodes as the report says (locks the committed checkpoint; docs/results/scratch/ladder.json)."""
+    from auv_formation_env import rung
+    from baselines.ladder_report import _episodes
+    from baselines.ladder_study import HELD_OUT
+
+    rep = _ladder_report()["paper"]
+    selected = json.loads((CHECKPOINTS / "scratch" / "selected.json").read_text())["seed_folder"]
+    run = next(r for r in rep["runs"] if f"paper/seed_{r['seed']}" == selected)
+    r = rung("paper")
+    got = _episodes(r.scenario, lambda env: load_policy("scratch", env), r.env_options)
+    assert got["survived"] == len(HELD_OUT)
+    np.testing.assert_allclose(got["episode_rms"], run["selected"]["episode_rms"], rtol=1e-6)
+    meta = json.loads((CHECKPOINTS / "scratch" / selected / "meta.json").read_text())
+    assert meta["env_version"] == 2 and "bc_samples" not in meta and "init_actor" not in meta  # no cloning
+    assert meta["status"] == "done" and {"command", "commit", "seed", "wall_s"} <= set(meta)
+
+
+@pytest.mark.parametrize("rung_name", ["single_line", "single_paper", "square_line", "paper", "paper_rough_sea"])
+def test_every_rung_ships_its_median_seed_and_final_policy(rung_name):
+    """Each rung's selected seed (selected.json) and the final policies of its runs load pickle-free on the
+    rung's env and act; the selected one is the median of the report's held-out RMS."""
+    from auv_formation_env import rung
+
+    rep = _ladder_report()[rung_name]
+    env = rung(rung_name).parallel_env()
+    obs, _ = env.reset(seed=0)
+    pol = load_policy(f"scratch/{rung_name}", env)
+    assert set(pol(obs)) == set(env.possible_agents)
+    rms = sorted(x["selected"]["formation_pos_rms"] for x in rep["runs"])
+    selected = json.loads((CHECKPOINTS / "scratch" / rung_name / "selected.json").read_text())["seed_folder"]
+    mine = next(x for x in rep["runs"] if f"seed_{x['seed']}" == selected)["selected"]["formation_pos_rms"]
+    assert mine == rms[(len(rms) - 1) // 2]
+    for x in rep["runs"]:
+        final = load_policy(str(CHECKPOINTS / "scratch" / rung_name / f"seed_{x['seed']}" / "final"), env)
+        assert set(final(obs)) == set(env.possible_agents)

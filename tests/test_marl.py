@@ -188,3 +188,21 @@ def test_marl_scratch_configs_train_at_the_rung_defaults(tmp_path, scenario, cri
     assert train_main(args) == 0
     meta = json.loads((tmp_path / "run" / "meta.json").read_text())
     assert meta["critic"] == critic and meta["env_version"] == 2 and meta["accel_max_required"] == [4, 4, 4, 1, 1, 1]
+
+
+def test_study_queue_skips_finished_runs_and_reports_the_worst_rc(tmp_path):
+    import json
+
+    from baselines.study_runs import run_queue
+
+    for name, status in (("a", "done"), ("b", "running")):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "meta.json").write_text(json.dumps({"status": status}))
+    ran = []
+
+    def run(job: str) -> int:
+        ran.append(job)
+        return {"b": 3, "c": 0}[job]
+
+    assert run_queue(["a", "b", "c"], lambda j: tmp_path / j, run, workers=1, quiet=True) == 3
+    assert ran == ["b", "c"]  # the finished run is skipped; the stopped one and the new one run

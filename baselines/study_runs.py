@@ -1,0 +1,54 @@
+"""What the multi-run studies share: one training run as a subprocess, resumable study bookkeeping."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def read_meta(folder: Path) -> dict[str, Any]:
+    """A run's meta.json (``{}`` if it has none yet)."""
+    meta = folder / "meta.json"
+    return json.loads(meta.read_text()) if meta.is_file() else {}
+
+
+def is_done(folder: Path) -> bool:
+    return read_meta(folder).get("status") == "done"
+
+
+def train_run(config: str, out: Path, extra: Sequence[str], label: str, quiet: bool) -> tuple[int, float]:
+    """``python -m baselines.train --config CONFIG --out OUT EXTRA...`` with one OpenMP thread, its output in
+    ``OUT/train.log``; a run that did not finish starts again (its curve stays one run's). (rc, wall seconds)."""
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in ("learning_curve.csv", "meta.json", "best_model.zip", "last_model.zip"):
+        (out / stale).unlink(missing_ok=True)
+    cmd = [sys.executable, "-m", "baselines.train", "--config", config, *extra]
+    cmd += ["--out", str(out.relative_to(ROOT)), "--no-progress"]
+    env = os.environ | {"OMP_NUM_THREADS": "1"}
+    start = time.perf_counter()
+    with (out / "train.log").open("w") as log:
+        rc = subprocess.run(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT).returncode
+    wall = time.perf_counter() - start
+    if not quiet:
+        print(f"  {label}: rc {rc}, {wall:.0f} s", flush=True)
+    return rc, wall
+
+
+def run_queue(
+    jobs: list[Any], folder: Callable[[Any], Path], run: Callable[[Any], int], workers: int, quiet: bool
+) -> int:
+    """Every job whose ``folder(job)`` is not done, in the order given, ``workers`` at a time; the worst rc."""
+    todo = [j for j in jobs if not is_done(folder(j))]
+    if not quiet:
+        print(f"{len(jobs) - len(todo)} of {len(jobs)} runs done; {len(todo)} to train", flush=True)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return max(pool.map(run, todo), default=0)
