@@ -19,6 +19,7 @@ from .formation import FORMATION_PRESETS
 from .graph import GRAPH_PRESETS
 from .scenario import Scenario
 from .trajectory import TRAJECTORIES
+from .vehicle import VehicleParams
 
 #: formation presets that exist only for one fleet size
 _FIXED_N = {"square": 4, "tetrahedron": 4, "octahedron": 6, "cube": 8}
@@ -60,6 +61,10 @@ class ScenarioDistribution:
         init_pos_noise, init_att_noise: (min, max) of the scenario's initial
             pose spread around the slots [m] / [rad].
         duration: episode length of every drawn scenario [s].
+        mass_scale, inertia_scale: (min, max) factors on the paper vehicle's rigid-body mass and
+            principal inertia, drawn per vehicle (each vehicle's own model is the nominal one: the
+            controllers know it). ``(1, 1)`` (the default) keeps the paper's vehicle and draws
+            nothing, so the draws of a distribution without them are unchanged.
     """
 
     n_agents: tuple[int, int] = (3, 8)
@@ -74,6 +79,8 @@ class ScenarioDistribution:
     init_pos_noise: tuple[float, float] = (0.0, 3.0)
     init_att_noise: tuple[float, float] = (0.0, 0.1)
     duration: float = 40.0
+    mass_scale: tuple[float, float] = (1.0, 1.0)
+    inertia_scale: tuple[float, float] = (1.0, 1.0)
 
     def __post_init__(self) -> None:
         n = self.n_agents
@@ -87,10 +94,14 @@ class ScenarioDistribution:
         object.__setattr__(self, "trajectories", _names(self.trajectories, TRAJECTORIES, "trajectories"))
         if not any(self._formations_for(k) for k in range(n[0], n[1] + 1)):
             raise ValueError(f"ScenarioDistribution: no formation in {self.formations} fits N in {self.n_agents}")
-        for name in ("spacing", "speed", "radius"):
+        for name in ("spacing", "speed", "radius", "mass_scale", "inertia_scale"):
             lo, _ = _pair(getattr(self, name), name)
             if lo <= 0:
                 raise ValueError(f"ScenarioDistribution: {name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("mass_scale", "inertia_scale"):
+            object.__setattr__(self, name, _pair(getattr(self, name), name))
+            if getattr(self, name)[1] > 10.0:
+                raise ValueError(f"ScenarioDistribution: {name} must stay within (0, 10], got {getattr(self, name)!r}")
         for name in ("climb", "init_pos_noise", "init_att_noise"):
             object.__setattr__(self, name, _pair(getattr(self, name), name))
         if self.init_att_noise[1] >= 1.0:
@@ -117,6 +128,8 @@ class ScenarioDistribution:
         while not self._formations_for(n):  # a size no listed formation fits: draw again
             n = int(rng.integers(self.n_agents[0], self.n_agents[1] + 1))
         graph = str(rng.choice(self.graphs))
+        if n == 1:
+            graph = "path"  # a lone vehicle: no edges, whichever preset was drawn (the draw is still consumed)
         pinned = [0]
         if n > 1 and rng.random() < self.second_pin:
             pinned.append(int(rng.integers(1, n)))
@@ -125,7 +138,7 @@ class ScenarioDistribution:
             g |= {"seed": int(rng.integers(0, 2**31 - 1)), "extra_edge_prob": float(rng.uniform(0.1, 0.4))}
         formation = str(rng.choice(self._formations_for(n)))
         spacing = float(rng.uniform(*self.spacing))
-        return {
+        out = {
             "name": name,
             "n_agents": n,
             "graph": g,
@@ -135,6 +148,16 @@ class ScenarioDistribution:
             "init_pos_noise": round(float(rng.uniform(*self.init_pos_noise)), 3),
             "init_att_noise": round(float(rng.uniform(*self.init_att_noise)), 4),
         }
+        if self.mass_scale != (1.0, 1.0) or self.inertia_scale != (1.0, 1.0):  # (drawn last: earlier draws unchanged)
+            paper = VehicleParams.paper()
+            out["vehicles"] = [
+                {
+                    "mass": round(paper.mass * float(rng.uniform(*self.mass_scale)), 3),
+                    "inertia": [round(i * float(rng.uniform(*self.inertia_scale)), 3) for i in paper.inertia],
+                }
+                for _ in range(n)
+            ]
+        return out
 
     def _trajectory(self, rng: np.random.Generator) -> dict[str, Any]:
         kind = str(rng.choice(self.trajectories))

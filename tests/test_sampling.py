@@ -66,3 +66,25 @@ def test_from_dict_and_bad_count():
         ScenarioDistribution.from_dict({"speeds": [1, 2]})
     with pytest.raises(ValueError, match="count must be an integer in"):
         dist.sample_many(-1, seed=0)
+
+
+def test_vehicle_scales_and_lone_vehicles():
+    """mass_scale / inertia_scale draw each vehicle's own model within the range (the nominal model is the
+    plant's); N = 1 draws a lone pinned vehicle; without the scales no vehicle table is drawn at all."""
+    from auv_formation_env.vehicle import VehicleParams
+
+    d = ScenarioDistribution(n_agents=(1, 12), speed=(0.5, 5.0), mass_scale=(0.7, 1.3), inertia_scale=(0.7, 1.3))
+    paper = VehicleParams.paper()
+    sizes = set()
+    for sc in d.sample_many(60, 5):
+        sizes.add(sc.n_agents)
+        masses = np.array([v.mass for v in sc.vehicles]) / paper.mass
+        inertia = np.array([v.inertia for v in sc.vehicles]) / np.array(paper.inertia)
+        assert np.all((masses >= 0.7) & (masses <= 1.3)) and np.all((inertia >= 0.69) & (inertia <= 1.31))
+        assert sc.nominal == sc.vehicles
+        if sc.n_agents == 1:
+            assert sc.graph.pinning.tolist() == [1.0]
+    assert 1 in sizes and max(sizes) > 8
+    assert all(v == paper for sc in ScenarioDistribution().sample_many(5, 5) for v in sc.vehicles)
+    with pytest.raises(ValueError, match="mass_scale must be > 0"):
+        ScenarioDistribution(mass_scale=(0.0, 1.0))
