@@ -81,11 +81,15 @@ def _cell(preset: str, level: str, make: Any, seeds: tuple[int, ...]) -> dict[st
     }
 
 
-def run(out: Path, presets: list[str] | None = None, seeds: tuple[int, ...] = EPISODE_SEEDS) -> dict[str, Any]:
+def run(
+    out: Path, presets: list[str] | None = None, seeds: tuple[int, ...] = EPISODE_SEEDS, name: str = NAME
+) -> dict[str, Any]:
+    """The zero-shot table of checkpoint family ``name`` (``generalist``, ``generalist_envelope``):
+    ``out/<name>.md``, ``.json``, ``_curves.png``, and its ``selected.json``."""
     out.mkdir(parents=True, exist_ok=True)
-    runs = seed_runs(NAME)
+    runs = seed_runs(name)
     if not runs:
-        raise FileNotFoundError(f"no finished run under {CHECKPOINTS / NAME} (train one first: see the docstring)")
+        raise FileNotFoundError(f"no finished run under {CHECKPOINTS / name} (train one first: see the docstring)")
     presets = presets or list(PRESETS)
     result: dict[str, Any] = {"episode_seeds": list(seeds), "window": "second half of each episode", "presets": {}}
     for preset in presets:
@@ -112,14 +116,14 @@ def run(out: Path, presets: list[str] | None = None, seeds: tuple[int, ...] = EP
     scores = np.array([validation_score(r) for r in runs])
     pick = int(np.argsort(scores)[(len(scores) - 1) // 2])
     selected = {"seed_folder": runs[pick].name, "rule": "median validation score over seeds (drawn scenarios)"}
-    (CHECKPOINTS / NAME / "selected.json").write_text(json.dumps(selected, indent=2) + "\n")
+    (CHECKPOINTS / name / "selected.json").write_text(json.dumps(selected, indent=2) + "\n")
     result["shipped"] = runs[pick].name
     result["validation_scores"] = scores.tolist()
     result["runs"] = [json.loads((r / "meta.json").read_text()) for r in runs]
-    (out / "generalist.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
-    (out / "generalist.md").write_text(_table(result))
-    ppo = sorted((out / "ablations" / "generalist_ppo").glob("seed_*"))
-    _plot(runs, ppo, out / "generalist_curves.png")
+    (out / f"{name}.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
+    (out / f"{name}.md").write_text(_table(result))
+    ppo = sorted((out / "ablations" / "generalist_ppo").glob("seed_*")) if name == NAME else []
+    _plot(runs, ppo, out / f"{name}_curves.png")
     return result
 
 
@@ -238,12 +242,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
     ap.add_argument("--presets", nargs="*", default=None, help="a subset of the presets (default: all)")
     ap.add_argument("--variants", action="store_true", help="only the one-change-at-a-time study of random8")
+    ap.add_argument("--name", default=NAME, help="the checkpoint family: generalist (default) or generalist_envelope")
     args = ap.parse_args(argv)
     if args.variants:
         print(variants(args.out))
         return 0
-    run(args.out, args.presets)
-    print((args.out / "generalist.md").read_text())
+    run(args.out, args.presets, name=args.name)
+    print((args.out / f"{args.name}.md").read_text())
     return 0
 
 

@@ -92,6 +92,11 @@ def _fmt(x: float) -> str:
     return "lost" if not np.isfinite(x) else (f"{x:.3f}" if x < 10 else f"{x:.1f}")
 
 
+def _tv(x: float) -> str:
+    """A force TV [N/s] for a table."""
+    return "lost" if not np.isfinite(x) else (f"{x:,.0f}" if x >= 10 else f"{x:.1f}")
+
+
 def table(results: list[dict[str, Any]]) -> str:
     lines = [
         "| rung | target | seeds | selected: steady RMS [m], median (range) | all held-out survive | "
@@ -115,10 +120,10 @@ def table(results: list[dict[str, Any]]) -> str:
         lines.append(
             f"| {res['rung']} | {res['target']:g} | {len(runs)} | {_fmt(sel['median'])} ({_fmt(sel['min'])}-"
             f"{_fmt(sel['max'])}) | {surv} of {total} | {_fmt(fin['median'])} ({_fmt(fin['min'])}-{_fmt(fin['max'])}) "
-            f"| {_fmt(tv['median'])} | {steps / 1e6:.0f} M | {wall['median']:.0f} | "
+            f"| {_tv(tv['median'])} | {steps / 1e6:.0f} M | {wall['median']:.0f} | "
             f"{_fmt(ref['bioinspired_rung_level']['formation_pos_rms'])} "
-            f"(TV {_fmt(ref['bioinspired_rung_level']['force_tv'])}) | "
-            f"{_fmt(ref['bioinspired_100hz']['formation_pos_rms'])} (TV {_fmt(ref['bioinspired_100hz']['force_tv'])}) |"
+            f"(TV {_tv(ref['bioinspired_rung_level']['force_tv'])}) | "
+            f"{_fmt(ref['bioinspired_100hz']['formation_pos_rms'])} (TV {_tv(ref['bioinspired_100hz']['force_tv'])}) |"
         )
     return "\n".join(lines)
 
@@ -144,7 +149,7 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
             ax.axhline(res["target"], color="k", ls="--", lw=0.8, label="target")
             ref = res["reference"]["bioinspired_100hz"]["formation_pos_rms"]
             if np.isfinite(ref):
-                ax.axhline(ref, color="tab:red", ls=":", lw=1.0, label="bioinspired SMC, 100 Hz")
+                ax.axhline(ref, color="tab:red", ls=":", lw=1.0, label="bioinspired SMC, 100 Hz (held-out mean)")
             ax.set_yscale("log")
             ax.set_xlabel(xlabel)
             ax.set_ylabel("steady RMS [m]")
