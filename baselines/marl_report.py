@@ -183,6 +183,13 @@ def report(scenarios: list[str], out: Path, reps: int = 2000, recipe: str = "clo
         summary[key] = entry
     (out / "marl.json").write_text(json.dumps({"summary": summary, "runs": runs}, indent=1))
     (out / "marl.md").write_text(markdown(summary, recipe))
+    if recipe == "scratch":  # the README and docs/marl.md show the from-scratch tables as written here
+        from .ladder_report import write_between_markers
+
+        root = Path(__file__).resolve().parent.parent
+        for page in (root / "README.md", root / "docs" / "marl.md"):
+            if "<!-- marl_scratch_table: begin" in page.read_text():
+                write_between_markers(page, "marl_scratch_table", markdown(summary, recipe))
     figure(summary, runs, out / "marl_curves.png", reps, recipe)
     return summary
 
