@@ -336,3 +336,24 @@ def test_every_rung_ships_its_median_seed_and_final_policy(rung_name):
     for x in rep["runs"]:
         final = load_policy(str(CHECKPOINTS / "scratch" / rung_name / f"seed_{x['seed']}" / "final"), env)
         assert set(final(obs)) == set(env.possible_agents)
+
+
+def _between(page: str, name: str) -> str:
+    begin = page.index(f"<!-- {name}: begin")
+    return page[page.index("-->", begin) + 3 : page.index(f"<!-- {name}: end -->")].strip("\n")
+
+
+def test_readme_tables_are_the_reports():
+    """The README's and the docs' result tables are what the commands wrote (no hand-copied numbers)."""
+    from baselines.ladder_report import table
+
+    root = CHECKPOINTS.parent.parent
+    ladder = table(json.loads((root / "docs" / "results" / "scratch" / "ladder.json").read_text()))
+    for page in ("README.md", "docs/rl.md"):
+        assert _between((root / page).read_text(), "ladder_table") == ladder.strip("\n"), page
+    reward = (root / "docs" / "results" / "reward" / "reward_table.md").read_text().split("\n", 1)[1]
+    assert _between((root / "docs" / "reward.md").read_text(), "reward_table") == reward.strip("\n")
+    marl = root / "docs" / "results" / "marl_scratch" / "marl.md"
+    if marl.exists():
+        for page in ("README.md", "docs/marl.md"):
+            assert _between((root / page).read_text(), "marl_scratch_table") == marl.read_text().strip("\n"), page
