@@ -357,3 +357,26 @@ def test_readme_tables_are_the_reports():
     if marl.exists():
         for page in ("README.md", "docs/marl.md"):
             assert _between((root / page).read_text(), "marl_scratch_table") == marl.read_text().strip("\n"), page
+
+
+def test_generalist_envelope_shipped_result():
+    """The envelope generalist reproduces its report on random8 (the preset the 0.5 generalist missed),
+    and refuses an env at another action scale (it was trained at the paper vehicle's accel_max)."""
+    from auv_formation_env.metrics import episode_metrics
+    from auv_formation_env.rollout import rollout_batch
+    from baselines.policy import checkpoint_path
+
+    root = CHECKPOINTS.parent.parent
+    report = json.loads((root / "docs" / "results" / "rl" / "generalist_envelope.json").read_text())
+    assert checkpoint_path("generalist_envelope").name == report["shipped"]
+    row = report["presets"]["random8_cube_waypoints"]
+    cell = next(c for c in row["generalist"] if f"seed_{c['seed']}" == report["shipped"])
+    make = lambda env: load_policy("generalist_envelope", env)  # noqa: E731
+    ep = rollout_batch("random8_cube_waypoints", make, [0], action_type="acceleration")[0]
+    m = episode_metrics(ep, t0=float(ep.t[-1]) / 2)
+    assert m["formation_pos_rms"] == pytest.approx(cell["per_seed"][0], rel=1e-9)
+    with pytest.raises(ValueError, match="trained with accel_max"):
+        load_policy("generalist_envelope", parallel_env("paper", action_type="acceleration", accel_max=[4] * 6))
+    readme = (root / "README.md").read_text()
+    table = (root / "docs" / "results" / "rl" / "generalist_envelope.md").read_text()
+    assert _between(readme, "generalist_envelope_table") == table.strip("\n")
