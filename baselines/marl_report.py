@@ -112,7 +112,8 @@ def report(scenarios: list[str], out: Path, reps: int = 2000, recipe: str = "clo
     for key in scenarios:
         name = SCENARIOS[key]
         duration = make_scenario(name).duration
-        refs = {"bioinspired": held_out(lambda env: BioinspiredSMC(env), name, recipe)}
+        label = "bioinspired" if recipe == "cloned" else "bioinspired, at the recipe's 20 Hz and 4 m/s^2"
+        refs = {label: held_out(lambda env: BioinspiredSMC(env), name, recipe)}
         if recipe == "cloned":
             refs["start (generalist actor)"] = held_out(lambda env: load_policy("generalist", env), name)
         else:  # the controller at its own rate (100 Hz) and the actuator's full range, on the same poses
@@ -257,7 +258,7 @@ def figure(summary: dict[str, Any], runs: list[dict[str, Any]], path: Path, reps
             mid, lo, hi = np.array([iqm_ci(y[:, t], reps) for t in range(y.shape[1])]).T
             ax.plot(steps / 1e6, mid, color=color, label=f"{LABELS[algo]}, IQM of {len(rows)} seeds")
             ax.fill_between(steps / 1e6, lo, hi, color=color, alpha=0.2)
-        ax.axhline(e["bioinspired_eval_episode_rms"], color="k", ls="--", lw=1, label="bioinspired SMC")
+        ax.axhline(e["bioinspired_eval_episode_rms"], color="k", ls="--", lw=1, label="bioinspired SMC (100 Hz)")
         if recipe == "cloned":  # (the critic warm-up of the cloned start)
             ax.axvline(0.25, color="grey", ls=":", lw=1)
             ax.text(0.26, 0.02, "actor released", transform=ax.get_xaxis_transform(), fontsize=7, va="bottom")
