@@ -285,13 +285,17 @@ def _agent_reward(b, i, errors, eta_dot, ref_vel, action, prev_action, weights, 
         ev_track = 0.0
         for k in range(3):
             ev_track += (eta_dot[b, i, k] - ref_vel[b, k] + formation_error[b, i, k] / TRACK_VEL_TAU) ** 2
-        r += (
-            weights[W_TRACK_POS] * _kernel_mean(np.sqrt(fp), TRACK_POS_SCALES)
-            + weights[W_TRACK_ATT] * _kernel_mean(np.sqrt(fa), TRACK_ATT_SCALES)
-            + weights[W_TRACK_VEL] * _kernel_mean(np.sqrt(ev_track), TRACK_VEL_SCALES)
-            + weights[W_TRACK_CONS] * _kernel_mean(np.sqrt(ep), TRACK_POS_SCALES)
-            + weights[W_ALIVE]
-        )
+        # summed in a fixed order; a kernel whose weight is 0 is skipped (it would add exactly 0.0)
+        track = 0.0
+        if weights[W_TRACK_POS] > 0:
+            track += weights[W_TRACK_POS] * _kernel_mean(np.sqrt(fp), TRACK_POS_SCALES)
+        if weights[W_TRACK_ATT] > 0:
+            track += weights[W_TRACK_ATT] * _kernel_mean(np.sqrt(fa), TRACK_ATT_SCALES)
+        if weights[W_TRACK_VEL] > 0:
+            track += weights[W_TRACK_VEL] * _kernel_mean(np.sqrt(ev_track), TRACK_VEL_SCALES)
+        if weights[W_TRACK_CONS] > 0:
+            track += weights[W_TRACK_CONS] * _kernel_mean(np.sqrt(ep), TRACK_POS_SCALES)
+        r += track + weights[W_ALIVE]
     if not np.isfinite(r):
         r = 0.0  # the episode ends (non-finite or exploded): only the termination penalty counts
     if code != RUNNING:
