@@ -1,0 +1,48 @@
+"""Step rates by reward version: ``python benchmarks/step_by_version.py`` prints one JSON line.
+
+The batched task (B = 1024 fleets of the paper scenario, one numba thread, autoreset) and the single
+PettingZoo env, each with the default env version and with ``env_version=1``, zero actions. To time a
+change against an older commit, run it alternately on both trees, e.g.
+``git worktree add /tmp/old <commit>`` then ``PYTHONPATH=/tmp/old python benchmarks/step_by_version.py``
+and ``python benchmarks/step_by_version.py``, three times each (the CHANGELOG's 0.6.0 figures).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from auv_formation_env import parallel_env
+from auv_formation_env.task import FormationTask
+
+
+def main() -> None:
+    out = {}
+    for label, opts in (("default", {}), ("v1", {"env_version": 1})):
+        task = FormationTask.build("paper", 1024, autoreset=True, **opts)
+        task.reset(seeds=list(range(1024)))
+        a = np.zeros((1024, 4, 6))
+        for _ in range(20):
+            task.step(a)
+        t, n = time.perf_counter(), 200
+        for _ in range(n):
+            task.step(a)
+        out[f"batched1024_{label}_agent_steps_per_s"] = round(n * 1024 * 4 / (time.perf_counter() - t))
+        env = parallel_env("paper", **opts)
+        env.reset(seed=0)
+        act = {ag: np.zeros(6, np.float32) for ag in env.possible_agents}
+        for _ in range(50):
+            env.step(act)
+        t, n = time.perf_counter(), 1500
+        for _ in range(n):
+            env.step(act)
+            if not env.agents:
+                env.reset(seed=0)
+        out[f"single_{label}_env_steps_per_s"] = round(n / (time.perf_counter() - t))
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
