@@ -585,6 +585,10 @@ def main(argv: list[str] | None = None) -> int:
         )
     else:
         cb.updates_before_rl = -1
+        # a resumed run keeps its best so far: a later evaluation replaces the checkpoint only if it is better
+        previous = json.loads((out / "meta.json").read_text()) if (out / "meta.json").is_file() else {}
+        cb.best = float(previous.get("best_eval_score", np.inf))
+        cb.best_steps = int(previous.get("best_eval_agent_steps", -1))
     if args.bc_only:
         save_best(model, cfg, out)
         wall = round(time.perf_counter() - start, 1)
