@@ -589,6 +589,7 @@ def main(argv: list[str] | None = None) -> int:
         previous = json.loads((out / "meta.json").read_text()) if (out / "meta.json").is_file() else {}
         cb.best = float(previous.get("best_eval_score", np.inf))
         cb.best_steps = int(previous.get("best_eval_agent_steps", -1))
+        info["wall_s_before_resume"] = float(previous.get("wall_s", 0.0))
     if args.bc_only:
         save_best(model, cfg, out)
         wall = round(time.perf_counter() - start, 1)
@@ -618,8 +619,8 @@ def main(argv: list[str] | None = None) -> int:
         name=name,
         seed=seed,
         status="done",
-        wall_s=round(wall, 1),
-        agent_steps_per_s=round(model.num_timesteps / wall, 1),
+        wall_s=round(wall + info.get("wall_s_before_resume", 0.0), 1),  # (a resumed run: both segments)
+        agent_steps_per_s=round(model.num_timesteps / (wall + info.get("wall_s_before_resume", 0.0)), 1),
         command=command,
         **info,
     )
