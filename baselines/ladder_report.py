@@ -48,7 +48,13 @@ def _curve(folder: Path) -> dict[str, list[float]]:
         return {}
     with path.open() as f:
         rows = [r for r in csv.DictReader(f) if r["phase"] not in ("start",)]
-    return {k: [float(r[k]) for r in rows] for k in ("agent_steps", "wall_s", "formation_pos_rms", "force_tv")}
+    out = {k: [float(r[k]) for r in rows] for k in ("agent_steps", "wall_s", "formation_pos_rms", "force_tv")}
+    wall, offset = out["wall_s"], 0.0
+    for k in range(1, len(wall)):  # a resumed run's clock restarts at 0: make its wall time cumulative
+        if wall[k] + offset < wall[k - 1]:
+            offset = wall[k - 1]
+        wall[k] += offset
+    return out
 
 
 def _summary(values: list[float]) -> dict[str, float]:

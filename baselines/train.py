@@ -590,6 +590,7 @@ def main(argv: list[str] | None = None) -> int:
         cb.best = float(previous.get("best_eval_score", np.inf))
         cb.best_steps = int(previous.get("best_eval_agent_steps", -1))
         info["wall_s_before_resume"] = float(previous.get("wall_s", 0.0))
+        cb.t0 = start - info["wall_s_before_resume"]  # the curve's wall time goes on from the first segment
     if args.bc_only:
         save_best(model, cfg, out)
         wall = round(time.perf_counter() - start, 1)
