@@ -117,9 +117,7 @@ def report(scenarios: list[str], out: Path, reps: int = 2000, recipe: str = "clo
         if recipe == "cloned":
             refs["start (generalist actor)"] = held_out(lambda env: load_policy("generalist", env), name)
         else:  # the controller at its own rate (100 Hz) and the actuator's full range, on the same poses
-            sc = make_scenario(name, **(PAPER_HELD_OUT if name == "paper" else {}))
-            eps = rollout_batch(sc, BioinspiredSMC, list(HELD_OUT), action_type="acceleration", env_version=2)
-            refs["bioinspired, 100 Hz, full actuator range"] = [_steady(ep, sc.duration) for ep in eps]
+            refs["bioinspired, 100 Hz, full actuator range"] = held_out(lambda env: BioinspiredSMC(env), name)
         env0 = parallel_env(name, action_type="acceleration")  # (the controller at its own 100 Hz, full range)
         bio_curve = _steady(rollout(env0, BioinspiredSMC(env0), seed=0), duration)["formation_pos_rms"]
         per_algo: dict[str, dict[str, Any]] = {}
@@ -183,14 +181,15 @@ def report(scenarios: list[str], out: Path, reps: int = 2000, recipe: str = "clo
             entry["p_mappo_better_late_eval"] = probability_of_improvement(late["mappo"], late["ippo"], reps)
         summary[key] = entry
     (out / "marl.json").write_text(json.dumps({"summary": summary, "runs": runs}, indent=1))
-    (out / "marl.md").write_text(markdown(summary, recipe))
+    table = markdown(summary, recipe)
+    (out / "marl.md").write_text(table)
     if recipe == "scratch":  # the README and docs/marl.md show the from-scratch tables as written here
         from .ladder_report import write_between_markers
 
         root = Path(__file__).resolve().parent.parent
         for page in (root / "README.md", root / "docs" / "marl.md"):
             if "<!-- marl_scratch_table: begin" in page.read_text():
-                write_between_markers(page, "marl_scratch_table", markdown(summary, recipe))
+                write_between_markers(page, "marl_scratch_table", table)
     figure(summary, runs, out / "marl_curves.png", reps, recipe)
     return summary
 
