@@ -144,7 +144,9 @@ def _describe(value: Any) -> str:
 
 
 def default_threads() -> int:
-    """All cores numba may use (the batched constructors' default)."""
+    """All cores numba may use: the largest ``threads=`` accepted. Every constructor defaults to one
+    thread: on a shared machine (two training processes on two cores, a CI runner) one thread was
+    faster in every timed run; ``threads=K`` is the explicit choice where K cores are free."""
     import numba
 
     return int(numba.config.NUMBA_NUM_THREADS)

@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .kernel import OBS_BOUND, TERMINATION_REASONS
+from .observation import BODY_CLIP, BODY_DIM
 from .task import FormationTask, StepResult
 
 RENDER_MODES = ("human", "rgb_array")
@@ -23,9 +24,33 @@ RENDER_MODES = ("human", "rgb_array")
 # --------------------------------------------------------------------------
 # spaces
 # --------------------------------------------------------------------------
+def raw_observation_bounds(task: FormationTask) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of one agent's raw observation: exact where the value is known to be bounded (the
+    slot mask in [0, 1], the edge weights in [0, max a_ij], the pinning gain in [0, max b_i]); every other
+    component is clipped at +-OBS_BOUND by the kernel (reaching it ends the episode: state_exploded)."""
+    from .kernel import split_observation
+
+    low = np.full(task.obs_dim, -OBS_BOUND, dtype=np.float32)
+    high = np.full(task.obs_dim, OBS_BOUND, dtype=np.float32)
+    idx = split_observation(np.arange(task.obs_dim), task.max_degree)  # each field's indices
+    graph = task.scenario.graph
+    for part, top in (
+        (idx["neighbours"]["mask"], 1.0),
+        (idx["neighbours"]["weight"], float(np.max(graph.adjacency, initial=0.0))),
+        (idx["pinning"], float(np.max(graph.pinning, initial=0.0))),
+    ):
+        low[np.asarray(part)] = 0.0
+        high[np.asarray(part)] = top
+    return low, high
+
+
 def agent_observation_space(task: FormationTask) -> spaces.Box:
-    """One agent's neighbour-local observation."""
-    return spaces.Box(-OBS_BOUND, OBS_BOUND, (task.obs_dim,), np.float32)
+    """One agent's observation (``observation_type``): raw, with the bounds of :func:`raw_observation_bounds`,
+    or the body features in [-10, 10]."""
+    if task.observation_type == "body":
+        return spaces.Box(-BODY_CLIP, BODY_CLIP, (BODY_DIM,), np.float32)
+    low, high = raw_observation_bounds(task)
+    return spaces.Box(low, high, dtype=np.float32)
 
 
 def agent_action_space() -> spaces.Box:
@@ -35,16 +60,29 @@ def agent_action_space() -> spaces.Box:
 
 def joint_spaces(task: FormationTask) -> tuple[spaces.Box, spaces.Box]:
     """The centralised view's (observation, action) spaces: the agents' concatenated."""
-    n, d = task.n_agents, task.obs_dim
+    one = agent_observation_space(task)
+    n = task.n_agents
     return (
-        spaces.Box(-OBS_BOUND, OBS_BOUND, (n * d,), np.float32),
+        spaces.Box(np.tile(one.low, n), np.tile(one.high, n), dtype=np.float32),
         spaces.Box(-1.0, 1.0, (n * 6,), np.float32),
     )
 
 
 def state_space(task: FormationTask) -> spaces.Box:
-    """The global state for centralised critics (diagnostic: not bounded)."""
-    return spaces.Box(-np.inf, np.inf, (task.state_dim,), np.float32)
+    """The global state for centralised critics: every value is reported within +-OBS_BOUND (a state
+    beyond it ends the episode and reads the bound), the time t >= 0."""
+    low = np.full(task.state_dim, -OBS_BOUND, dtype=np.float32)
+    low[task.n_agents * 12] = 0.0  # t
+    return spaces.Box(low, np.float32(OBS_BOUND), dtype=np.float32)
+
+
+def check_split(task: FormationTask) -> None:
+    """split_observation names the parts of the raw layout only."""
+    if task.observation_type != "raw":
+        raise ValueError(
+            f"split_observation names the parts of the raw observation; this env has observation_type="
+            f"{task.observation_type!r} (its features are listed in auv_formation_env.observation)"
+        )
 
 
 # --------------------------------------------------------------------------
@@ -73,10 +111,17 @@ def agent_actions(actions: Any, agents: list[str]) -> np.ndarray:
     """A PettingZoo action dict -> [N, 6], every problem named by agent."""
     if not isinstance(actions, dict):
         raise TypeError(f"actions must be a dict agent -> action, got {type(actions).__name__}")
-    if len(actions) != len(agents) or actions.keys() != set(agents):
+    if len(actions) != len(agents) or not all(ag in actions for ag in agents):
         missing = sorted(set(agents) - set(actions))
         extra = sorted(set(actions) - set(agents), key=str)
         raise ValueError(f"actions must name every live agent exactly once; missing {missing}, unknown {extra}")
+    rows = [actions[ag] for ag in agents]
+    # the common case, real arrays of the right shape, checked once as a block (the per-step cost of the
+    # single env); anything else goes through array_action, which names the agent and the problem
+    if all(type(x) is np.ndarray and x.shape == (6,) and x.dtype.kind in "biuf" for x in rows):
+        out = np.array(rows, dtype=float)
+        if np.isfinite(out).all():
+            return out
     return np.stack([array_action(actions[ag], (6,), f"action of {ag}") for ag in agents])
 
 
@@ -84,21 +129,41 @@ def agent_actions(actions: Any, agents: list[str]) -> np.ndarray:
 # infos
 # --------------------------------------------------------------------------
 INFO_KEYS = ("e1", "e1_dot", "formation_error", "tau", "saturated")
+#: ``termination_reason`` on a step that did not terminate: every step carries the same keys with the
+#: same types (buffers that stack infos, Tianshou's for one, refuse a key that comes and goes)
+NO_TERMINATION = ""
+
+
+def termination_reason(r: StepResult, b: int) -> str:
+    """Why fleet ``b`` terminated this step (:data:`~auv_formation_env.kernel.TERMINATION_REASONS`), or ``""``."""
+    return TERMINATION_REASONS[int(r.termination_code[b])] if r.terminated[b] else NO_TERMINATION
 
 
 def joint_info(r: StepResult, b: int) -> dict[str, Any]:
-    """Fleet ``b``'s info: [N, 6] arrays of :data:`INFO_KEYS`, ``t``, and ``termination_reason`` on termination."""
+    """Fleet ``b``'s info: [N, 6] arrays of :data:`INFO_KEYS`, ``t`` and ``termination_reason`` (a str,
+    ``""`` unless the step terminated)."""
     info: dict[str, Any] = {k: getattr(r, k)[b] for k in INFO_KEYS}
     info["t"] = float(r.t[b])
-    if r.terminated[b]:
-        info["termination_reason"] = TERMINATION_REASONS[int(r.termination_code[b])]
+    info["termination_reason"] = termination_reason(r, b)
     return info
 
 
 def agent_infos(r: StepResult, b: int, agents: list[str]) -> dict[str, dict[str, Any]]:
-    """Fleet ``b``'s info per agent: each of :data:`INFO_KEYS` as 6 values, ``t``, and ``termination_reason``."""
-    fleet = joint_info(r, b)
-    return {ag: {k: (v[i] if k in INFO_KEYS else v) for k, v in fleet.items()} for i, ag in enumerate(agents)}
+    """Fleet ``b``'s info per agent: each of :data:`INFO_KEYS` as 6 values, ``t`` and ``termination_reason``."""
+    e1, e1_dot, fe, tau, sat = r.e1[b], r.e1_dot[b], r.formation_error[b], r.tau[b], r.saturated[b]
+    t, reason = float(r.t[b]), termination_reason(r, b)
+    return {  # (indexing rows is faster than iterating them, and this runs every step)
+        ag: {
+            "e1": e1[i],
+            "e1_dot": e1_dot[i],
+            "formation_error": fe[i],
+            "tau": tau[i],
+            "saturated": sat[i],
+            "t": t,
+            "termination_reason": reason,
+        }
+        for i, ag in enumerate(agents)
+    }
 
 
 def vector_infos(r: StepResult) -> dict[str, Any]:
@@ -109,11 +174,10 @@ def vector_infos(r: StepResult) -> dict[str, Any]:
     for k in INFO_KEYS:
         infos[k], infos[f"_{k}"] = getattr(r, k), np.ones(B, dtype=bool)
     infos["t"], infos["_t"] = r.t, np.ones(B, dtype=bool)
-    if r.terminated.any():
-        reasons = np.full(B, None, dtype=object)
-        for b in np.flatnonzero(r.terminated):
-            reasons[b] = TERMINATION_REASONS[int(r.termination_code[b])]
-        infos["termination_reason"], infos["_termination_reason"] = reasons, r.terminated.copy()
+    reasons = np.full(B, NO_TERMINATION, dtype=object)
+    for b in np.flatnonzero(r.terminated):
+        reasons[b] = TERMINATION_REASONS[int(r.termination_code[b])]
+    infos["termination_reason"], infos["_termination_reason"] = reasons, np.ones(B, dtype=bool)
     return infos
 
 

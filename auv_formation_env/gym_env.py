@@ -14,12 +14,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from ._fields import default_threads
 from .frontend import (
+    NO_TERMINATION,
     FleetView,
     array_action,
     check_render_mode,
     check_seed,
+    check_split,
     fleet_seeds,
     joint_info,
     joint_spaces,
@@ -96,6 +97,7 @@ class AUVFormationEnv(gym.Env):
 
     def split_observation(self, obs: np.ndarray) -> dict[str, Any]:
         """Named parts of a joint observation [..., N*D]: each part gets an agent axis [..., N, ...]."""
+        check_split(self.task)
         obs = np.asarray(obs)
         return split_observation(obs.reshape(obs.shape[:-1] + (self.n_agents, self.task.obs_dim)), self.task.max_degree)
 
@@ -104,17 +106,17 @@ class AUVFormationEnv(gym.Env):
         obs = self.task.reset(seeds=[seed], start=reset_start(options))
         self._running = True
         self._view.restart()
-        return obs[0].reshape(-1), {}
+        return self.task.present(obs[0]).reshape(-1), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._running:
             raise RuntimeError("step() called before reset() or after the episode ended; call reset() first")
         a = array_action(action, self.action_space.shape)
-        r = self.task.step(a.reshape(1, self.n_agents, 6))
+        r = self.task._step(a.reshape(1, self.n_agents, 6))
         term, trunc = bool(r.terminated[0]), bool(r.truncated[0])
         self._running = not (term or trunc)
         self._view.after_step()
-        return r.obs[0].reshape(-1), float(r.reward[0].mean()), term, trunc, joint_info(r, 0)
+        return self.task.present(r.obs[0]).reshape(-1), float(r.reward[0].mean()), term, trunc, joint_info(r, 0)
 
     def render(self) -> np.ndarray | None:
         return self._view.render()
@@ -165,7 +167,6 @@ class AUVFormationVectorEnv(VectorEnv):
         **options: Any,
     ) -> None:
         mode = _autoreset_mode(autoreset_mode)
-        options.setdefault("threads", default_threads())  # the fleets on every core (bit-identical results)
         self.task = FormationTask.build(
             scenario,
             num_envs,
@@ -194,20 +195,20 @@ class AUVFormationVectorEnv(VectorEnv):
         self._needs_reset[:] = False
         self._started = True
         self._view.restart()
-        return obs.reshape(self.num_envs, -1), {}
+        return self.task.present(obs).reshape(self.num_envs, -1), {}
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
             raise RuntimeError("step() called before reset(); call reset() first")
         B = self.num_envs
         a = array_action(actions, (B, self.n_agents * 6), "actions")
-        r = self.task.step(a.reshape(B, self.n_agents, 6))
+        r = self.task._step(a.reshape(B, self.n_agents, 6))
         infos = vector_infos(r)
         obs, reward = r.obs, r.reward.mean(axis=1)
         term, trunc = r.terminated, r.truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP and r.final_ids is not None:
-            final = np.zeros((B, self.n_agents * self.task.obs_dim), dtype=np.float32)
-            final[r.final_ids] = r.final_obs.reshape(len(r.final_ids), -1)
+            final = np.zeros((B, self.n_agents * self.task.agent_obs_dim), dtype=np.float32)
+            final[r.final_ids] = self.task.present(r.final_obs).reshape(len(r.final_ids), -1)
             mask = np.zeros(B, dtype=bool)
             mask[r.final_ids] = True
             infos["final_obs"], infos["_final_obs"] = final, mask
@@ -220,13 +221,12 @@ class AUVFormationVectorEnv(VectorEnv):
             # their infos are a reset's (none), as in Gymnasium's sync mode: masked out
             for k in [k for k in infos if not k.startswith("_")]:
                 infos["_" + k][ids] = False
-            if "termination_reason" in infos:
-                infos["termination_reason"][ids] = None
+            infos["termination_reason"][ids] = NO_TERMINATION
         self._needs_reset = term | trunc
         if self._needs_reset[0] and self.autoreset_mode == AutoresetMode.SAME_STEP:
             self._view.restart()
         self._view.after_step()
-        return obs.reshape(B, -1), reward, term, trunc, infos
+        return self.task.present(obs).reshape(B, -1), reward, term, trunc, infos
 
     def render(self) -> np.ndarray | None:
         """A frame of the first sub-environment (``render_mode`` of the constructor)."""

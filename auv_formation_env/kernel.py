@@ -16,6 +16,7 @@ inlines them, so the split costs nothing at run time.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numba
@@ -232,13 +233,43 @@ def _observe_agent(o, b, i, state, errors, refs, graph, seen, use_recv, bound, c
     return code
 
 
+def _decade_chains(scales: tuple[float, ...]) -> tuple[tuple[float, int], ...]:
+    """``scales`` as chains of factors of 10, each (largest sigma, length): exp(-x / (sigma / 10)) is
+    exp(-x / sigma) ** 10, so a chain costs one exp and a few multiplications (the reward kernels ran at
+    every step for every agent, and their exps were half the batched step's evaluation)."""
+    left, chains = sorted(scales, reverse=True), []
+    while left:
+        top, n = left.pop(0), 1
+        while any(math.isclose(top / 10**n, s, rel_tol=1e-12) for s in left):
+            left = [s for s in left if not math.isclose(top / 10**n, s, rel_tol=1e-12)]
+            n += 1
+        chains.append((top, n))
+    return tuple(chains)
+
+
+_POS_CHAINS = _decade_chains(TRACK_POS_SCALES)
+_ATT_CHAINS = _decade_chains(TRACK_ATT_SCALES)
+_VEL_CHAINS = _decade_chains(TRACK_VEL_SCALES)
+
+
 @_inline
-def _kernel_mean(x: float, scales: tuple[float, ...]) -> float:
-    """Mean over ``scales`` of exp(-x / sigma): 1 at x = 0, smoothly to 0 far beyond the largest scale."""
+def _kernel_mean(x: float, chains: tuple[tuple[float, int], ...], count: int) -> float:
+    """Mean over the ``count`` scales of ``chains`` (:func:`_decade_chains`) of exp(-x / sigma): 1 at
+    x = 0, smoothly to 0 far beyond the largest scale. Each chain: one exp, then its tenth powers (an
+    exact identity; rounding of a few ulps); a term below 1e-30 ends its chain (the next would be below
+    1e-300, and products in the subnormal range are slow)."""
     acc = 0.0
-    for sigma in scales:
-        acc += np.exp(-x / sigma)
-    return acc / len(scales)
+    for top, n in chains:
+        e = np.exp(-x / top)
+        acc += e
+        for _ in range(n - 1):
+            if e < 1e-30:
+                break
+            e2 = e * e
+            e4 = e2 * e2
+            e = e4 * e4 * e2
+            acc += e
+    return acc / count
 
 
 @_inline
@@ -288,13 +319,13 @@ def _agent_reward(b, i, errors, eta_dot, ref_vel, action, prev_action, weights, 
         # summed in a fixed order; a kernel whose weight is 0 is skipped (it would add exactly 0.0)
         track = 0.0
         if weights[W_TRACK_POS] > 0:
-            track += weights[W_TRACK_POS] * _kernel_mean(np.sqrt(fp), TRACK_POS_SCALES)
+            track += weights[W_TRACK_POS] * _kernel_mean(np.sqrt(fp), _POS_CHAINS, len(TRACK_POS_SCALES))
         if weights[W_TRACK_ATT] > 0:
-            track += weights[W_TRACK_ATT] * _kernel_mean(np.sqrt(fa), TRACK_ATT_SCALES)
+            track += weights[W_TRACK_ATT] * _kernel_mean(np.sqrt(fa), _ATT_CHAINS, len(TRACK_ATT_SCALES))
         if weights[W_TRACK_VEL] > 0:
-            track += weights[W_TRACK_VEL] * _kernel_mean(np.sqrt(ev_track), TRACK_VEL_SCALES)
+            track += weights[W_TRACK_VEL] * _kernel_mean(np.sqrt(ev_track), _VEL_CHAINS, len(TRACK_VEL_SCALES))
         if weights[W_TRACK_CONS] > 0:
-            track += weights[W_TRACK_CONS] * _kernel_mean(np.sqrt(ep), TRACK_POS_SCALES)
+            track += weights[W_TRACK_CONS] * _kernel_mean(np.sqrt(ep), _POS_CHAINS, len(TRACK_POS_SCALES))
         r += track + weights[W_ALIVE]
     if not np.isfinite(r):
         r = 0.0  # the episode ends (non-finite or exploded): only the termination penalty counts

@@ -16,6 +16,7 @@ from .frontend import (
     agent_observation_space,
     check_render_mode,
     check_seed,
+    check_split,
     render_metadata,
     state_space,
 )
@@ -182,7 +183,8 @@ class AUVFormationParallelEnv(ParallelEnv):
         return self.task.max_degree
 
     def split_observation(self, obs: np.ndarray) -> dict[str, Any]:
-        """Named parts of an observation of this env (see the class docstring)."""
+        """Named parts of a raw observation of this env (see the class docstring)."""
+        check_split(self.task)
         return split_observation(obs, self.task.max_degree)
 
     # ------------------------------------------------------------------
@@ -191,7 +193,7 @@ class AUVFormationParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._started = True
         self._view.restart()
-        o = obs[0]
+        o = self.task.present(obs[0])
         return {a: o[i] for i, a in enumerate(self.agents)}, {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -199,11 +201,11 @@ class AUVFormationParallelEnv(ParallelEnv):
             if not self._started:
                 raise RuntimeError("step() called before reset(): no episode has started; call reset() first")
             raise RuntimeError("step() called on an ended episode (no live agents); call reset() first")
-        r = self.task.step(agent_actions(actions, self.agents)[None])
+        r = self.task._step(agent_actions(actions, agents := self.agents)[None])
         term, trunc = bool(r.terminated[0]), bool(r.truncated[0])
-        agents = self.agents
-        obs = {ag: r.obs[0, i] for i, ag in enumerate(agents)}
-        rewards = {ag: float(r.reward[0, i]) for i, ag in enumerate(agents)}
+        o = self.task.present(r.obs[0])
+        obs = {ag: o[i] for i, ag in enumerate(agents)}
+        rewards = dict(zip(agents, r.reward[0].tolist(), strict=True))
         infos = agent_infos(r, 0, agents)
         if term or trunc:
             self.agents = []

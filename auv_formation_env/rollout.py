@@ -62,7 +62,7 @@ def rollout(
         if progress is not None:
             progress(k + 1, limit)
         if any(term.values()) or any(trunc.values()):
-            reason = infos[agents[0]].get("termination_reason")
+            reason = infos[agents[0]]["termination_reason"] or None
             break
     arr = {k: np.asarray(v) for k, v in rec.items()}
     return Episode(

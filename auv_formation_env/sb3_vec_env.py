@@ -6,8 +6,9 @@ observation. Fleets auto-reset as a whole; every agent of a finished fleet gets
 ``terminal_observation`` and ``TimeLimit.truncated`` in its info, as SB3 expects.
 Optional hooks:
 
-* ``obs_transform``: features computed from each agent's observation
-  (a function of that observation only), with its ``observation_space``;
+* ``obs_transform``: features computed from each agent's raw observation
+  (a function of that observation only), with its ``observation_space``; the env's own
+  ``observation_type="body"`` option gives the baselines' features without one;
 * ``state_transform``: privileged columns for a centralised critic, a function of the
   global state ``[B, state_dim]`` (:meth:`FormationTask.states`) giving ``[B, N, C]``,
   appended after each agent row's own columns (terminal rows use the ended state);
@@ -25,7 +26,6 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from ._fields import default_threads
 from .frontend import agent_action_space, agent_observation_space, array_action, fleet_seeds
 from .scenario import ScenarioLike
 from .task import FormationTask
@@ -110,7 +110,6 @@ class FormationVecEnv(InProcessVecEnv):
         state_transform: Callable[[np.ndarray], np.ndarray] | None = None,
         **options: Any,
     ) -> None:
-        options.setdefault("threads", default_threads())  # the fleets on every core (bit-identical results)
         self.task = FormationTask.build(
             scenario, num_fleets, autoreset=True, owner="FormationVecEnv", owner_options=FRONT_END_OPTIONS, **options
         )
@@ -118,6 +117,11 @@ class FormationVecEnv(InProcessVecEnv):
         self.num_fleets, self.n_agents = num_fleets, self.scenario.n_agents
         if (obs_transform is None) != (observation_space is None):
             raise ValueError("obs_transform and observation_space go together")
+        if obs_transform is not None and self.task.observation_type != "raw":
+            raise ValueError(
+                f"obs_transform computes features of the raw observation; this env has observation_type="
+                f"{self.task.observation_type!r} (use one of the two)"
+            )
         self.obs_transform = obs_transform
         self.state_transform = state_transform
         self.render_mode = None
@@ -133,7 +137,7 @@ class FormationVecEnv(InProcessVecEnv):
     def _out(self, raw: np.ndarray, states: np.ndarray | None = None) -> np.ndarray:
         """[fleets, N, D] raw observations -> [fleets * N, F] (one row per agent sub-environment);
         with ``state_transform``, the critic's columns of ``states`` (default: the current ones) follow."""
-        x = raw if self.obs_transform is None else self.obs_transform(raw)
+        x = self.task.present(raw) if self.obs_transform is None else self.obs_transform(raw)
         x = np.asarray(x, dtype=np.float32)
         if self.state_transform is not None:
             extra = self.state_transform(self.task.states() if states is None else states)

@@ -29,6 +29,7 @@ from .kernel import (
     evaluate_threaded,
     observation_dim,
 )
+from .observation import BODY_DIM, body_features, check_observation_type
 from .scenario import Scenario, ScenarioLike, make_scenario
 
 #: Latest version of the registered envs (``AUVFormation-v2``, ``auv_formation_v2``); see CHANGELOG.md.
@@ -280,6 +281,7 @@ TASK_OPTIONS = (
     "accel_max",
     "env_version",
     "threads",
+    "observation_type",
 )
 
 
@@ -303,8 +305,11 @@ class FormationTask:
         autoreset: reset environments that ended inside :meth:`step`
             (same-step, as SB3 and Gymnasium's SAME_STEP mode expect).
         env_version: 0 or 1: the defaults of that registered version (the reward).
-        threads: numba threads the fleets are split over (default 1; the batched
-            constructors default to every core). Results are bit-identical for any count.
+        threads: numba threads the fleets are split over (default 1, on every front end: on a shared
+            machine one thread was faster in every timed run). Results are bit-identical for any count.
+        observation_type: what the front ends hand the agents, ``"raw"`` or ``"body"``
+            (:mod:`auv_formation_env.observation`). The task itself always computes and returns the
+            raw observation (controllers and priors act on it); :meth:`present` turns it into the type.
     """
 
     def __init__(
@@ -321,7 +326,9 @@ class FormationTask:
         accel_max: tuple[float, ...] | np.ndarray | None = None,
         env_version: int = ENV_VERSION,
         threads: int = 1,
+        observation_type: str = "raw",
     ) -> None:
+        self.observation_type = check_observation_type(observation_type)
         if env_version not in ENV_VERSIONS:
             raise ValueError(f"env_version must be one of {ENV_VERSIONS}, got {env_version!r}")
         if not 0 < pitch_limit < np.pi / 2:
@@ -493,6 +500,15 @@ class FormationTask:
         res = self._evaluate(self.prev_action, mask, in_place=_in_place)
         return res.obs
 
+    def present(self, raw: np.ndarray) -> np.ndarray:
+        """Raw observations [..., D] as the agents receive them (``observation_type``)."""
+        return raw if self.observation_type == "raw" else body_features(raw)
+
+    @property
+    def agent_obs_dim(self) -> int:
+        """Width of one agent's observation as the front ends hand it out (``observation_type``)."""
+        return self.obs_dim if self.observation_type == "raw" else BODY_DIM
+
     def observe(self) -> np.ndarray:
         """Observations of the current state of every env [B, N, D], without stepping (for analysis:
         change ``sim``'s state, then look at what each agent would observe). Under imperfect sensing
@@ -536,7 +552,7 @@ class FormationTask:
         if in_place:
             obs = self.obs
         else:
-            obs = np.empty_like(self.obs) if mask.all() else self.obs.copy()
+            obs = np.empty_like(self.obs) if mask is self._all or mask.all() else self.obs.copy()
         if self._imperfect_obs:
             seen = self.conditions.observe(self.steps, ref_pose, ref_vel, self._offsets, self._pinning, mask, self.rngs)
         else:
@@ -559,14 +575,14 @@ class FormationTask:
         )
         run_kernel(evaluate, evaluate_threaded, args, B, self.threads)
         self.obs = obs
-        if termination_code.any():  # a fleet whose state left the numbers: its infos stay finite too
-            ended = termination_code != 0
+        ended = termination_code != 0
+        if np.count_nonzero(termination_code):  # a fleet whose state left the numbers: its infos stay finite too
             for arr in (formation_error, e1, e1_dot):
                 arr[ended] = finite_report(arr[ended])
         return StepResult(
             obs=obs,
             reward=reward,
-            terminated=termination_code != 0,
+            terminated=ended,
             truncated=np.zeros(B, dtype=bool),
             termination_code=termination_code,
             e1=e1,
@@ -586,16 +602,23 @@ class FormationTask:
         if not np.isfinite(a).all():
             bad = np.argwhere(~np.isfinite(a))[0]
             raise ValueError(f"action contains a non-finite value at (env, agent, dof) = {tuple(bad.tolist())}")
-        saturated_a = np.abs(a) > 1.0
-        a = np.clip(a, -1.0, 1.0)
-        tau, saturated = self._force(a)
+        return self._step(a)
+
+    def _step(self, a: np.ndarray) -> StepResult:
+        """:meth:`step` of an action already checked (a finite float array [B, N, 6]): the front ends check
+        their own action format at the boundary and call this."""
+        clipped = np.minimum(np.maximum(a, -1.0), 1.0)
+        tau, saturated = self._force(clipped)
+        if self.action_type != "force":  # (at the force level |clipped| >= 1 already marks |a| > 1)
+            saturated |= np.abs(a) > 1.0
         tau = self.conditions.before_step(tau, self.rngs)
         self.sim.step(tau)
         self.steps += 1
-        res = self._evaluate(a, self._all)
-        res.tau = tau if np.isfinite(tau).all() else finite_report(tau)  # (acceleration level, non-finite state)
-        res.saturated = saturated | saturated_a
-        self.prev_action = a
+        res = self._evaluate(clipped, self._all)
+        # (a finite action gives a finite force; the acceleration level's may not be, from a non-finite state)
+        res.tau = tau if self.action_type == "force" or np.isfinite(tau).all() else finite_report(tau)
+        res.saturated = saturated
+        self.prev_action = clipped
         res.truncated = (self.steps >= self.max_steps) & ~res.terminated
         if self.autoreset:
             done = np.flatnonzero(res.terminated | res.truncated)

@@ -4,33 +4,151 @@ Each trajectory maps time ``t`` (any shape) to pose, velocity and acceleration
 ``[..., 6]`` (x, y, z, phi, theta, psi). Derivatives are analytic because the
 controllers feed ``eta_ddot^d`` forward: a finite-difference estimate would add
 noise of order ``1/dt^2`` times rounding to every control input.
+
+The built-in kinds are evaluated by one compiled kernel (:func:`_reference_kernel`)
+from a packed parameter vector: the reference is evaluated at every control step,
+and for one environment numpy's per-call overhead (a dozen small array operations)
+cost more than the rest of the step. A user's own kind subclasses
+:class:`Trajectory` and implements :meth:`Trajectory.position` in numpy.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+import numba
 import numpy as np
 
 from ._fields import check_keys, check_real, limit, real_array
 
 Array = np.ndarray
 
+# kernel codes of the built-in kinds (the packed vector starts with the attitude, 3 values)
+_PAPER, _LINE, _HELIX, _LAWNMOWER, _WAYPOINTS = range(5)
+
+
+@numba.njit(cache=True, nogil=True)
+def _reference_kernel(code: int, p: np.ndarray, t: np.ndarray, out: np.ndarray) -> None:
+    """out[:, k] = (pose, vel, acc) of the reference at t[k] of the kind ``code`` with packed parameters
+    ``p`` (attitude first, then the kind's fields in :meth:`Trajectory._packed` order). The attitude is
+    held: its rates are zero."""
+    pose, vel, acc = out[0], out[1], out[2]
+    for k in range(t.shape[0]):
+        tk = t[k]
+        for j in range(3):
+            pose[k, 3 + j] = p[j]
+            vel[k, 3 + j] = 0.0
+            acc[k, 3 + j] = 0.0
+            acc[k, j] = 0.0
+        if code == _PAPER:  # amplitude A, rate k, velocity (vy, vz)
+            amp, rate, vy, vz = p[3], p[4], p[5], p[6]
+            e = math.exp(-rate * tk)
+            pose[k, 0], pose[k, 1], pose[k, 2] = amp * (1.0 - e), vy * tk, vz * tk
+            vel[k, 0], vel[k, 1], vel[k, 2] = amp * rate * e, vy, vz
+            acc[k, 0] = -amp * rate**2 * e
+        elif code == _LINE:  # start (3), velocity (3)
+            for j in range(3):
+                pose[k, j] = p[3 + j] + p[6 + j] * tk
+                vel[k, j] = p[6 + j]
+        elif code == _HELIX:  # radius, speed, climb, center (3)
+            r, climb = p[3], p[5]
+            w = p[4] / r
+            c, s = math.cos(w * tk), math.sin(w * tk)
+            pose[k, 0], pose[k, 1], pose[k, 2] = p[6] + r * c, p[7] + r * s, p[8] + climb * tk
+            vel[k, 0], vel[k, 1], vel[k, 2] = -r * w * s, r * w * c, climb
+            acc[k, 0], acc[k, 1] = -r * w * w * c, -r * w * w * s
+        elif code == _LAWNMOWER:  # start (3), leg_length, spacing, speed
+            x0, y0, z0, L, v = p[3], p[4], p[5], p[6], p[8]
+            r = p[7] / 2
+            period = L + math.pi * r
+            s = v * tk
+            n = math.floor(s / period)
+            u = s - n * period
+            d = 1.0 if n % 2 == 0 else -1.0  # even legs head +x, odd legs -x
+            xs = x0 if d > 0 else x0 + L  # where the leg starts
+            yk = y0 + n * p[7]
+            pose[k, 2], vel[k, 2] = z0, 0.0
+            if u < L:
+                pose[k, 0], pose[k, 1] = xs + d * u, yk
+                vel[k, 0], vel[k, 1] = d * v, 0.0
+            else:  # the half turn about (leg end, yk + r); the acceleration jumps to v^2 / r
+                phi = min(max((u - L) / r, 0.0), math.pi)
+                sp, cp = math.sin(phi), math.cos(phi)
+                pose[k, 0], pose[k, 1] = xs + d * L + d * r * sp, yk + r - r * cp
+                vel[k, 0], vel[k, 1] = d * v * cp, v * sp
+                acc[k, 0], acc[k, 1] = -d * v * v / r * sp, v * v / r * cp
+        else:  # waypoints: M knots x[M], then the spline's coefficients c[4, M - 1, 3] (SciPy's PPoly order)
+            m = int(p[3])
+            x = p[4 : 4 + m]
+            c = p[4 + m : 4 + m + 12 * (m - 1)].reshape((4, m - 1, 3))
+            inside = 0.0 <= tk <= x[m - 1]  # (0 <= t <= t_end; before the first knot: extrapolated)
+            tc = min(max(tk, 0.0), x[m - 1])
+            i = 0
+            while i < m - 2 and tc >= x[i + 1]:
+                i += 1
+            h = tc - x[i]
+            for j in range(3):
+                c0, c1, c2, c3 = c[0, i, j], c[1, i, j], c[2, i, j], c[3, i, j]
+                pose[k, j] = ((c0 * h + c1) * h + c2) * h + c3
+                vel[k, j] = ((3.0 * c0 * h + 2.0 * c1) * h + c2) if inside else 0.0
+                acc[k, j] = (6.0 * c0 * h + 2.0 * c1) if inside else 0.0
+
 
 class Trajectory:
-    """Base class: subclasses implement :meth:`position` returning (p, v, a) for x, y, z."""
+    """Base class of the reference trajectories.
+
+    A user's own kind subclasses it and implements :meth:`position` (numpy, any shape of ``t``); the
+    built-in kinds set ``_code`` and :meth:`_packed` and are evaluated by the compiled kernel (a subclass
+    of a built-in kind that overrides :meth:`position` is evaluated through its override).
+    """
 
     kind: ClassVar[str] = ""
+    _code: ClassVar[int] = -1  # the compiled kernel's kind code (-1: evaluate position() in numpy)
+    _kernel: ClassVar[int] = -1  # the built-in ancestor's code (its position() under an override)
     attitude: tuple[float, float, float]
 
-    def position(self, t: Array) -> tuple[Array, Array, Array]:
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "_code" in cls.__dict__:
+            cls._kernel = cls._code
+        elif "position" in cls.__dict__:
+            cls._code = -1
+
+    def _packed(self) -> tuple[float, ...]:
+        """The kind's fields after the attitude, in the kernel's order (built-in kinds)."""
         raise NotImplementedError
+
+    def _params(self) -> np.ndarray:
+        p = self.__dict__.get("_packed_params")
+        if p is None:
+            p = np.array([*self.attitude, *self._packed()], dtype=float)
+            object.__setattr__(self, "_packed_params", p)  # (frozen dataclasses: cached once)
+        return p
+
+    def _evaluate(self, t: Array, code: int) -> tuple[Array, Array, Array]:
+        if t.ndim == 1 and t.flags.c_contiguous:  # (the simulator's clocks [B]: once a step)
+            out = np.empty((3, t.shape[0], 6))
+            _reference_kernel(code, self._params(), t, out)
+            return out[0], out[1], out[2]
+        out = np.empty((3, t.size, 6))
+        _reference_kernel(code, self._params(), np.ascontiguousarray(t).reshape(-1), out)
+        shape = t.shape + (6,)
+        return out[0].reshape(shape), out[1].reshape(shape), out[2].reshape(shape)
+
+    def position(self, t: Array) -> tuple[Array, Array, Array]:
+        """(p, v, a) of x, y, z at ``t``, each [..., 3]: a user's kind implements this."""
+        if self._kernel < 0:
+            raise NotImplementedError(f"{type(self).__name__} must implement position(t)")
+        return tuple(part[..., :3] for part in self._evaluate(np.asarray(t, dtype=float), self._kernel))  # type: ignore[return-value]
 
     def __call__(self, t: Any) -> tuple[Array, Array, Array]:
         """(eta^d, eta_dot^d, eta_ddot^d) at ``t``, each [..., 6]."""
         t = np.asarray(t, dtype=float)
+        if self._code >= 0:
+            return self._evaluate(t, self._code)
         p, v, a = self.position(t)
         att = np.broadcast_to(np.asarray(self.attitude, dtype=float), t.shape + (3,))
         z = np.zeros(t.shape + (3,))
@@ -41,12 +159,8 @@ class Trajectory:
         )
 
     def to_dict(self) -> dict[str, Any]:
-        d = {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
-        return {"kind": self.kind, **d}
-
-
-def _stack(*cols: Array) -> Array:
-    return np.stack(np.broadcast_arrays(*cols), -1)
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}  # type: ignore[arg-type]
+        return {"kind": self.kind, **{k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}}
 
 
 @dataclass(frozen=True)
@@ -59,14 +173,10 @@ class PaperTrajectory(Trajectory):
     velocity: tuple[float, float] = (5.0, 2.0)
     attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    def position(self, t: Array) -> tuple[Array, Array, Array]:
-        e = np.exp(-self.rate * t)
-        vy, vz = self.velocity
-        zero = np.zeros_like(t)
-        p = _stack(self.amplitude * (1 - e), vy * t, vz * t)
-        v = _stack(self.amplitude * self.rate * e, vy + zero, vz + zero)
-        a = _stack(-self.amplitude * self.rate**2 * e, zero, zero)
-        return p, v, a
+    _code: ClassVar[int] = _PAPER
+
+    def _packed(self) -> tuple[float, ...]:
+        return (self.amplitude, self.rate, *self.velocity)
 
 
 @dataclass(frozen=True)
@@ -78,10 +188,10 @@ class StraightLine(Trajectory):
     velocity: tuple[float, float, float] = (1.0, 0.0, 0.0)
     attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    def position(self, t: Array) -> tuple[Array, Array, Array]:
-        s, v = np.asarray(self.start), np.asarray(self.velocity)
-        tt = t[..., None]
-        return s + v * tt, np.broadcast_to(v, tt.shape[:-1] + (3,)).copy(), np.zeros(t.shape + (3,))
+    _code: ClassVar[int] = _LINE
+
+    def _packed(self) -> tuple[float, ...]:
+        return (*self.start, *self.velocity)
 
 
 @dataclass(frozen=True)
@@ -102,15 +212,10 @@ class Helix(Trajectory):
         if not self.radius > 0:
             raise ValueError(f"trajectory {self.kind!r}: radius must be > 0, got {self.radius!r}")
 
-    def position(self, t: Array) -> tuple[Array, Array, Array]:
-        w = self.speed / self.radius
-        c, s = np.cos(w * t), np.sin(w * t)
-        cx, cy, cz = self.center
-        r = self.radius
-        p = _stack(cx + r * c, cy + r * s, cz + self.climb * t)
-        v = _stack(-r * w * s, r * w * c, self.climb + 0 * t)
-        a = _stack(-r * w * w * c, -r * w * w * s, 0 * t)
-        return p, v, a
+    _code: ClassVar[int] = _HELIX
+
+    def _packed(self) -> tuple[float, ...]:
+        return (self.radius, self.speed, self.climb, *self.center)
 
 
 @dataclass(frozen=True)
@@ -142,33 +247,10 @@ class Lawnmower(Trajectory):
             if not getattr(self, name) > 0:
                 raise ValueError(f"trajectory 'lawnmower': {name} must be > 0, got {getattr(self, name)!r}")
 
-    def position(self, t: Array) -> tuple[Array, Array, Array]:
-        with np.errstate(all="ignore"):  # np.where evaluates the branch it then discards (a turn's 1/r)
-            return self._position(t)
+    _code: ClassVar[int] = _LAWNMOWER
 
-    def _position(self, t: Array) -> tuple[Array, Array, Array]:
-        v, L, r = self.speed, self.leg_length, self.spacing / 2
-        x0, y0, z0 = self.start
-        period = L + np.pi * r
-        s = v * t
-        k = np.floor(s / period)
-        u = s - k * period
-        fwd = np.mod(k, 2) == 0  # even legs head +x, odd legs -x
-        d = np.where(fwd, 1.0, -1.0)
-        xs = np.where(fwd, x0, x0 + L)  # where the leg starts
-        yk = y0 + k * self.spacing
-        on_leg = u < L
-        phi = np.clip((u - L) / r, 0.0, np.pi)
-        sp, cp = np.sin(phi), np.cos(phi)
-        zero = np.zeros_like(t)
-        # turn centre at (leg end, yk + r); leg end = xs + d L
-        px = np.where(on_leg, xs + d * u, xs + d * L + d * r * sp)
-        py = np.where(on_leg, yk, yk + r - r * cp)
-        vx = np.where(on_leg, d * v, d * v * cp)
-        vy = np.where(on_leg, 0.0, v * sp)
-        ax = np.where(on_leg, 0.0, -d * v * v / r * sp)
-        ay = np.where(on_leg, 0.0, v * v / r * cp)
-        return _stack(px, py, z0 + zero), _stack(vx, vy, zero), _stack(ax, ay, zero)
+    def _packed(self) -> tuple[float, ...]:
+        return (*self.start, self.leg_length, self.spacing, self.speed)
 
 
 @dataclass(frozen=True)
@@ -207,13 +289,12 @@ class WaypointPath(Trajectory):
                 raise ValueError("trajectory 'waypoints': times must be increasing, one per waypoint")
             object.__setattr__(self, "times", tuple(float(x) for x in tk))
         object.__setattr__(self, "_spline", CubicSpline(tk, w, bc_type="clamped"))
-        object.__setattr__(self, "_t_end", float(tk[-1]))
 
-    def position(self, t: Array) -> tuple[Array, Array, Array]:
+    _code: ClassVar[int] = _WAYPOINTS
+
+    def _packed(self) -> tuple[float, ...]:
         sp = self._spline  # type: ignore[attr-defined]
-        tc = np.clip(t, 0.0, self._t_end)  # type: ignore[attr-defined]
-        inside = ((t >= 0) & (t <= self._t_end))[..., None]  # type: ignore[attr-defined]
-        return sp(tc), np.where(inside, sp(tc, 1), 0.0), np.where(inside, sp(tc, 2), 0.0)
+        return (len(sp.x), *sp.x, *np.ascontiguousarray(sp.c, dtype=float).reshape(-1))
 
     def to_dict(self) -> dict[str, Any]:
         d = {"kind": self.kind, "waypoints": [list(w) for w in self.waypoints], "speed": self.speed}

@@ -4,8 +4,9 @@ Prints env-steps/s and agent-steps/s (median of repeats, after a warm-up) for
 the PettingZoo ParallelEnv (paper scenario, random actions), the batched task
 (the core of the vector and SB3 envs) at B = 1, 64, 1024, 4096 (and with every
 imperfect condition switched on at B = 1, 64, 1024), and, when
-installed, VMAS ``navigation`` (4 agents, CPU, one torch thread) and MPE2
-``simple_spread`` (N = 4), with ratios measured in the same run; then the
+VMAS ``navigation`` (4 agents, CPU, one torch thread) and MPE2
+``simple_spread_v4`` (N = 4) (the ``bench`` extra pins them; a missing peer stops the run
+with a message, ``--no-peers`` skips them), with ratios measured in the same run; then the
 scaling with N (ring graphs) and B, optionally plotted. Single-threaded:
 numba kernels run on one core; torch is limited to one thread.
 """
@@ -80,12 +81,18 @@ def bench_task(sc: Scenario, B: int, steps: int, repeats: int, threads: int = 1)
     return timed(run, repeats)
 
 
-def bench_vmas(B: int, steps: int, repeats: int) -> float | None:
+PEERS_MISSING = (
+    "benchmarks/bench.py compares with VMAS and MPE2: install them with  pip install -e \".[bench]\"  "
+    "(or pass --no-peers to time this package alone)"
+)
+
+
+def bench_vmas(B: int, steps: int, repeats: int) -> float:
     try:
         import torch
         import vmas
-    except ImportError:
-        return None
+    except ImportError as exc:
+        raise SystemExit(f"{exc}: {PEERS_MISSING}") from None
     torch.set_num_threads(1)
     env = vmas.make_env("navigation", num_envs=B, device="cpu", continuous_actions=True, n_agents=4, seed=0)
     env.reset()
@@ -98,12 +105,12 @@ def bench_vmas(B: int, steps: int, repeats: int) -> float | None:
     return timed(run, repeats)
 
 
-def bench_mpe2(steps: int, repeats: int) -> float | None:
+def bench_mpe2(steps: int, repeats: int) -> float:
     try:
-        from mpe2 import simple_spread_v3
-    except ImportError:
-        return None
-    env = simple_spread_v3.parallel_env(N=4, continuous_actions=True, max_cycles=10**9)
+        from mpe2 import simple_spread_v4
+    except ImportError as exc:
+        raise SystemExit(f"{exc}: {PEERS_MISSING}") from None
+    env = simple_spread_v4.parallel_env(N=4, continuous_actions=True, max_cycles=10**9)
     return pettingzoo_rate(env, 5, 0.0, steps, repeats)
 
 
@@ -158,7 +165,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="fewer steps and repeats")
     ap.add_argument("--plot", default=None, help="write the scaling plot here")
-    ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument("--no-peers", action="store_true", help="skip VMAS and MPE2 (the bench extra)")
     ap.add_argument("--threads-only", action="store_true", help="only the thread scaling at B = 4096")
     args = ap.parse_args()
     rep = 3 if args.quick else 5
@@ -169,16 +176,19 @@ def main() -> None:
     print(f"{'simulator':42s} {'B':>5s} {'env-steps/s':>14s} {'agent-steps/s':>15s}")
     rows: dict[str, tuple[int, float, float]] = {}
 
-    def row(name: str, B: int, sps: float | None, n_agents: int = 4) -> None:
-        if sps is None:
-            print(f"{name:42s} {B:5d} {'not installed':>14s}")
-            return
+    def row(name: str, B: int, sps: float, n_agents: int = 4) -> None:
         rows[f"{name}@{B}"] = (B, sps * B, sps * B * n_agents)
         print(f"{name:42s} {B:5d} {sps * B:14,.0f} {sps * B * n_agents:15,.0f}")
 
     if args.threads_only:
         thread_scaling(rep, scale)
         return
+    if not args.no_peers:  # before minutes of timing: a missing peer stops the run here, loudly
+        import importlib.util
+
+        missing = [m for m in ("vmas", "mpe2", "torch") if importlib.util.find_spec(m) is None]
+        if missing:
+            raise SystemExit(f"not installed: {', '.join(missing)}. {PEERS_MISSING}")
     row("auv ParallelEnv (PettingZoo)", 1, bench_parallel_env(int(4000 * scale), rep))
     paper = Scenario.paper()
     for B, steps in ((1, 4000), (64, 2000), (1024, 300), (4096, 100)):
@@ -187,12 +197,12 @@ def main() -> None:
     for B, steps in ((1, 2000), (64, 400), (1024, 40)):
         row("auv batched, every condition on", B, bench_task(rough, B, max(int(steps * scale), 20), rep))
     if not args.no_peers:
-        row("mpe2 simple_spread N=4 (PettingZoo)", 1, bench_mpe2(int(4000 * scale), rep))
+        row("mpe2 simple_spread_v4 N=4 (PettingZoo)", 1, bench_mpe2(int(4000 * scale), rep))
         for B, steps in ((1, 1000), (1024, 100), (4096, 40)):
             row("vmas navigation 4 agents (cpu, 1 thread)", B, bench_vmas(B, max(int(steps * scale), 10), rep))
         print("\nratios (same run):")
         for ours, peer in (
-            ("auv ParallelEnv (PettingZoo)@1", "mpe2 simple_spread N=4 (PettingZoo)@1"),
+            ("auv ParallelEnv (PettingZoo)@1", "mpe2 simple_spread_v4 N=4 (PettingZoo)@1"),
             ("auv batched task@1", "vmas navigation 4 agents (cpu, 1 thread)@1"),
             ("auv batched task@1024", "vmas navigation 4 agents (cpu, 1 thread)@1024"),
             ("auv batched task@4096", "vmas navigation 4 agents (cpu, 1 thread)@4096"),

@@ -83,7 +83,7 @@ def _run(case: dict[str, Any]) -> dict[str, Any]:
         for k in ("e1", "e1_dot", "formation_error", "tau"):
             rec[k].append(np.stack([infos[a][k] for a in agents]))
         rec["reward"].append(np.array([rew[a] for a in agents]))
-        reason = infos[agents[0]].get("termination_reason", reason)
+        reason = infos[agents[0]]["termination_reason"] or reason
         step += 1
     arr = {k: np.asarray(v) for k, v in rec.items()}
     ep = Episode(

@@ -35,13 +35,17 @@ def test_threads_are_bit_identical(scenario, changes):
             np.testing.assert_array_equal(x, y)
 
 
-def test_batched_constructors_default_to_every_core_and_threads_are_checked():
+def test_every_constructor_defaults_to_one_thread_and_threads_are_checked():
     import gymnasium as gym
 
     import auv_formation_env  # noqa: F401
+    from auv_formation_env.sb3_vec_env import FormationVecEnv
 
     venv = gym.make_vec("AUVFormation-v2", num_envs=2, vectorization_mode="vector_entry_point")
-    assert venv.unwrapped.task.threads == default_threads()
+    assert venv.unwrapped.task.threads == 1
+    assert FormationVecEnv(num_fleets=2).task.threads == 1
+    k = default_threads()
+    assert gym.make_vec("AUVFormation-v2", num_envs=2, vectorization_mode="vector_entry_point", threads=k).unwrapped.task.threads == k
     assert FormationTask(make_scenario("paper")).threads == 1
     with pytest.raises(ValueError, match="threads = 1000 is above the limit"):
         FormationTask(make_scenario("paper"), num_envs=2, threads=1000)
