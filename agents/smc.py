@@ -54,6 +54,11 @@ class _ConsensusSMCBase:
         # the actuator interface of the env: force (the paper) or commanded acceleration, whose
         # inverse dynamics the env then applies (the same computed-torque step as below)
         task = getattr(base, "task", None)
+        if getattr(task, "observation_type", "raw") != "raw":
+            raise ValueError(
+                f"{type(self).__name__} acts on the raw neighbour-local observation; this env has "
+                f"observation_type={task.observation_type!r} (build it with observation_type='raw')"
+            )
         self.action_type = getattr(task, "action_type", "force")
         self.accel_max = np.asarray(getattr(task, "accel_max", np.ones(6)), dtype=float)
         self._index = {a: i for i, a in enumerate(self.agents)}

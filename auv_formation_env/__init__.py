@@ -14,7 +14,7 @@ from .core import FormationSim
 from .disturbance import SinusoidalDisturbance
 from .formation import Formation
 from .graph import CommGraph
-from .kernel import TERMINATION_REASONS, split_observation
+from .kernel import TERMINATION_REASONS, split_observation, termination_reason
 from .ladder import LADDER, LADDER_NAMES, Rung, rung
 from .parallel_env import AUVFormationParallelEnv, parallel_env
 from .scenario import PRESETS, Scenario, make_scenario
@@ -38,6 +38,7 @@ __all__ = [
     "ENV_VERSIONS",
     "StartDistribution",
     "TERMINATION_REASONS",
+    "termination_reason",
     "auv_formation_v0",
     "auv_formation_v1",
     "auv_formation_v2",

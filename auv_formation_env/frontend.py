@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .kernel import OBS_BOUND, TERMINATION_REASONS
+from .kernel import OBS_BOUND
 from .observation import BODY_CLIP, BODY_DIM
 from .task import FormationTask, StepResult
 
@@ -129,29 +129,31 @@ def agent_actions(actions: Any, agents: list[str]) -> np.ndarray:
 # infos
 # --------------------------------------------------------------------------
 INFO_KEYS = ("e1", "e1_dot", "formation_error", "tau", "saturated")
-#: ``termination_reason`` on a step that did not terminate: every step carries the same keys with the
-#: same types (buffers that stack infos, Tianshou's for one, refuse a key that comes and goes)
-NO_TERMINATION = ""
 
 
-def termination_reason(r: StepResult, b: int) -> str:
-    """Why fleet ``b`` terminated this step (:data:`~auv_formation_env.kernel.TERMINATION_REASONS`), or ``""``."""
-    return TERMINATION_REASONS[int(r.termination_code[b])] if r.terminated[b] else NO_TERMINATION
+def termination_code(r: StepResult, b: int) -> int:
+    """Why fleet ``b`` terminated this step, as an int: 0 while running, else a key of
+    :data:`~auv_formation_env.kernel.TERMINATION_REASONS` (:func:`termination_reason` names it).
+
+    An int at every step, not a string now and then: buffers that stack infos (Tianshou's, TorchRL's
+    specs, Gymnasium's vector infos) need every step's keys and types to be the same, and TorchRL
+    turns only numbers into tensors."""
+    return int(r.termination_code[b]) if r.terminated[b] else 0
 
 
 def joint_info(r: StepResult, b: int) -> dict[str, Any]:
-    """Fleet ``b``'s info: [N, 6] arrays of :data:`INFO_KEYS`, ``t`` and ``termination_reason`` (a str,
-    ``""`` unless the step terminated)."""
+    """Fleet ``b``'s info: [N, 6] arrays of :data:`INFO_KEYS`, ``t`` and ``termination_code`` (an int, 0
+    unless the step terminated)."""
     info: dict[str, Any] = {k: getattr(r, k)[b] for k in INFO_KEYS}
     info["t"] = float(r.t[b])
-    info["termination_reason"] = termination_reason(r, b)
+    info["termination_code"] = termination_code(r, b)
     return info
 
 
 def agent_infos(r: StepResult, b: int, agents: list[str]) -> dict[str, dict[str, Any]]:
-    """Fleet ``b``'s info per agent: each of :data:`INFO_KEYS` as 6 values, ``t`` and ``termination_reason``."""
+    """Fleet ``b``'s info per agent: each of :data:`INFO_KEYS` as 6 values, ``t`` and ``termination_code``."""
     e1, e1_dot, fe, tau, sat = r.e1[b], r.e1_dot[b], r.formation_error[b], r.tau[b], r.saturated[b]
-    t, reason = float(r.t[b]), termination_reason(r, b)
+    t, code = float(r.t[b]), termination_code(r, b)
     return {  # (indexing rows is faster than iterating them, and this runs every step)
         ag: {
             "e1": e1[i],
@@ -160,7 +162,7 @@ def agent_infos(r: StepResult, b: int, agents: list[str]) -> dict[str, dict[str,
             "tau": tau[i],
             "saturated": sat[i],
             "t": t,
-            "termination_reason": reason,
+            "termination_code": code,
         }
         for i, ag in enumerate(agents)
     }
@@ -174,10 +176,8 @@ def vector_infos(r: StepResult) -> dict[str, Any]:
     for k in INFO_KEYS:
         infos[k], infos[f"_{k}"] = getattr(r, k), np.ones(B, dtype=bool)
     infos["t"], infos["_t"] = r.t, np.ones(B, dtype=bool)
-    reasons = np.full(B, NO_TERMINATION, dtype=object)
-    for b in np.flatnonzero(r.terminated):
-        reasons[b] = TERMINATION_REASONS[int(r.termination_code[b])]
-    infos["termination_reason"], infos["_termination_reason"] = reasons, np.ones(B, dtype=bool)
+    infos["termination_code"] = np.where(r.terminated, r.termination_code, 0).astype(np.int64)
+    infos["_termination_code"] = np.ones(B, dtype=bool)
     return infos
 
 

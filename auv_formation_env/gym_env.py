@@ -15,7 +15,6 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .frontend import (
-    NO_TERMINATION,
     FleetView,
     array_action,
     check_render_mode,
@@ -49,8 +48,10 @@ class AUVFormationEnv(gym.Env):
     through the nominal inverse dynamics; see docs/reward.md).
 
     ## Observation Space
-    ``Box(-1e6, 1e6, (N*D,), float32)``: agent i's neighbour-local observation
-    is ``obs[D*i : D*(i+1)]``; :meth:`split_observation` names the parts.
+    ``Box`` of ``N*D`` float32 values: agent i's neighbour-local observation is
+    ``obs[D*i : D*(i+1)]``, with the PettingZoo env's per-agent bounds (``observation_type="raw"``,
+    D = 43 + 20 K; :meth:`split_observation` names the parts) or its 33 body features in [-10, 10]
+    (``observation_type="body"``, D = 33).
 
     ## Rewards
     Mean over agents of the per-agent reward of the PettingZoo env.
@@ -60,19 +61,23 @@ class AUVFormationEnv(gym.Env):
     ``reset(options={"start": ...})``).
 
     ## Episode End
-    As the PettingZoo env; ``info["termination_reason"]`` on termination.
+    As the PettingZoo env; ``info["termination_code"]`` says why (0 unless terminated).
     Stepping after the episode ended raises until :meth:`reset` is called.
 
     ## Info
-    ``e1``, ``e1_dot``, ``formation_error``, ``tau``, ``saturated``: [N, 6]
-    arrays; ``t``.
+    The same keys at every step: ``e1``, ``e1_dot``, ``formation_error``, ``tau``,
+    ``saturated``: [N, 6] arrays; ``t``; ``termination_code`` (int, 0 unless terminated).
 
     ## Arguments
     ``gymnasium.make("AUVFormation-v2", scenario="paper", render_mode=None, **options)``
     with the options of the PettingZoo env (``reward_weights``, ``pitch_limit``,
-    ``start_time_range``, ``start``, ``action_type``, ``accel_max``, scenario fields).
+    ``start_time_range``, ``start``, ``action_type``, ``accel_max``, ``observation_type``,
+    ``threads``, scenario fields).
 
     ## Version History
+    * v2, package 0.7.0 (default behaviour unchanged): ``observation_type``, exact bounds where
+      known; ``termination_code`` (an int) in every step's info replaces the ``termination_reason``
+      string of terminated steps; reset infos carry a step's keys.
     * v2 (package 0.6.0): version-2 reward (positive multi-scale tracking kernels,
       docs/reward.md); dynamics, observations and spaces unchanged.
     * v1 (package 0.3.0): version-1 reward (formation error, clip 10, penalty
@@ -106,7 +111,7 @@ class AUVFormationEnv(gym.Env):
         obs = self.task.reset(seeds=[seed], start=reset_start(options))
         self._running = True
         self._view.restart()
-        return self.task.present(obs[0]).reshape(-1), {}
+        return self.task.present(obs[0]).reshape(-1), joint_info(self.task.reset_result, 0)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._running:
@@ -148,7 +153,8 @@ class AUVFormationVectorEnv(VectorEnv):
     ## Info
     The keys of the sync and async vector modes: ``e1``, ``e1_dot``,
     ``formation_error``, ``tau``, ``saturated`` [B, N, 6], ``t`` [B],
-    ``termination_reason`` where an episode terminated, each with its ``_key`` mask.
+    ``termination_code`` (int64, 0 where nothing ended), each with its ``_key`` mask; reset infos
+    carry the same keys.
 
     ## Version History
     * v1 (package 0.3.0): ``autoreset_mode`` (default next-step), rendering,
@@ -195,7 +201,7 @@ class AUVFormationVectorEnv(VectorEnv):
         self._needs_reset[:] = False
         self._started = True
         self._view.restart()
-        return self.task.present(obs).reshape(self.num_envs, -1), {}
+        return self.task.present(obs).reshape(self.num_envs, -1), vector_infos(self.task.reset_result)
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._started:
@@ -221,7 +227,7 @@ class AUVFormationVectorEnv(VectorEnv):
             # their infos are a reset's (none), as in Gymnasium's sync mode: masked out
             for k in [k for k in infos if not k.startswith("_")]:
                 infos["_" + k][ids] = False
-            infos["termination_reason"][ids] = NO_TERMINATION
+            infos["termination_code"][ids] = 0
         self._needs_reset = term | trunc
         if self._needs_reset[0] and self.autoreset_mode == AutoresetMode.SAME_STEP:
             self._view.restart()

@@ -130,6 +130,13 @@ TERMINATION_REASONS = {
     STATE_EXPLODED: "state_exploded",
 }
 
+
+def termination_reason(code: int) -> str | None:
+    """The name of an info's ``termination_code`` (None for 0: still running)."""
+    if code not in TERMINATION_REASONS:
+        raise ValueError(f"termination_code must be one of {sorted(TERMINATION_REASONS)}, got {code!r}")
+    return TERMINATION_REASONS[code]
+
 #: Order of the packed limits array.
 LIMIT_NAMES = ("pitch_limit", "position_limit", "velocity_limit", "obs_bound")
 L_PITCH, L_POSITION, L_VELOCITY, L_OBS = range(len(LIMIT_NAMES))

@@ -52,9 +52,11 @@ class AUVFormationParallelEnv(ParallelEnv):
     unknown agent or a non-finite value raises ``ValueError``.
 
     ## Observation Space
-    Per agent ``Box(-1e6, 1e6, (43 + 20 K,), float32)`` with K the largest
-    degree of the graph (2 for the paper's path graph: 83 values). Only what
-    the agent can know locally (use :func:`split_observation` to name the parts):
+    ``observation_type="raw"`` (default): per agent a ``Box`` of ``43 + 20 K`` float32 values with K
+    the largest degree of the graph (2 for the paper's path graph: 83 values). Only what the agent
+    can know locally (use :func:`split_observation` to name the parts). Bounds: the slot ``mask`` in
+    [0, 1], ``weight`` in [0, max a_ij], ``pinning`` in [0, max b_i]; every other value in +-1e6 (the
+    kernel clips there, and a state that reaches it ends the episode as ``state_exploded``):
 
     | index | name | meaning |
     |---|---|---|
@@ -73,6 +75,12 @@ class AUVFormationParallelEnv(ParallelEnv):
     | 57+20k : 63+20k | ``e1`` | neighbour's shared consensus error e1_j |
 
     Neighbours fill slots in increasing index order; unused slots are zeros.
+
+    ``observation_type="body"``: per agent ``Box(-10, 10, (33,), float32)``, features of that same
+    raw observation (nothing else is read): the consensus, rate and neighbourhood errors in the
+    vehicle's body frame on a symmetric-log scale, the body velocity, sin/cos of the attitude and the
+    reference acceleration (table in :mod:`auv_formation_env.observation`). The learned baselines
+    train on these; the reference controllers need ``"raw"``.
     Under imperfect sensing or communication (``scenario.conditions``: noise,
     delay, packet loss) the own fields are the vehicle's measurement, the
     consensus errors are computed from it and from what it received, and the
@@ -93,8 +101,8 @@ class AUVFormationParallelEnv(ParallelEnv):
     ## Episode End
     Terminated (all agents) when a vehicle's |theta| exceeds ``pitch_limit``
     (default 1.4 rad; the Euler kinematics are singular at pi/2), or the state
-    becomes non-finite or explodes; ``infos[agent]["termination_reason"]`` says
-    which. Truncated at ``scenario.duration`` (default 20 s = 2000 steps).
+    becomes non-finite or explodes; ``infos[agent]["termination_code"]`` says
+    which (``auv_formation_env.termination_reason(code)`` names it). Truncated at ``scenario.duration`` (default 20 s = 2000 steps).
 
     ## Starting State
     The scenario's initial poses (the paper's by default) at t = 0, unless
@@ -104,21 +112,27 @@ class AUVFormationParallelEnv(ParallelEnv):
     ``reset(options={"start": "near"})`` forces one kind for one reset.
 
     ## Info
-    Per agent: ``e1``, ``e1_dot``, ``formation_error`` (eta_i - eta_i^d) and
-    ``tau`` (applied force/moment after saturation and any rate limit), each 6
-    float64 values, ``saturated`` (6 bools) and ``t``. These, the rewards and the
+    Per agent, the same keys with the same types at every step: ``e1``, ``e1_dot``,
+    ``formation_error`` (eta_i - eta_i^d) and ``tau`` (applied force/moment after saturation
+    and any rate limit), each 6 float64 values, ``saturated`` (6 bools), ``t`` (float) and
+    ``termination_code`` (int: 0 unless the step terminated; 1 pitch_singularity,
+    2 non_finite_state, 3 state_exploded). Reset infos carry the same keys (``tau`` 0, nothing
+    saturated). These, the rewards and the
     terminations always use the true state.
 
     ## Arguments
     ``parallel_env(scenario="paper", render_mode=None, reward_weights=None,
     pitch_limit=1.4, start_time_range=0.0, start=None, action_type="force",
-    accel_max=None, env_version=2, **scenario_fields)``:
+    accel_max=None, env_version=2, observation_type="raw", threads=1, **scenario_fields)``:
     ``scenario`` is a preset name (``auv_formation_env.PRESETS``), a
     ``.toml``/``.yaml`` scenario file, a dict or a :class:`Scenario`; extra
     keywords replace scenario fields (``dt``, ``duration``, ``substeps``,
     ``init_pos_noise``, ``conditions`` ...).
 
     ## Version History
+    * v2, package 0.7.0 (no change to the default behaviour): ``observation_type="body"``; the raw
+      observation's bounds are exact where known; ``termination_code`` (an int, 0 while running) in
+      every step's and reset's infos replaces the ``termination_reason`` string of terminated steps.
     * v2 (package 0.6.0): the default reward is positive and bounded: multi-scale
       tracking kernels of the formation error and its rate, an alive constant, small
       action costs (docs/reward.md); learnable from scratch (the task ladder,
@@ -194,7 +208,7 @@ class AUVFormationParallelEnv(ParallelEnv):
         self._started = True
         self._view.restart()
         o = self.task.present(obs[0])
-        return {a: o[i] for i, a in enumerate(self.agents)}, {a: {} for a in self.agents}
+        return {a: o[i] for i, a in enumerate(self.agents)}, agent_infos(self.task.reset_result, 0, self.agents)
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from .kernel import termination_reason
+
 
 @dataclass
 class Episode:
@@ -62,7 +64,7 @@ def rollout(
         if progress is not None:
             progress(k + 1, limit)
         if any(term.values()) or any(trunc.values()):
-            reason = infos[agents[0]]["termination_reason"] or None
+            reason = termination_reason(infos[agents[0]]["termination_code"])
             break
     arr = {k: np.asarray(v) for k, v in rec.items()}
     return Episode(

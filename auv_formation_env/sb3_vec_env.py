@@ -115,8 +115,8 @@ class FormationVecEnv(InProcessVecEnv):
         )
         self.scenario = self.task.scenario
         self.num_fleets, self.n_agents = num_fleets, self.scenario.n_agents
-        if (obs_transform is None) != (observation_space is None):
-            raise ValueError("obs_transform and observation_space go together")
+        if obs_transform is not None and observation_space is None:
+            raise ValueError("obs_transform needs the observation_space of what it computes")
         if obs_transform is not None and self.task.observation_type != "raw":
             raise ValueError(
                 f"obs_transform computes features of the raw observation; this env has observation_type="

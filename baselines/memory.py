@@ -121,6 +121,11 @@ class MemoryPolicy:
                 f"policy {name!r} was trained at the 'acceleration' action level; this env has "
                 f"action_type={level!r} (build it with action_type='acceleration')"
             )
+        if getattr(getattr(base, "task", None), "observation_type", "raw") != "raw":
+            raise ValueError(
+                f"policy {name!r} reads the raw observation (its extra inputs: link weights, pinning); this env has "
+                "observation_type='body' (build it with observation_type='raw')"
+            )
         self.actor, self.stack, self.name = actor, int(stack), name
         self.agents = list(base.possible_agents)
         self.history = History(stack)

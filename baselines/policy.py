@@ -50,6 +50,14 @@ class LearnedPolicy:
                 f"policy {name!r} was trained at the {action_type!r} action level; this env has "
                 f"action_type={env_level!r} (build it with action_type={action_type!r})"
             )
+        # an env that hands out the body features already (observation_type="body") is fed as it is;
+        # a residual's controller prior acts on the raw observation, so it needs a raw env
+        self._body_env = getattr(getattr(base, "task", None), "observation_type", "raw") == "body"
+        if self._body_env and prior is not None:
+            raise ValueError(
+                f"policy {name!r} is a residual on a controller, which acts on the raw observation; this env has "
+                "observation_type='body' (build it with observation_type='raw')"
+            )
         if feature_version != FEATURE_VERSION:
             raise ValueError(
                 f"policy {name!r} was trained on feature version {feature_version}; this package computes "
@@ -61,7 +69,8 @@ class LearnedPolicy:
             self.prior.reset()
 
     def _rl(self, obs: np.ndarray) -> np.ndarray:
-        flat = body_features(obs.reshape(-1, obs.shape[-1]))
+        flat = obs.reshape(-1, obs.shape[-1])
+        flat = flat.astype(np.float32) if self._body_env else body_features(flat)
         if isinstance(self.model, NumpyActor):
             a = self.model(flat)
         else:

@@ -131,13 +131,13 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv | MixedVecEn
             raise ValueError("[scenarios] training has no residual prior (one controller per scenario)")
         scenarios = sampled_scenarios(cfg, "train")
         return MixedVecEnv(
-            _parts(cfg, scenarios, fleets, seed, obs_transform=body_features, observation_space=FEATURE_SPACE)
+            _parts(cfg, scenarios, fleets, seed, observation_type="body")
         )
     if "critic" in cfg:  # IPPO / MAPPO: the critic's privileged columns follow the actor's features
         scenario = make_scenario(env_options(cfg).get("scenario", "paper"))
         return FormationVecEnv(
             num_fleets=fleets,
-            obs_transform=body_features,
+            observation_type="body",
             observation_space=marl.observation_space(scenario.n_agents),
             state_transform=marl.state_transform(scenario.formation.offsets),
             seed=seed,
@@ -148,8 +148,7 @@ def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv | MixedVecEn
         prior = BioinspiredSMC(eval_env(cfg))
     return FormationVecEnv(
         num_fleets=fleets,
-        obs_transform=body_features,
-        observation_space=FEATURE_SPACE,
+        observation_type="body",  # the actor's features (the prior, if any, acts on the raw observation)
         prior=prior,
         residual_scale=residual_scale(cfg),
         seed=seed,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
-from auv_formation_env import FormationTask, Scenario, make_scenario, parallel_env
+from auv_formation_env import FormationTask, Scenario, make_scenario, parallel_env, termination_reason
 from auv_formation_env.conditions import Conditions
 from auv_formation_env.kernel import split_observation
 
@@ -158,5 +158,5 @@ def test_states_that_blow_up_never_reach_the_observation_as_nan():
     env.reset(seed=0)
     env.unwrapped.task.sim.eta[0, 2, 0] = np.nan
     obs, rew, term, _, infos = env.step({a: np.zeros(6, dtype=np.float32) for a in env.agents})
-    assert all(term.values()) and infos["auv_0"]["termination_reason"] == "non_finite_state"
+    assert all(term.values()) and termination_reason(infos["auv_0"]["termination_code"]) == "non_finite_state"
     assert all(np.isfinite(o).all() for o in obs.values()) and all(np.isfinite(r) for r in rew.values())

@@ -11,7 +11,7 @@ from pettingzoo.test import api_test, parallel_api_test
 from pettingzoo.utils.conversions import parallel_to_aec
 
 import auv_formation_env
-from auv_formation_env import parallel_env
+from auv_formation_env import parallel_env, termination_reason
 
 
 def test_parallel_api():
@@ -95,7 +95,7 @@ def test_pitch_singularity_terminates_with_reason():
         if any(term.values()):
             break
     assert all(term.values())
-    assert infos["auv_0"]["termination_reason"] == "pitch_singularity"
+    assert termination_reason(infos["auv_0"]["termination_code"]) == "pitch_singularity"
     assert not env.agents
     with pytest.raises(RuntimeError, match="reset"):
         env.step(act)
@@ -170,7 +170,7 @@ def test_observation_tables_come_from_the_field_table():
         assert row in readme, row
     for row in observation_table(rst=True):
         assert row in AUVFormationParallelEnv.__doc__, row
-    assert f"({OWN_DIM} + {SLOT_DIM} K," in readme and f"({OWN_DIM} + {SLOT_DIM} K," in AUVFormationParallelEnv.__doc__
+    assert f"{OWN_DIM} + {SLOT_DIM} K" in readme and f"{OWN_DIM} + {SLOT_DIM} K" in AUVFormationParallelEnv.__doc__
     # and split_observation reads the same offsets the kernel writes
     env = parallel_env("paper")
     obs, _ = env.reset(seed=0)

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from agents import BioinspiredSMC, ConventionalSMC
-from auv_formation_env import parallel_env, rung
+from auv_formation_env import parallel_env, rung, termination_reason
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import Episode
 
@@ -83,7 +83,7 @@ def _run(case: dict[str, Any]) -> dict[str, Any]:
         for k in ("e1", "e1_dot", "formation_error", "tau"):
             rec[k].append(np.stack([infos[a][k] for a in agents]))
         rec["reward"].append(np.array([rew[a] for a in agents]))
-        reason = infos[agents[0]]["termination_reason"] or reason
+        reason = termination_reason(infos[agents[0]]["termination_code"]) or reason
         step += 1
     arr = {k: np.asarray(v) for k, v in rec.items()}
     ep = Episode(

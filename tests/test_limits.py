@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from auv_formation_env import parallel_env
+from auv_formation_env import parallel_env, termination_reason
 from auv_formation_env._fields import LIMITS, FieldError
 from auv_formation_env.scenario import Scenario
 from auv_formation_env.task import FormationTask
@@ -128,7 +128,7 @@ def test_no_nan_reaches_infos_or_state_after_a_non_finite_state():
         env.task.sim.nu[0, 1, :] = np.nan  # what a blown-up integration leaves behind
         obs, rew, term, _, infos = env.step({a: np.zeros(6, np.float32) for a in env.agents})
         assert all(term.values())
-        assert infos["auv_0"]["termination_reason"] == "non_finite_state"
+        assert termination_reason(infos["auv_0"]["termination_code"]) == "non_finite_state"
         for info in infos.values():
             for key in ("e1", "e1_dot", "formation_error", "tau"):
                 assert np.isfinite(info[key]).all(), (level, key)
@@ -147,7 +147,7 @@ def test_position_limit_is_measured_from_the_reference():
     env = parallel_env(tight)
     env.reset(seed=0)
     _, _, term, _, infos = env.step({a: np.zeros(6, np.float32) for a in env.agents})
-    assert all(term.values()) and infos["auv_0"]["termination_reason"] == "state_exploded"
+    assert all(term.values()) and termination_reason(infos["auv_0"]["termination_code"]) == "state_exploded"
     assert Scenario.from_dict(far).to_dict()["position_limit"] == 1e4
     with pytest.raises(ValueError, match="position_limit must be a positive number"):
         Scenario.from_dict({**far, "position_limit": 0.0})
