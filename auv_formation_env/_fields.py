@@ -16,9 +16,10 @@ class FieldError(ValueError, TypeError):
 def check_keys(data: dict[str, Any], known: Iterable[str], where: str) -> None:
     """Raise ValueError naming ``where``, the unknown keys and the known ones."""
     known = set(known)
-    unknown = set(data) - known
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) {sorted(unknown)}; known keys are {sorted(known)}")
+    unknown = [k for k in data if k not in known]
+    if unknown:  # (sorted as text: keys of mixed types cannot be compared)
+        shown = sorted(repr(k)[:80] for k in unknown)
+        raise ValueError(f"{where}: unknown key(s) [{', '.join(shown)}]; known keys are {sorted(known, key=str)}")
 
 
 def unexpected_keyword(owner: str, unknown: list[str], valid: Iterable[str]) -> TypeError:

@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .frontend import (
+    INFO_KEYS,
     FleetView,
     array_action,
     check_render_mode,
@@ -224,9 +225,10 @@ class AUVFormationVectorEnv(VectorEnv):
             obs = self.task.reset(env_ids=ids)
             reward, term, trunc = reward.copy(), term.copy(), trunc.copy()
             reward[ids], term[ids], trunc[ids] = 0.0, False, False
-            # their infos are a reset's (none), as in Gymnasium's sync mode: masked out
-            for k in [k for k in infos if not k.startswith("_")]:
-                infos["_" + k][ids] = False
+            # their infos are their reset's, as in Gymnasium's sync mode (whose single envs give these keys)
+            reset = self.task.reset_result
+            for k in (*INFO_KEYS, "t"):
+                infos[k][ids] = getattr(reset, k)[ids]
             infos["termination_code"][ids] = 0
         self._needs_reset = term | trunc
         if self._needs_reset[0] and self.autoreset_mode == AutoresetMode.SAME_STEP:

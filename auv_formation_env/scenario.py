@@ -234,7 +234,9 @@ class Scenario:
         """
         if not isinstance(data, dict):
             raise ValueError(f"Scenario: expected a table of fields, got {type(data).__name__}")
-        check_keys(data, _KNOWN_KEYS, "Scenario")
+        unknown = unknown_keys(data)
+        if unknown:  # every typo of a file at once, each with its closest valid key
+            raise ValueError(f"Scenario: unknown key(s): {'; '.join(unknown)}")
         for req in ("graph", "formation"):
             if req not in data:
                 raise ValueError(f"Scenario: missing required key {req!r}")
@@ -366,6 +368,49 @@ _KNOWN_KEYS = {
 }
 
 
+_GRAPH_KEYS = ("preset", "edges", "pinned", "pinning", "seed", "extra_edge_prob")
+_FORMATION_KEYS = ("preset", "spacing", "offsets")
+
+
+def _unknown_in(table: Any, known: Any, where: str) -> list[str]:
+    """'where.key' (with the closest known key) for each key of ``table`` that ``known`` lacks."""
+    import difflib
+
+    if not isinstance(table, dict):
+        return []  # (a wrong type is named when the section is built)
+    valid = sorted(str(k) for k in known)
+    out = []
+    for key in sorted(table, key=str):
+        if key not in known:
+            close = difflib.get_close_matches(str(key), valid, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            name = key if isinstance(key, str) else repr(key)
+            out.append(f"{where}{name[:80]}{hint}")
+    return out
+
+
+def unknown_keys(data: dict[str, Any]) -> list[str]:
+    """Every unknown key of a scenario description, in every section, named by its path: a file with
+    several typos is told about all of them at once."""
+    from .trajectory import TRAJECTORIES
+
+    out = _unknown_in(data, _KNOWN_KEYS, "")
+    out += _unknown_in(data.get("graph"), _GRAPH_KEYS, "graph.")
+    out += _unknown_in(data.get("formation"), _FORMATION_KEYS, "formation.")
+    traj = data.get("trajectory")
+    if isinstance(traj, dict) and isinstance(traj.get("kind"), str) and traj["kind"] in TRAJECTORIES:
+        fields = [f for f in TRAJECTORIES[traj["kind"]].__dataclass_fields__ if not f.startswith("_")]
+        out += _unknown_in(traj, ["kind", *fields], "trajectory.")
+    for key in ("vehicles", "nominal_vehicles"):
+        v = data.get(key)
+        for k, table in enumerate(v if isinstance(v, list) else [v]):
+            where = f"{key}[{k}]." if isinstance(v, list) else f"{key}."
+            out += _unknown_in(table, VehicleParams.__dataclass_fields__, where)
+    out += _unknown_in(data.get("disturbance"), SinusoidalDisturbance.__dataclass_fields__, "disturbance.")
+    out += _unknown_in(data.get("conditions"), Conditions.__dataclass_fields__, "conditions.")
+    return out
+
+
 def _expect(value: Any, types: type | tuple[type, ...], where: str) -> None:
     """``value`` is one of ``types`` (a bool is not an int here)."""
     types = types if isinstance(types, tuple) else (types,)
@@ -391,7 +436,7 @@ def _n_agents(data: dict[str, Any]) -> int:
 
 def _graph_from(g: Any, n: int) -> CommGraph:
     _expect(g, dict, "graph")
-    check_keys(g, ("preset", "edges", "pinned", "pinning", "seed", "extra_edge_prob"), "graph")
+    check_keys(g, _GRAPH_KEYS, "graph")
     if "pinned" in g and "pinning" in g:
         raise ValueError("graph: give either pinned (agent indices) or pinning (one gain per agent), not both")
     if "pinned" not in g and "pinning" not in g and "preset" not in g:
@@ -425,7 +470,7 @@ def _graph_from(g: Any, n: int) -> CommGraph:
 
 def _formation_from(f: Any, n: int) -> Formation:
     _expect(f, dict, "formation")
-    check_keys(f, ("preset", "spacing", "offsets"), "formation")
+    check_keys(f, _FORMATION_KEYS, "formation")
     if ("preset" in f) == ("offsets" in f):
         raise ValueError("formation: give either a preset (with a spacing) or explicit offsets")
     if "preset" in f:

@@ -393,7 +393,7 @@ class FormationTask:
         # (the acceleration level's inner loop runs on it, as the reference controllers do)
         self._meas_eta = np.zeros((B, N, 6))
         self._meas_nu = np.zeros((B, N, 6))
-        self.reset_result: StepResult | None = None  # the last reset of every env (its infos)
+        self.reset_result: StepResult | None = None  # the last reset's evaluation (its infos; rows of its envs)
         nominal = scenario.nominal
         self._nominal_mass = np.stack([v.mass_diag for v in nominal])  # [N, 6]
         self._nominal_packed = np.stack([v.packed() for v in nominal])  # [N, P]
@@ -499,9 +499,10 @@ class FormationTask:
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[ids] = True
         res = self._evaluate(self.prev_action, mask, in_place=_in_place)
-        if env_ids is None:  # what the front ends report in reset infos: a step's keys (tau 0, nothing saturated)
-            res.saturated = np.zeros_like(res.tau, dtype=bool)
-            self.reset_result = res
+        # what the front ends report in reset infos, a step's keys (tau 0, nothing saturated); rows of the
+        # reset envs only (the others were not evaluated)
+        res.saturated = np.zeros_like(res.tau, dtype=bool)
+        self.reset_result = res
         return res.obs
 
     def present(self, raw: np.ndarray) -> np.ndarray:

@@ -95,6 +95,22 @@ class LearnedPolicy:
         return {n: a[k].astype(np.float32) for k, n in enumerate(names)}
 
 
+def shipped_checkpoints() -> list[str]:
+    """The names ``load_policy`` takes for the shipped checkpoints: every folder (two levels deep) with an
+    actor or a ``selected.json``, leaving out the seeds of a multi-seed folder (its name loads its
+    selected seed) and the study folders (``marl/...``, loadable by path)."""
+    if not CHECKPOINTS.exists():
+        return []
+    names = []
+    for top in sorted(p for p in CHECKPOINTS.iterdir() if p.is_dir()):
+        for folder in (top, *sorted(p for p in top.iterdir() if p.is_dir())):
+            if folder.name.startswith("seed_") or top.name.startswith("marl"):
+                continue
+            if (folder / ACTOR_JSON).exists() or (folder / "selected.json").exists():
+                names.append(folder.relative_to(CHECKPOINTS).as_posix())
+    return names
+
+
 def checkpoint_path(name: str) -> Path:
     """A checkpoint name or path -> its folder or .zip (a multi-seed folder -> its selected seed)."""
     path = CHECKPOINTS / name if (CHECKPOINTS / name).is_dir() else Path(name)
@@ -131,8 +147,13 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
         )
     path = checkpoint_path(name)
     if not path.exists():
-        known = sorted(p.name for p in CHECKPOINTS.iterdir() if p.is_dir()) if CHECKPOINTS.exists() else []
-        raise FileNotFoundError(f"no checkpoint at {str(path)!r}; shipped checkpoints: {known}")
+        from agents.registry import REFERENCE
+
+        raise FileNotFoundError(
+            f"no policy or checkpoint {name!r}: reference controllers are {sorted(REFERENCE)}; shipped "
+            f"checkpoints are {shipped_checkpoints()} (the study runs under marl/ and marl_scratch/ load by "
+            "path); or give a path to a checkpoint folder"
+        )
     folder = path.parent if path.is_file() else path
     meta = _read_meta(folder / "meta.json")
     if trusted is True and meta.get("algo") != "dagger":  # (a memory policy has no SB3 zip: its actor is all it is)

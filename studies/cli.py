@@ -1,9 +1,13 @@
-"""Command line: ``auv-formation`` (the paper reproduction), ``sweep``, ``gallery`` and ``robust``.
+"""Command line of auv-formation-env: the paper reproduction and the studies on the reference policies.
 
-``auv-formation`` with no options runs the paper scenario with both reference
-controllers and writes Figs. 3-12 and a metrics table into ``results/``.
-``auv-formation gallery`` runs the bioinspired controller on every shipped
-scenario preset; ``auv-formation robust`` is the Monte Carlo robustness study.
+auv-formation            the paper scenario with both reference controllers: Figs. 3-12 and a
+                         metrics table (the same as 'auv-formation reproduce')
+auv-formation sweep      the chattering map over the SMC boundary layer phi and the control period h
+auv-formation gallery    the bioinspired controller on every shipped scenario preset
+auv-formation robust     the Monte Carlo robustness study: policies x imperfect conditions x seeds
+auv-formation fuzz       mutated scenario descriptions: every outcome must be a named error or a finite run
+
+'auv-formation COMMAND -h' lists a command's options.
 """
 
 from __future__ import annotations
@@ -170,38 +174,124 @@ def gallery(out: Path, presets: list[str] | None = None, quiet: bool = False) ->
     return rows
 
 
-def main(argv: list[str] | None = None) -> int:
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not np.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text}")
+    return value
+
+
+def _non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not np.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text}")
+    return value
+
+
+def policy_choices() -> tuple[list[str], list[str]]:
+    """(reference controllers, shipped checkpoints) the studies accept by name (a checkpoint folder's path too)."""
+    from agents.registry import REFERENCE
+
+    try:
+        from baselines.policy import shipped_checkpoints
+    except ImportError:  # the rl extra (safetensors) is part of the base install; guard a broken one
+        return sorted(REFERENCE), []
+    return sorted(REFERENCE), shipped_checkpoints()
+
+
+def check_policies(names: list[str]) -> None:
+    """Refuse an unknown policy before any work (or output folder) starts, listing what is known."""
+    reference, shipped = policy_choices()
+    unknown = [n for n in names if n not in reference and n not in shipped and not Path(n).is_dir()]
+    if unknown:
+        raise ValueError(
+            f"unknown policy {', '.join(repr(n) for n in unknown)}: reference controllers are "
+            f"{', '.join(reference)}; shipped checkpoints are {', '.join(shipped)}; or a checkpoint folder's path"
+        )
+
+
+def compile_notice(quiet: bool) -> None:
+    """The first run on a machine sits 10-20 s in numba's compiler: say so, once, while it does."""
+    if quiet:
+        return
+    import auv_formation_env
+
+    cache = Path(auv_formation_env.__file__).parent / "__pycache__"
+    if not any(cache.glob("*.nbi")):
+        print("compiling the simulation kernels (first run on this machine only, 10-20 s; cached afterwards) ...", flush=True)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .robustness import CONDITION_LEVELS
+
     ap = argparse.ArgumentParser(
         prog="auv-formation", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    sub = ap.add_subparsers(dest="cmd")
+    sub = ap.add_subparsers(dest="cmd", metavar="COMMAND")
     rp = sub.add_parser("reproduce", help="paper scenario with both controllers (the default)")
     sw = sub.add_parser("sweep", help="chattering map over SMC phi and control period h")
+    quiet = "no progress output"
     for p in (ap, rp, sw):
         p.add_argument("--out", type=Path, default=Path("results"), help="output folder (default: results)")
-        p.add_argument("--quiet", action="store_true")
+        p.add_argument("--quiet", action="store_true", help=quiet)
     for p in (ap, rp):
-        p.add_argument("--phi", type=float, default=1.0, help="SMC boundary layer (default 1.0)")
-        p.add_argument("--dt", type=float, default=0.01, help="control period h [s] (default 0.01)")
+        p.add_argument("--phi", type=_positive_float, default=1.0, help="SMC boundary layer (default 1.0)")
+        p.add_argument("--dt", type=_positive_float, default=0.01, help="control period h [s] (default 0.01)")
     ga = sub.add_parser("gallery", help="bioinspired SMC on every shipped scenario preset")
-    ga.add_argument("--out", type=Path, default=Path("results/gallery"))
+    ga.add_argument("--out", type=Path, default=Path("results/gallery"), help="output folder (default: results/gallery)")
     ga.add_argument("--presets", nargs="+", default=None, help="preset names (default: all but paper)")
-    ga.add_argument("--quiet", action="store_true")
+    ga.add_argument("--quiet", action="store_true", help=quiet)
     ro = sub.add_parser("robust", help="Monte Carlo robustness study (policies x conditions x seeds)")
-    ro.add_argument("--out", type=Path, default=Path("results/robustness"))
+    ro.add_argument("--out", type=Path, default=Path("results/robustness"), help="output folder (default: results/robustness)")
     ro.add_argument("--scenario", default="paper", help="preset name or scenario file (default: paper)")
+    reference, shipped = policy_choices()
     ro.add_argument(
         "--policies",
         nargs="+",
         default=["bioinspired", "smc"],
-        help="bioinspired, smc, smc_phi3, zero, or an RL checkpoint (ppo, sac, residual, or a path)",
+        metavar="POLICY",
+        help=f"reference controllers ({', '.join(reference)}), shipped checkpoints ({', '.join(shipped)}) "
+        "or a checkpoint folder's path (default: bioinspired smc)",
     )
-    ro.add_argument("--conditions", nargs="+", default=None, help="condition levels (default: all)")
-    ro.add_argument("--seeds", type=int, default=8)
-    ro.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
-    ro.add_argument("--init-pos-noise", type=float, default=1.0, help="initial position spread +- [m]")
-    ro.add_argument("--init-att-noise", type=float, default=0.05, help="initial attitude spread +- [rad]")
-    ro.add_argument("--quiet", action="store_true")
+    ro.add_argument(
+        "--conditions",
+        nargs="+",
+        default=None,
+        choices=list(CONDITION_LEVELS),
+        metavar="CONDITION",
+        help=f"condition levels: {', '.join(CONDITION_LEVELS)} (default: all)",
+    )
+    ro.add_argument("--seeds", type=_positive_int, default=8, help="episodes per (policy, condition) cell (default 8)")
+    ro.add_argument("--workers", type=_positive_int, default=None, help="processes (default: one per core)")
+    ro.add_argument("--init-pos-noise", type=_non_negative_float, default=1.0, help="initial position spread +- [m]")
+    ro.add_argument("--init-att-noise", type=_non_negative_float, default=0.05, help="initial attitude spread +- [rad]")
+    ro.add_argument("--quiet", action="store_true", help=quiet)
     ro.add_argument(
         "--ray",
         nargs="?",
@@ -213,13 +303,45 @@ def main(argv: list[str] | None = None) -> int:
     fz = sub.add_parser(
         "fuzz", help="mutate every preset's description; count the outcomes (all must be named or finite)"
     )
-    fz.add_argument("--cases", type=int, default=5000)
-    fz.add_argument("--seed", type=int, default=0)
-    fz.add_argument("--out", type=Path, default=None, help="also write the counts as JSON here")
-    fz.add_argument("--quiet", action="store_true")
-    sw.add_argument("--phis", type=float, nargs="+", default=[0.03, 0.1, 0.3, 1.0, 3.0, 10.0])
-    sw.add_argument("--hs", type=float, nargs="+", default=[0.001, 0.002, 0.005, 0.01])
+    fz.add_argument("--cases", type=_positive_int, default=5000, help="mutated descriptions to try (default 5000)")
+    fz.add_argument("--seed", type=_seed, default=0, help="seed of the mutations (default 0)")
+    fz.add_argument("--out", type=Path, default=None, help="also write the counts as JSON here (and a table as .md)")
+    fz.add_argument("--quiet", action="store_true", help=quiet)
+    sw.add_argument(
+        "--phis", type=_positive_float, nargs="+", default=[0.03, 0.1, 0.3, 1.0, 3.0, 10.0],
+        help="SMC boundary layers phi (default 0.03 0.1 0.3 1 3 10)",
+    )  # fmt: skip
+    sw.add_argument(
+        "--hs", type=_positive_float, nargs="+", default=[0.001, 0.002, 0.005, 0.01],
+        help="control periods h [s] (default 0.001 0.002 0.005 0.01)",
+    )  # fmt: skip
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
     args = ap.parse_args(argv)
+    try:
+        _check_inputs(args)
+    except (ValueError, TypeError, FileNotFoundError) as exc:  # bad input, before any work: one line, status 2
+        ap.error(str(exc))
+    return _run(args)
+
+
+def _check_inputs(args: argparse.Namespace) -> None:
+    """Everything a command reads, checked before it creates its output folder or starts."""
+    from auv_formation_env import make_scenario
+
+    if args.cmd == "robust":
+        check_policies(args.policies)
+        make_scenario(args.scenario)
+    elif args.cmd == "gallery" and args.presets:
+        for name in args.presets:
+            make_scenario(name)
+
+
+def _run(args: argparse.Namespace) -> int:
+    compile_notice(getattr(args, "quiet", False))
     start = time.perf_counter()
     if args.cmd == "gallery":
         gallery(args.out, args.presets, quiet=args.quiet)
@@ -245,13 +367,14 @@ def main(argv: list[str] | None = None) -> int:
     elif args.cmd == "fuzz":
         import json
 
-        from .fuzz import fuzz
+        from .fuzz import fuzz, fuzz_markdown
 
         result = fuzz(args.cases, seed=args.seed, quiet=args.quiet)
         print(json.dumps(result, indent=2))
-        if args.out is not None:
+        if args.out is not None:  # the counts as JSON, and as the README's table next to it (.md)
             args.out.parent.mkdir(parents=True, exist_ok=True)
             args.out.write_text(json.dumps(result, indent=2) + "\n")
+            args.out.with_suffix(".md").write_text(fuzz_markdown(result))
         bad = sum(result["counts"][k] for k in ("unnamed_error", "non_finite", "crash"))
         return 1 if bad else 0
     elif args.cmd == "sweep":

@@ -217,3 +217,15 @@ def fuzz(cases: int, seed: int = 0, quiet: bool = False) -> dict[str, Any]:
         "examples": examples,
         "wall_s": round(time.perf_counter() - start, 1),
     }
+
+
+def fuzz_markdown(result: dict[str, Any]) -> str:
+    """The counts of a run as the README's Reliability table."""
+    c = result["counts"]
+    return (
+        f"Written by `auv-formation fuzz --cases {result['cases']} --seed {result['seed']}`.\n\n"
+        "| cases | named error | accepted, finite run | unnamed error | non-finite | crash | wall |\n"
+        "|---|---|---|---|---|---|---|\n"
+        f"| {result['cases']:,} | {c['named_error']:,} | {c['accepted_finite']:,} | {c['unnamed_error']:,} | "
+        f"{c['non_finite']:,} | {c['crash']:,} | {result['wall_s']:.0f} s |\n"
+    )

@@ -214,7 +214,37 @@ def robustness_markdown(
                 f"| {c} | {CONDITION_LEVELS[c][0]} | {p} | {fmt_pm(e['formation_pos_rms'])} | "
                 f"{fmt_pm(e['formation_pos_final'])} | {fmt_pm(e['force_tv'])} | {e['failed']}/{e['runs']} |"
             )
+    lines += ["", "Formation RMS [m] by condition and policy (mean ± std; failures named):", ""]
+    lines += robustness_pivot(summary, policies, conditions)
     return "\n".join(lines) + "\n"
+
+
+def robustness_pivot(summary: dict[str, Any], policies: list[str], conditions: list[str]) -> list[str]:
+    """The formation RMS as a condition x policy table (the README's view of the study)."""
+    label = {p: p.rstrip("/").split("/")[-1] if "/" in p else p for p in policies}
+    if len(set(label.values())) < len(policies):
+        label = {p: p for p in policies}
+    lines = ["| condition (level) | " + " | ".join(label[p] for p in policies) + " |", "|---|" + "---|" * len(policies)]
+    for c in conditions:
+        cells = []
+        for p in policies:
+            e = summary[f"{c}/{p}"]
+            cell = fmt_pm(e["formation_pos_rms"])
+            if e["failed"]:
+                cell = f"{e['failed']}/{e['runs']} failed" if e["failed"] == e["runs"] else f"{cell}, {e['failed']}/{e['runs']} failed"
+            cells.append(cell)
+        lines.append(f"| {c}: {CONDITION_LEVELS[c][0]} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def rewrite_markdown(folder: Path) -> None:
+    """``robustness.md`` again from ``robustness.json`` (the study's rows, unchanged): for a change of
+    the report's format without rerunning the study."""
+    data = json.loads((folder / "robustness.json").read_text())
+    keys = list(data["summary"])
+    conditions = list(dict.fromkeys(k.split("/", 1)[0] for k in keys))
+    policies = list(dict.fromkeys(k.split("/", 1)[1] for k in keys))
+    (folder / "robustness.md").write_text(robustness_markdown(data["summary"], policies, conditions, data["settings"]))
 
 
 def robustness_figure(summary: dict[str, Any], policies: list[str], conditions: list[str], path: Path) -> None:

@@ -133,7 +133,7 @@ def test_bad_actor_json_is_named(tmp_path, change, match):
 
 def test_bad_files_are_named(tmp_path):
     env = parallel_env()
-    with pytest.raises(FileNotFoundError, match="no checkpoint at"):
+    with pytest.raises(FileNotFoundError, match="no policy or checkpoint .*missing.: reference controllers are"):
         load_policy(str(tmp_path / "missing"), env)
     folder = _copy(tmp_path)
     (folder / "actor.json").write_text("{not json")

@@ -169,9 +169,9 @@ def test_per_agent_vehicles_and_initial_poses():
 # ---------------------------------------------------------------------------
 BAD = {
     "unknown key": ({"colour": "red"}, "unknown key.*colour"),
-    "unknown graph key": ({"graph": {"preset": "path", "pinned": [0], "wieght": 1}}, "graph: unknown key.*wieght"),
+    "unknown graph key": ({"graph": {"preset": "path", "pinned": [0], "wieght": 1}}, "unknown key.*graph.wieght"),
     "unknown trajectory key": ({"trajectory": {"kind": "helix", "radius": 5, "sped": 1}}, "unknown key.*sped"),
-    "unknown conditions key": ({"conditions": {"delay": 2}}, "Conditions: unknown key.*delay"),
+    "unknown conditions key": ({"conditions": {"delay": 2}}, "unknown key.*conditions.delay .did you mean .delay_steps"),
     "wrong type": ({"duration": "long"}, "duration: expected a number, got str"),
     "wrong type in graph": ({"graph": {"edges": "0-1", "pinning": [1, 0, 0, 0]}}, "graph.edges must be a list"),
     "wrong n_agents type": ({"n_agents": "four"}, "n_agents: expected an integer, got str"),
@@ -328,3 +328,21 @@ def test_every_key_and_condition_is_documented():
         missing += [f"{cls.kind}.{f}" for f in cls.__dataclass_fields__ if not f.startswith("_") and f not in ref]
     missing += [f"conditions.{f}" for f in Conditions.__dataclass_fields__ if f"`{f}`" not in cond]
     assert not missing, missing
+
+
+def test_a_file_with_several_typos_names_every_one_at_once(tmp_path):
+    path = tmp_path / "typos.toml"
+    path.write_text(
+        'durationn = 30\n[graph]\npreset = "path"\npined = [0]\n[formation]\npreset = "line"\n'
+        '[trajectory]\nkind = "helix"\nradus = 5\n[conditions]\npacket_los = 0.1\n'
+    )
+    with pytest.raises(ValueError) as exc:
+        Scenario.from_file(path)
+    msg = str(exc.value)
+    for part in (
+        "durationn (did you mean 'duration'?)",
+        "graph.pined (did you mean 'pinned'?)",
+        "trajectory.radus (did you mean 'radius'?)",
+        "conditions.packet_los (did you mean 'packet_loss'?)",
+    ):
+        assert part in msg, (part, msg)

@@ -1,0 +1,54 @@
+"""The command line: help that lists every command and option, one-line argparse errors for bad values,
+unknown policies named with what is known, and nothing created before the input is checked."""
+
+from __future__ import annotations
+
+import pytest
+
+from studies.cli import build_parser, main
+
+
+def test_help_lists_every_command_and_every_option_has_help(capsys):
+    with pytest.raises(SystemExit):
+        main(["-h"])
+    text = capsys.readouterr().out
+    assert "``" not in text
+    for cmd in ("reproduce", "sweep", "gallery", "robust", "fuzz"):
+        assert f"auv-formation {cmd}" in text or cmd in text
+    ap = build_parser()
+    parsers = [ap, *next(a for a in ap._actions if a.dest == "cmd").choices.values()]
+    missing = [
+        f"{p.prog} {a.option_strings}" for p in parsers for a in p._actions if a.option_strings and not a.help
+    ]
+    assert not missing, missing
+
+
+def test_robust_help_lists_the_policies_and_conditions(capsys):
+    with pytest.raises(SystemExit):
+        main(["robust", "-h"])
+    text = " ".join(capsys.readouterr().out.split())
+    for name in ("bioinspired", "smc_phi3", "residual_robust", "scratch/paper", "delay", "rate"):
+        assert name in text
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["robust", "--seeds", "x"], "argument --seeds: expected a positive integer, got 'x'"),
+        (["robust", "--seeds", "0"], "argument --seeds: expected a positive integer, got 0"),
+        (["robust", "--conditions", "dely"], "invalid choice: 'dely'"),
+        (["fuzz", "--cases", "-3"], "argument --cases: expected a positive integer"),
+        (["sweep", "--hs", "nan"], "argument --hs: expected a positive finite number"),
+        (["--dt", "0"], "argument --dt: expected a positive finite number"),
+        (["robust", "--policies", "residul"], "unknown policy 'residul': reference controllers are bioinspired"),
+        (["robust", "--scenario", "nope"], "unknown scenario preset 'nope'"),
+    ],
+)
+def test_bad_values_are_one_line_errors_and_create_nothing(argv, message, tmp_path, capsys):
+    out = tmp_path / "never"
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--out", str(out)] if argv[0] in ("robust", "sweep") else argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not out.exists()
