@@ -233,7 +233,7 @@ def reset_start(options: dict[str, Any] | None) -> str | None:
     return options.get("start")
 
 
-@dataclass
+@dataclass(slots=True)
 class StepResult:
     """Arrays of one batched step. With autoreset, ``final_obs`` [len(final_ids), N, D]
     holds the last observation of the environments ``final_ids`` that ended and
@@ -581,7 +581,8 @@ class FormationTask:
         run_kernel(evaluate, evaluate_threaded, args, B, self.threads)
         self.obs = obs
         ended = termination_code != 0
-        if np.count_nonzero(termination_code):  # a fleet whose state left the numbers: its infos stay finite too
+        self._ended_count = np.count_nonzero(termination_code)  # (the step's truncation reads it)
+        if self._ended_count:  # a fleet whose state left the numbers: its infos stay finite too
             for arr in (formation_error, e1, e1_dot):
                 arr[ended] = finite_report(arr[ended])
         return StepResult(
@@ -624,7 +625,9 @@ class FormationTask:
         res.tau = tau if self.action_type == "force" or np.isfinite(tau).all() else finite_report(tau)
         res.saturated = saturated
         self.prev_action = clipped
-        res.truncated = (self.steps >= self.max_steps) & ~res.terminated
+        res.truncated = self.steps >= self.max_steps
+        if self._ended_count:  # (terminated beats truncated)
+            res.truncated &= ~res.terminated
         if self.autoreset:
             done = np.flatnonzero(res.terminated | res.truncated)
             if len(done):

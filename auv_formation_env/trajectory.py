@@ -122,7 +122,10 @@ class Trajectory:
         raise NotImplementedError
 
     def _params(self) -> np.ndarray:
-        p = self.__dict__.get("_packed_params")
+        try:
+            return self.__dict__["_packed_params"]
+        except KeyError:
+            p = None
         if p is None:
             p = np.array([*self.attitude, *self._packed()], dtype=float)
             object.__setattr__(self, "_packed_params", p)  # (frozen dataclasses: cached once)
@@ -146,7 +149,8 @@ class Trajectory:
 
     def __call__(self, t: Any) -> tuple[Array, Array, Array]:
         """(eta^d, eta_dot^d, eta_ddot^d) at ``t``, each [..., 6]."""
-        t = np.asarray(t, dtype=float)
+        if type(t) is not np.ndarray or t.dtype != np.float64:
+            t = np.asarray(t, dtype=float)
         if self._code >= 0:
             return self._evaluate(t, self._code)
         p, v, a = self.position(t)

@@ -1,6 +1,6 @@
 """Step rates by reward version: ``python benchmarks/step_by_version.py`` prints one JSON line.
 
-The batched task (B = 1024 fleets of the paper scenario, one numba thread, autoreset) and the single
+The batched task (B = 1024 and 4096 fleets of the paper scenario, one numba thread, autoreset) and the single
 PettingZoo env, each with the default env version and with ``env_version=1``, zero actions. To time a
 change against an older commit, run it alternately on both trees, e.g.
 ``git worktree add /tmp/old <commit>`` then ``PYTHONPATH=/tmp/old python benchmarks/step_by_version.py``
@@ -21,15 +21,16 @@ from auv_formation_env.task import FormationTask
 def main() -> None:
     out = {}
     for label, opts in (("default", {}), ("v1", {"env_version": 1})):
-        task = FormationTask.build("paper", 1024, autoreset=True, **opts)
-        task.reset(seeds=list(range(1024)))
-        a = np.zeros((1024, 4, 6))
-        for _ in range(20):
-            task.step(a)
-        t, n = time.perf_counter(), 200
-        for _ in range(n):
-            task.step(a)
-        out[f"batched1024_{label}_agent_steps_per_s"] = round(n * 1024 * 4 / (time.perf_counter() - t))
+        for B, n in ((1024, 200), (4096, 60)):
+            task = FormationTask.build("paper", B, autoreset=True, threads=1, **opts)
+            task.reset(seeds=list(range(B)))
+            a = np.zeros((B, 4, 6))
+            for _ in range(10):
+                task.step(a)
+            t = time.perf_counter()
+            for _ in range(n):
+                task.step(a)
+            out[f"batched{B}_{label}_agent_steps_per_s"] = round(n * B * 4 / (time.perf_counter() - t))
         env = parallel_env("paper", **opts)
         env.reset(seed=0)
         act = {ag: np.zeros(6, np.float32) for ag in env.possible_agents}

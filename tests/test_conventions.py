@@ -76,6 +76,10 @@ def test_gymnasium_single_env_lifecycle():
         env.reset(seed="7")
 
 
+#: extras that cannot share the test venv (BenchMARL pins an older TorchRL): their README blocks run there
+OPTIONAL_ELSEWHERE = {"benchmarl"}
+
+
 def _python_blocks(text: str) -> list[str]:
     return re.findall(r"```python\n(.*?)```", text, flags=re.S)
 
@@ -92,4 +96,9 @@ def test_readme_code_blocks_run_as_written(k, tmp_path, monkeypatch):
             (Path(__file__).parent.parent / "auv_formation_env" / "scenarios" / "star5_wedge_line.toml").read_text()
         )
     monkeypatch.chdir(tmp_path)
-    exec(compile(block, f"README block {k}", "exec"), {"__name__": "__readme__"})
+    try:
+        exec(compile(block, f"README block {k}", "exec"), {"__name__": "__readme__"})
+    except ModuleNotFoundError as exc:
+        if exc.name not in OPTIONAL_ELSEWHERE:
+            raise
+        pytest.skip(f"README block {k} needs {exc.name}, installed in a venv of its own")
