@@ -29,7 +29,7 @@ from .task import (
 from .trajectory import Circle, Helix, Lawnmower, PaperTrajectory, StraightLine, Trajectory, WaypointPath
 from .vehicle import VehicleParams
 
-__version__ = "0.6.0"
+__version__ = "0.7.0"
 
 __all__ = [
     "ACTION_TYPES",

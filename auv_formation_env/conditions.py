@@ -155,6 +155,9 @@ class ConditionState:
         self._slot_ok = nbr_idx >= 0
         self._safe_idx = np.where(self._slot_ok, nbr_idx, 0)
         self._fresh = np.ones(self.B, dtype=bool)  # env has just been reset: fill its buffers
+        #: nothing to do at a step: no random process, no rate limit, ideal sensing and communication
+        #: (a constant current and per-env plant parameters live in the simulator's arrays)
+        self.passes_through = not (self._stochastic_env or c.rate_limit > 0 or c.affects_observations)
 
     # ------------------------------------------------------------------
     def reset(self, b: int, rng: np.random.Generator) -> None:

@@ -23,6 +23,8 @@ import numba
 import numpy as np
 
 from .consensus import consensus_errors
+from .dynamics import _deriv, rk4_step
+from .trajectory import _reference_kernel
 
 _inline = numba.njit(cache=True, nogil=True, inline="always")
 
@@ -410,3 +412,59 @@ def evaluate_threaded(state, actions, refs, graph, weights, limits, env_mask, er
             use_recv,
             (out[0][lo:hi], out[1][lo:hi], out[2][lo:hi]),
         )
+
+
+@numba.njit(cache=True, nogil=True)
+def step_ideal(level, action, drive, sim, plant, reference, graph, weights, limits, env_mask, errors, out):  # noqa: ANN001, ANN202
+    """One control step of every env in one compiled call, under ideal conditions (nothing happens
+    between the action and the physics, and every agent observes the true state): the task's
+    ``_step`` composed of the same kernels in the same order, so bit-identical to it, without the
+    Python between them (for one env, that glue cost more than the arithmetic).
+
+    * ``level``: 0 force, 1 acceleration; ``action`` [B, N, 6] finite (checked by the caller);
+    * ``drive = (clipped, tau, saturated, prev_action, meas_eta, meas_nu, tau_max, accel_max,
+      nominal_mass [N, 6], nominal_packed [N, P])``: the first three written;
+    * ``sim = (eta, nu, eta_dot, t)``, advanced; ``plant = (params, dist, d_extra, current, dt, substeps)``;
+    * ``reference = (code, packed, refs [3, B, 6])``, refs written at the new time;
+    * the rest as :func:`evaluate`, which this calls (``errors`` and ``out`` written).
+    """
+    clipped, tau, saturated, prev_action, meas_eta, meas_nu, tau_max, accel_max, nominal_mass, nominal_packed = drive
+    eta, nu, eta_dot, t = sim
+    params, dist, d_extra, current, dt, substeps = plant
+    code, packed, refs = reference
+    B, N = action.shape[0], action.shape[1]
+    x = np.empty(12)
+    zero = np.zeros(6)
+    dx = np.empty(12)
+    for b in range(B):
+        for i in range(N):
+            if level == 1:  # the nominal model's free acceleration at the measured state (as _force)
+                for k in range(6):
+                    x[k] = meas_eta[b, i, k]
+                    x[6 + k] = meas_nu[b, i, k]
+                _deriv(x, zero, nominal_packed[i], dx)
+            for k in range(6):
+                a = action[b, i, k]
+                c = min(max(a, -1.0), 1.0)
+                clipped[b, i, k] = c
+                if level == 0:
+                    tau[b, i, k] = c * tau_max
+                    saturated[b, i, k] = abs(c) >= 1.0
+                else:
+                    f = nominal_mass[i, k] * (c * accel_max[k] - dx[6 + k])
+                    saturated[b, i, k] = abs(f) > tau_max or abs(a) > 1.0
+                    tau[b, i, k] = min(max(f, -tau_max), tau_max)
+    rk4_step(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps)
+    for b in range(B):
+        t[b] += dt
+    _reference_kernel(code, packed, t, refs)
+    evaluate(
+        (eta, nu, eta_dot), (clipped, prev_action), (refs[0], refs[1], refs[2]), graph, weights, limits, env_mask,
+        errors, (eta, nu, errors[1], errors[2], np.zeros((1, 1, 1, 18))), False, out,
+    )  # fmt: skip
+    if level == 1:  # what each vehicle measured at this observation: the true state (ideal sensing)
+        for b in range(B):
+            for i in range(N):
+                for k in range(6):
+                    meas_eta[b, i, k] = eta[b, i, k]
+                    meas_nu[b, i, k] = nu[b, i, k]

@@ -28,6 +28,7 @@ from .kernel import (
     evaluate,
     evaluate_threaded,
     observation_dim,
+    step_ideal,
 )
 from .observation import BODY_DIM, body_features, check_observation_type
 from .scenario import Scenario, ScenarioLike, make_scenario
@@ -394,6 +395,8 @@ class FormationTask:
         self._meas_eta = np.zeros((B, N, 6))
         self._meas_nu = np.zeros((B, N, 6))
         self.reset_result: StepResult | None = None  # the last reset's evaluation (its infos; rows of its envs)
+        # one compiled call per step where nothing runs between the kernels (see _step_fused)
+        self._fused = self.conditions.passes_through and self.threads == 1 and scenario.trajectory._code >= 0
         nominal = scenario.nominal
         self._nominal_mass = np.stack([v.mass_diag for v in nominal])  # [N, 6]
         self._nominal_packed = np.stack([v.packed() for v in nominal])  # [N, P]
@@ -580,22 +583,36 @@ class FormationTask:
         )
         run_kernel(evaluate, evaluate_threaded, args, B, self.threads)
         self.obs = obs
+        return self._result(obs, reward, termination_code, (formation_error, e1, e1_dot), np.zeros((B, N, 6)))
+
+    def _result(
+        self,
+        obs: np.ndarray,
+        reward: np.ndarray,
+        termination_code: np.ndarray,
+        errors: Any,
+        tau: np.ndarray,
+        saturated: np.ndarray | None = None,
+    ) -> StepResult:
+        """The StepResult of an evaluation: a fleet whose state left the numbers keeps finite infos."""
+        formation_error, e1, e1_dot = errors
         ended = termination_code != 0
         self._ended_count = np.count_nonzero(termination_code)  # (the step's truncation reads it)
-        if self._ended_count:  # a fleet whose state left the numbers: its infos stay finite too
+        if self._ended_count:
             for arr in (formation_error, e1, e1_dot):
                 arr[ended] = finite_report(arr[ended])
         return StepResult(
             obs=obs,
             reward=reward,
             terminated=ended,
-            truncated=np.zeros(B, dtype=bool),
+            truncated=np.zeros(self.num_envs, dtype=bool),
             termination_code=termination_code,
             e1=e1,
             e1_dot=e1_dot,
             formation_error=formation_error,
-            tau=np.zeros((B, N, 6)),
+            tau=tau,
             t=self.sim.t.copy(),
+            saturated=saturated,
         )
 
     def step(self, action: np.ndarray) -> StepResult:
@@ -610,21 +627,54 @@ class FormationTask:
             raise ValueError(f"action contains a non-finite value at (env, agent, dof) = {tuple(bad.tolist())}")
         return self._step(a)
 
+    def _step_fused(self, a: np.ndarray) -> StepResult:
+        """The step as one compiled call (:func:`~auv_formation_env.kernel.step_ideal`): under ideal
+        conditions, on one thread, with a built-in trajectory. The same kernels in the same order as the
+        general path, so the same bits (tested); the Python between them is what it saves."""
+        B, N = self.num_envs, self.n_agents
+        sim, traj = self.sim, self.scenario.trajectory
+        clipped, tau = np.empty((B, N, 6)), np.empty((B, N, 6))
+        saturated = np.empty((B, N, 6), dtype=bool)
+        errors = np.empty((3, B, N, 6))
+        refs = np.empty((3, B, 6))
+        obs = np.empty_like(self.obs)
+        reward, code = np.zeros((B, N)), np.zeros(B, dtype=np.int64)
+        step_ideal(
+            0 if self.action_type == "force" else 1,
+            a,
+            (clipped, tau, saturated, self.prev_action, self._meas_eta, self._meas_nu, self.tau_max, self.accel_max,
+             self._nominal_mass, self._nominal_packed),
+            (sim.eta, sim.nu, sim.eta_dot, sim.t),
+            (sim.params, sim.dist, sim.d_extra, sim.current, sim.dt, sim.substeps),
+            (traj._code, traj._params(), refs),
+            self._graph, self._weights, self._limits, self._all,
+            (errors[0], errors[1], errors[2]),
+            (obs, reward, code),
+        )  # fmt: skip
+        self.steps += 1
+        self.prev_action = clipped
+        self.obs = obs
+        return self._result(obs, reward, code, errors, tau, saturated)
+
     def _step(self, a: np.ndarray) -> StepResult:
         """:meth:`step` of an action already checked (a finite float array [B, N, 6]): the front ends check
         their own action format at the boundary and call this."""
-        clipped = np.minimum(np.maximum(a, -1.0), 1.0)
-        tau, saturated = self._force(clipped)
-        if self.action_type != "force":  # (at the force level |clipped| >= 1 already marks |a| > 1)
-            saturated |= np.abs(a) > 1.0
-        tau = self.conditions.before_step(tau, self.rngs)
-        self.sim.step(tau)
-        self.steps += 1
-        res = self._evaluate(clipped, self._all)
+        if self._fused:
+            res = self._step_fused(a)
+        else:
+            clipped = np.minimum(np.maximum(a, -1.0), 1.0)
+            tau, saturated = self._force(clipped)
+            if self.action_type != "force":  # (at the force level |clipped| >= 1 already marks |a| > 1)
+                saturated |= np.abs(a) > 1.0
+            tau = self.conditions.before_step(tau, self.rngs)
+            self.sim.step(tau)
+            self.steps += 1
+            res = self._evaluate(clipped, self._all)
+            res.tau, res.saturated = tau, saturated
+            self.prev_action = clipped
         # (a finite action gives a finite force; the acceleration level's may not be, from a non-finite state)
-        res.tau = tau if self.action_type == "force" or np.isfinite(tau).all() else finite_report(tau)
-        res.saturated = saturated
-        self.prev_action = clipped
+        if self.action_type != "force" and not np.isfinite(res.tau).all():
+            res.tau = finite_report(res.tau)
         res.truncated = self.steps >= self.max_steps
         if self._ended_count:  # (terminated beats truncated)
             res.truncated &= ~res.terminated
