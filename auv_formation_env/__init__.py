@@ -73,9 +73,12 @@ for _version in ENV_VERSIONS:
     if f"AUVFormation-v{_version}" not in registry:
         register(
             id=f"AUVFormation-v{_version}",
-            entry_point="auv_formation_env.gym_env:AUVFormationEnv",
-            vector_entry_point="auv_formation_env.gym_env:AUVFormationVectorEnv",
+            entry_point="auv_formation_env.gym_env:make_env",
+            vector_entry_point="auv_formation_env.gym_env:make_vector_env",
             max_episode_steps=None,  # the env truncates itself at scenario.duration
+            # the env passes Gymnasium's full check_env in the tests; its passive checker breaks after a
+            # first reset that raised (it unpacks the None it kept instead of that reset's data)
+            disable_env_checker=True,
             kwargs={"env_version": _version},
         )
 
@@ -84,9 +87,10 @@ for _rung in LADDER:
     if _rung.gym_id not in registry:
         register(
             id=_rung.gym_id,
-            entry_point="auv_formation_env.gym_env:AUVFormationEnv",
-            vector_entry_point="auv_formation_env.gym_env:AUVFormationVectorEnv",
+            entry_point="auv_formation_env.gym_env:make_env",
+            vector_entry_point="auv_formation_env.gym_env:make_vector_env",
             max_episode_steps=None,
+            disable_env_checker=True,
             kwargs={"scenario": _rung.scenario, **_rung.env_options},
         )
 

@@ -2,10 +2,32 @@
 
 from __future__ import annotations
 
+import reprlib
 from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
+
+
+class _ShortRepr(reprlib.Repr):
+    def repr_int(self, x: int, level: int) -> str:
+        if x.bit_length() > 200:  # (Python refuses to print an int of more than 4300 digits)
+            return f"<an integer of about {int(x.bit_length() * 0.30103)} digits>"
+        return super().repr_int(x, level)
+
+
+def short(value: Any, width: int = 80) -> str:
+    """``repr(value)``, abbreviated to ``width`` characters, for an error message: it never fails and never
+    takes long (an integer of 10**5 digits, which Python refuses to print; a list nested 10**4 deep; a
+    million-element container; an object whose ``__repr__`` raises)."""
+    r = _ShortRepr()
+    r.maxlevel, r.maxlist, r.maxtuple, r.maxdict, r.maxset, r.maxstring, r.maxother = 3, 6, 6, 6, 6, width, width
+    r.maxlong = 40
+    try:
+        text = r.repr(value)
+    except Exception:  # noqa: BLE001 - a broken __repr__, a huge int inside a container
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 class FieldError(ValueError, TypeError):
@@ -30,10 +52,10 @@ def unexpected_keyword(owner: str, unknown: list[str], valid: Iterable[str]) -> 
 
     valid = sorted(set(valid))
     first = unknown[0]
-    msg = f"{owner}() got an unexpected keyword argument {first!r}"
+    msg = f"{owner}() got an unexpected keyword argument {short(first)}"
     close = difflib.get_close_matches(str(first), valid, n=1)
     if close:
-        msg += f" (did you mean {close[0]!r}?)"
+        msg += f" (did you mean {short(close[0])}?)"
     if len(unknown) > 1:
         msg += f"; also unknown: {', '.join(repr(k) for k in unknown[1:])}"
     return TypeError(f"{msg}. Valid options: {', '.join(valid)}")
@@ -49,9 +71,9 @@ def check_number(value: Any, where: str, minimum: float = 0.0, strict: bool = Fa
 
     ``bool`` is refused: ``True`` is an int to Python, never a weight or a gain to a user.
     """
-    v = check_real(value, where, minimum=-np.inf, maximum=np.inf)
+    v = check_real(value, where)  # (a real, finite number within the magnitude limit)
     if v < minimum or (strict and v == minimum):
-        raise ValueError(f"{where} must be {'>' if strict else '>='} {minimum:g}, got {value!r}")
+        raise ValueError(f"{where} must be {'>' if strict else '>='} {minimum:g}, got {short(value)}")
 
 
 #: Every count and size the package accepts has a maximum, checked before anything is allocated
@@ -71,7 +93,37 @@ LIMITS: dict[str, tuple[float, str]] = {
         " the resolution the dynamics need, and products overflow",
     ),
     "dt_min": (1e-5, "control period [s]: the shortest accepted"),
+    "description_nodes": (
+        100_000,
+        "values in one scenario description (a dict or a file), counted with YAML aliases expanded:"
+        " 600 bytes of nested aliases would otherwise expand to billions",
+    ),
+    "description_depth": (32, "nesting depth of a scenario description"),
+    "reward_weight": (1e6, "any reward weight: beyond it a mean over agents can overflow"),
 }
+
+
+def check_description_size(data: Any, where: str = "Scenario") -> None:
+    """Count the values of a description (lists and dicts walked, shared ones as often as they occur,
+    as YAML aliases expand) and refuse it past :data:`LIMITS` ``description_nodes`` or
+    ``description_depth``, before anything converts it: iterative and stopping at the limit, so a
+    billion-laughs file costs microseconds."""
+    stack, seen = [(data, 0)], 0
+    nodes, depth_limit = limit("description_nodes"), limit("description_depth")
+    while stack:
+        x, depth = stack.pop()
+        seen += 1
+        if seen > nodes:
+            raise ValueError(
+                f"{where}: more than {nodes:g} values (the limit; YAML aliases count as often as they are used)"
+            )
+        if depth > depth_limit:
+            raise ValueError(f"{where}: nested deeper than {depth_limit:g} levels (the limit)")
+        if isinstance(x, dict):
+            stack.extend((v, depth + 1) for v in x.values())
+            stack.extend((k, depth + 1) for k in x if isinstance(k, (list, tuple, dict)))
+        elif isinstance(x, (list, tuple)):
+            stack.extend((v, depth + 1) for v in x)
 
 
 def limit(name: str) -> float:
@@ -81,28 +133,28 @@ def limit(name: str) -> float:
 def check_int(value: Any, where: str, minimum: int = 0, maximum: float | None = None) -> int:
     """An integer in [minimum, maximum]: 1.5 is refused (not truncated) and so is True; numpy ints pass."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise FieldError(f"{where}: expected an integer, got {type(value).__name__} {value!r}")
+        raise FieldError(f"{where}: expected an integer, got {type(value).__name__} {short(value)}")
     if value < minimum:
-        raise ValueError(f"{where} must be >= {minimum}, got {value!r}")
+        raise ValueError(f"{where} must be >= {minimum}, got {short(value)}")
     if maximum is not None and value > maximum:
-        raise ValueError(f"{where} = {value!r} is above the limit {maximum:g}")
+        raise ValueError(f"{where} = {short(value)} is above the limit {maximum:g}")
     return int(value)
 
 
 def check_real(value: Any, where: str, minimum: float | None = None, maximum: float | None = None) -> float:
     """A finite real number within [minimum, maximum] (both default to -+ the magnitude limit)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise FieldError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
+        raise FieldError(f"{where}: expected a number, got {_describe(value)}")
     try:
         v = float(value)
     except OverflowError:  # an int too large for a float
-        raise ValueError(f"{where} = {value!r} is beyond the limit {limit('magnitude'):g}") from None
+        raise ValueError(f"{where} = {short(value)} is beyond the limit {limit('magnitude'):g}") from None
     if not np.isfinite(v):
-        raise ValueError(f"{where} must be finite, got {value!r}")
+        raise ValueError(f"{where} must be finite, got {short(value)}")
     lo = -limit("magnitude") if minimum is None else minimum
     hi = limit("magnitude") if maximum is None else maximum
     if not lo <= v <= hi:
-        raise ValueError(f"{where} = {value!r} is outside [{lo:g}, {hi:g}]")
+        raise ValueError(f"{where} = {short(value)} is outside [{lo:g}, {hi:g}]")
     return v
 
 
@@ -117,11 +169,23 @@ def real_array(
     bound = limit("magnitude") if maximum is None else maximum
 
     def _flat(v: Any) -> bool:
-        if isinstance(v, (list, tuple)):
-            return all(_flat(x) for x in v)
-        if isinstance(v, np.ndarray):
-            return v.dtype.kind in "iuf"
-        return not isinstance(v, bool) and isinstance(v, (int, float, np.integer, np.floating))
+        stack, seen = [(v, 0)], 0
+        while stack:
+            x, depth = stack.pop()
+            seen += 1
+            if seen > limit("description_nodes") or depth > limit("description_depth"):
+                raise ValueError(
+                    f"{where}: more than {limit('description_nodes'):g} values or nested deeper than "
+                    f"{limit('description_depth'):g}"
+                )
+            if isinstance(x, (list, tuple)):
+                stack.extend((y, depth + 1) for y in x)
+            elif isinstance(x, np.ndarray):
+                if x.dtype.kind not in "iuf":
+                    return False
+            elif isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+                return False
+        return True
 
     if not _flat(value):
         raise FieldError(f"{where}: expected numbers, got {_describe(value)}")
@@ -140,8 +204,7 @@ def real_array(
 
 
 def _describe(value: Any) -> str:
-    text = repr(value)
-    return f"{type(value).__name__} {text if len(text) <= 80 else text[:77] + '...'}"
+    return f"{type(value).__name__} {short(value)}"
 
 
 def default_threads() -> int:

@@ -8,16 +8,50 @@ from typing import Any
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 
+from .frontend import array_action, check_seed
 from .parallel_env import AUVFormationParallelEnv
 from .scenario import ScenarioLike
+
+
+class CheckedAECWrapper(wrappers.BaseWrapper):
+    """The AEC env's boundary: each action checked as the ParallelEnv checks it (real, finite, shape (6,),
+    named by agent) before PettingZoo's buffer holds it, ``None`` for an agent that is done (PettingZoo's
+    rule, said in words), ``step()`` before ``reset()`` and bad seeds named. Out-of-range values are
+    clipped by the env, which reports them (``infos[agent]["saturated"]``)."""
+
+    def __init__(self, env: Any) -> None:
+        super().__init__(env)
+        self._started = False
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> None:
+        check_seed(seed)
+        super().reset(seed=seed, options=options)
+        self._started = True
+
+    def render(self) -> Any:
+        if not self._started:
+            raise RuntimeError("render() called before reset(): there is no state to draw yet; call reset() first")
+        return super().render()
+
+    def step(self, action: Any) -> None:
+        if not self._started:
+            raise RuntimeError("step() called before reset(): no episode has started; call reset() first")
+        if not self.env.agents:
+            return super().step(action)  # (PettingZoo's own warning: a step after the episode ended)
+        agent = self.env.agent_selection
+        if self.env.terminations[agent] or self.env.truncations[agent]:
+            if action is not None:
+                raise ValueError(f"{agent} is done (terminated or truncated): step it with None, PettingZoo's rule")
+            return super().step(None)
+        return super().step(array_action(action, (6,), f"action of {agent}"))
 
 
 def versioned_module(version: int) -> tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]]:
     """(parallel_env, raw_env, env) of env version ``version``.
 
     ``parallel_env`` is the native ParallelEnv; ``raw_env`` its AEC form
-    (PettingZoo's ``parallel_to_aec``); ``env`` the AEC form with out-of-range
-    actions clipped, as PettingZoo's continuous-action envs are wrapped.
+    (PettingZoo's ``parallel_to_aec``); ``env`` the AEC form with its boundary checked
+    (:class:`CheckedAECWrapper`) and PettingZoo's order enforced.
     """
 
     def parallel_env(scenario: ScenarioLike = "paper", **options: Any) -> AUVFormationParallelEnv:
@@ -29,9 +63,9 @@ def versioned_module(version: int) -> tuple[Callable[..., Any], Callable[..., An
         return parallel_to_aec(parallel_env(scenario, **options))
 
     def env(scenario: ScenarioLike = "paper", **options: Any) -> Any:
-        return wrappers.OrderEnforcingWrapper(wrappers.ClipOutOfBoundsWrapper(raw_env(scenario, **options)))
+        return CheckedAECWrapper(wrappers.OrderEnforcingWrapper(raw_env(scenario, **options)))
 
     parallel_env.__doc__ = f"The ParallelEnv, version {version} (options of AUVFormationParallelEnv)."
     raw_env.__doc__ = f"The AEC env (PettingZoo's parallel_to_aec), version {version}."
-    env.__doc__ = f"The AEC env with out-of-range actions clipped, version {version}."
+    env.__doc__ = f"The AEC env with its boundary checked (CheckedAECWrapper), version {version}."
     return parallel_env, raw_env, env

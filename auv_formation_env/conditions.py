@@ -158,6 +158,16 @@ class ConditionState:
         #: nothing to do at a step: no random process, no rate limit, ideal sensing and communication
         #: (a constant current and per-env plant parameters live in the simulator's arrays)
         self.passes_through = not (self._stochastic_env or c.rate_limit > 0 or c.affects_observations)
+        if c.model_uncertainty > 0:  # the plants a reset may draw must be valid vehicles: checked at the extremes
+            for i, v in enumerate(sim.scenario.vehicles):
+                for factor in (1 - c.model_uncertainty, 1 + c.model_uncertainty):
+                    try:
+                        v.scaled(np.full(5, factor))
+                    except ValueError as exc:
+                        raise ValueError(
+                            f"conditions.model_uncertainty = {c.model_uncertainty:g} scales vehicle {i}'s parameters "
+                            f"by up to {factor:g}, beyond a limit ({exc})"
+                        ) from None
 
     # ------------------------------------------------------------------
     def reset(self, b: int, rng: np.random.Generator) -> None:

@@ -14,7 +14,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from ._fields import check_threads
+from ._fields import check_threads, short
 from .dynamics import PARAM_SIZE, pose_rates, rk4_step, rk4_step_threaded
 from .scenario import Scenario
 
@@ -41,7 +41,7 @@ class FormationSim:
 
     def __init__(self, scenario: Scenario, num_envs: int = 1, threads: int = 1) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+            raise ValueError(f"num_envs must be a positive integer, got {short(num_envs)}")
         self.scenario = scenario
         self.num_envs = B = int(num_envs)
         self.n_agents = N = scenario.n_agents

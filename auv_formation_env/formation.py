@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ._fields import check_real, real_array
+from ._fields import check_real, real_array, short
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,9 +143,9 @@ class Formation:
     def preset(cls, name: str, n: int, spacing: float = 10.0) -> Formation:
         """A preset by name (see :data:`FORMATION_PRESETS`)."""
         if not isinstance(name, str) or name not in FORMATION_PRESETS:
-            raise ValueError(f"formation: unknown preset {name!r}; known presets are {sorted(FORMATION_PRESETS)}")
+            raise ValueError(f"formation: unknown preset {short(name)}; known presets are {sorted(FORMATION_PRESETS)}")
         if check_real(spacing, "formation.spacing", maximum=1e6) <= 0:
-            raise ValueError(f"formation.spacing must be a positive number, got {spacing!r}")
+            raise ValueError(f"formation.spacing must be a positive number, got {short(spacing)}")
         return getattr(cls, name)(n, float(spacing))
 
     def to_dict(self) -> dict[str, Any]:

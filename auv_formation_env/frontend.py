@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from ._fields import short
 from .kernel import OBS_BOUND
 from .observation import BODY_CLIP, BODY_DIM
 from .task import FormationTask, StepResult
@@ -76,13 +77,24 @@ def state_space(task: FormationTask) -> spaces.Box:
     return spaces.Box(low, np.float32(OBS_BOUND), dtype=np.float32)
 
 
-def check_split(task: FormationTask) -> None:
-    """split_observation names the parts of the raw layout only."""
+def check_split(task: FormationTask, obs: Any, width: int, what: str = "an observation") -> np.ndarray:
+    """The argument of a front end's split_observation as an array whose last axis has ``width`` real
+    numbers; split_observation names the parts of the raw layout only."""
     if task.observation_type != "raw":
         raise ValueError(
             f"split_observation names the parts of the raw observation; this env has observation_type="
-            f"{task.observation_type!r} (its features are listed in auv_formation_env.observation)"
+            f"{short(task.observation_type)} (its features are listed in auv_formation_env.observation)"
         )
+    try:
+        arr = np.asarray(obs)
+    except ValueError:  # ragged
+        arr = np.asarray(None)
+    if arr.ndim < 1 or arr.shape[-1] != width or arr.dtype.kind not in "biuf":
+        raise ValueError(
+            f"split_observation: expected {what} of {width} real numbers in the last axis, got {arr.dtype} of "
+            f"shape {arr.shape}"
+        )
+    return arr
 
 
 # --------------------------------------------------------------------------
@@ -97,7 +109,7 @@ def array_action(action: Any, shape: tuple[int, ...], where: str = "action") -> 
     except ValueError:  # ragged nesting
         arr = np.asarray(None)
     if arr.dtype.kind not in "biuf":
-        raise ValueError(f"{where} must be real numbers, got {arr.dtype} ({action!r:.80})")
+        raise ValueError(f"{where} must be real numbers, got {arr.dtype} ({short(action)})")
     if arr.shape != shape:
         raise ValueError(f"{where} must have shape {shape}, got {arr.shape}")
     a = arr.astype(float)
@@ -189,14 +201,16 @@ def check_seed(seed: Any, where: str = "seed") -> int | None:
     if seed is None:
         return None
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise TypeError(f"{where} must be an int or None, got {type(seed).__name__} {seed!r}")
+        raise TypeError(f"{where} must be an int or None, got {type(seed).__name__} {short(seed)}")
     if seed < 0:
-        raise ValueError(f"{where} must be >= 0, got {seed}")
+        raise ValueError(f"{where} must be >= 0, got {short(seed)}")
     return int(seed)
 
 
 def fleet_seeds(seed: Any, num_fleets: int) -> list[int | None]:
     """Seeds of ``num_fleets`` fleets: None, one int (fleet b gets seed + b), or one per fleet."""
+    if isinstance(seed, np.ndarray) and seed.ndim == 0:  # np.array(3): one seed
+        seed = seed[()]
     if not isinstance(seed, (list, tuple, np.ndarray)):
         s = check_seed(seed)
         return [None if s is None else s + b for b in range(num_fleets)]
@@ -210,8 +224,8 @@ def fleet_seeds(seed: Any, num_fleets: int) -> list[int | None]:
 # rendering
 # --------------------------------------------------------------------------
 def check_render_mode(render_mode: str | None) -> str | None:
-    if render_mode is not None and render_mode not in RENDER_MODES:
-        raise ValueError(f"render_mode must be one of {list(RENDER_MODES)} or None, got {render_mode!r}")
+    if render_mode is not None and (not isinstance(render_mode, str) or render_mode not in RENDER_MODES):
+        raise ValueError(f"render_mode must be one of {list(RENDER_MODES)} or None, got {short(render_mode)}")
     return render_mode
 
 
@@ -252,7 +266,13 @@ class FleetView:
             return None
         if not self.trail:
             raise RuntimeError("render() called before reset(): there is no state to draw yet")
-        from .render import FormationRenderer  # matplotlib only when rendering
+        try:
+            from .render import FormationRenderer  # matplotlib only when rendering
+        except ModuleNotFoundError as exc:
+            raise ModuleNotFoundError(
+                f"render() draws with matplotlib, which is not installed ({exc.name}): pip install matplotlib, "
+                "or install this package with the plot extra (pip install -e \".[plot]\")"
+            ) from exc
 
         if self._renderer is None:
             self._renderer = FormationRenderer(self.task.scenario, human=self.render_mode == "human")

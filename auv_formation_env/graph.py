@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ._fields import check_int, check_real, limit, real_array
+from ._fields import check_int, check_real, limit, real_array, short
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,12 +113,12 @@ class CommGraph:
         a = np.zeros((n, n))
         for k, e in enumerate(edges):
             if not isinstance(e, (list, tuple)) or len(e) not in (2, 3):
-                raise ValueError(f"graph.edges[{k}]: an edge is (i, j) or (i, j, weight), got {e!r}")
+                raise ValueError(f"graph.edges[{k}]: an edge is (i, j) or (i, j, weight), got {short(e)}")
             i = check_int(e[0], f"graph.edges[{k}][0] (agent index)", 0, n - 1)
             j = check_int(e[1], f"graph.edges[{k}][1] (agent index)", 0, n - 1)
             w = check_real(e[2], f"graph.edges[{k}][2] (weight)", 0.0) if len(e) == 3 else 1.0
             if i == j:
-                raise ValueError(f"graph.edges[{k}] = {list(e)!r} joins agent {i} to itself (no self-loops)")
+                raise ValueError(f"graph.edges[{k}] = {short(list(e))} joins agent {i} to itself (no self-loops)")
             a[i, j] = a[j, i] = w
         return cls(a, real_array(pinning, "graph.pinning"))
 
@@ -155,7 +155,7 @@ class CommGraph:
     def preset(cls, name: str, n: int, pinned: Any = (0,), seed: int = 0, extra_edge_prob: float = 0.2) -> CommGraph:
         """A preset by name: path, ring, star, complete or random (connected, from ``seed``)."""
         if not isinstance(name, str) or name not in GRAPH_PRESETS:
-            raise ValueError(f"graph: unknown preset {name!r}; known presets are {sorted(GRAPH_PRESETS)}")
+            raise ValueError(f"graph: unknown preset {short(name)}; known presets are {sorted(GRAPH_PRESETS)}")
         check_int(n, "graph: n_agents", 1, limit("n_agents"))
         if name == "random":
             check_int(seed, "graph.seed", 0, 2**63 - 1)

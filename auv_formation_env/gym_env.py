@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from ._fields import FieldError, short
 from .frontend import (
     INFO_KEYS,
     FleetView,
@@ -103,8 +104,8 @@ class AUVFormationEnv(gym.Env):
 
     def split_observation(self, obs: np.ndarray) -> dict[str, Any]:
         """Named parts of a joint observation [..., N*D]: each part gets an agent axis [..., N, ...]."""
-        check_split(self.task)
-        obs = np.asarray(obs)
+        width = self.n_agents * self.task.obs_dim
+        obs = check_split(self.task, obs, width, f"a joint observation ({self.n_agents} agents x {self.task.obs_dim})")
         return split_observation(obs.reshape(obs.shape[:-1] + (self.n_agents, self.task.obs_dim)), self.task.max_degree)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -253,8 +254,40 @@ def _autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:
         key = mode.replace("_", "").lower() if isinstance(mode, str) else None
         names = {m.name.replace("_", "").lower(): m for m in AutoresetMode}
         if key not in names:
-            raise ValueError(f"autoreset_mode must be one of {[m.name for m in AutoresetMode]}, got {mode!r}")
+            raise ValueError(f"autoreset_mode must be one of {[m.name for m in AutoresetMode]}, got {short(mode)}")
         mode_ = names[key]
     if mode_ == AutoresetMode.DISABLED:
         raise ValueError("autoreset_mode DISABLED is not supported: every sub-environment resets itself")
     return mode_
+
+
+def _through_gym_make(cls: type) -> Any:
+    """``cls`` as a registered entry point. Gymnasium's ``make`` re-raises a TypeError of the env's
+    constructor with the repr of every keyword appended, and that repr itself fails for an integer of
+    thousands of digits or a deeply nested list: such an error, and every wrong-type error of a field,
+    leaves as the ValueError it also is (unknown keywords stay TypeErrors: TorchRL retries on them)."""
+
+    def make(**kwargs: Any) -> Any:
+        try:
+            return cls(**kwargs)
+        except TypeError as exc:
+            if isinstance(exc, FieldError) or not _printable(kwargs):
+                raise ValueError(str(exc)) from None
+            raise
+
+    # (no `metadata` on this function: Gymnasium's make would read render_modes from it and call
+    # render_mode.endswith on whatever the user passed, before the env could name a wrong type)
+    make.__doc__ = f"{cls.__name__}(**kwargs), as gymnasium.make builds it."
+    return make
+
+
+def _printable(kwargs: dict[str, Any]) -> bool:
+    try:
+        repr(kwargs)
+    except (ValueError, RecursionError):
+        return False
+    return True
+
+
+make_env = _through_gym_make(AUVFormationEnv)
+make_vector_env = _through_gym_make(AUVFormationVectorEnv)

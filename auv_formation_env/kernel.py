@@ -22,6 +22,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from ._fields import short
 from .consensus import consensus_errors
 from .dynamics import _deriv, rk4_step
 from .trajectory import _reference_kernel
@@ -136,7 +137,7 @@ TERMINATION_REASONS = {
 def termination_reason(code: int) -> str | None:
     """The name of an info's ``termination_code`` (None for 0: still running)."""
     if code not in TERMINATION_REASONS:
-        raise ValueError(f"termination_code must be one of {sorted(TERMINATION_REASONS)}, got {code!r}")
+        raise ValueError(f"termination_code must be one of {sorted(TERMINATION_REASONS)}, got {short(code)}")
     return TERMINATION_REASONS[code]
 
 #: Order of the packed limits array.

@@ -14,6 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from ._fields import short
+
 #: The decision period and action scale every rung shares (docs/rl.md, "The task ladder"): 20 Hz
 #: decisions, a body acceleration of up to 4 m/s^2 and 1 rad/s^2. At 2 m/s^2 a privileged PD on each
 #: vehicle's own formation error still tracks the paper's reference to 7 cm, but a law on the local
@@ -118,4 +120,4 @@ def rung(name: str) -> Rung:
     for r in LADDER:
         if r.name == name:
             return r
-    raise ValueError(f"unknown ladder rung {name!r}; the rungs are {', '.join(LADDER_NAMES)}")
+    raise ValueError(f"unknown ladder rung {short(name)}; the rungs are {', '.join(LADDER_NAMES)}")

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from ._fields import short
 from .dynamics import rotation_matrix
 from .kernel import split_observation
 
@@ -76,5 +77,5 @@ def body_features(obs: np.ndarray) -> np.ndarray:
 
 def check_observation_type(value: object) -> str:
     if not isinstance(value, str) or value not in OBSERVATION_TYPES:
-        raise ValueError(f"observation_type must be one of {list(OBSERVATION_TYPES)}, got {value!r:.80}")
+        raise ValueError(f"observation_type must be one of {list(OBSERVATION_TYPES)}, got {short(value)}")
     return value

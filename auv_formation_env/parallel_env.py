@@ -8,6 +8,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from ._fields import short
 from .frontend import (
     FleetView,
     agent_action_space,
@@ -185,8 +186,8 @@ class AUVFormationParallelEnv(ParallelEnv):
         return self._act_space
 
     def _check_agent(self, agent: str) -> None:
-        if agent not in self._index:
-            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        if not isinstance(agent, str) or agent not in self._index:
+            raise ValueError(f"unknown agent {short(agent)}; agents are {self.possible_agents}")
 
     @property
     def unwrapped(self) -> AUVFormationParallelEnv:
@@ -198,8 +199,8 @@ class AUVFormationParallelEnv(ParallelEnv):
 
     def split_observation(self, obs: np.ndarray) -> dict[str, Any]:
         """Named parts of a raw observation of this env (see the class docstring)."""
-        check_split(self.task)
-        return split_observation(obs, self.task.max_degree)
+        arr = check_split(self.task, obs, self.task.obs_dim)
+        return split_observation(arr, self.task.max_degree)
 
     # ------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:

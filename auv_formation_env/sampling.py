@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ._fields import check_int, check_keys, check_real
+from ._fields import check_int, check_keys, check_real, short
 from .formation import FORMATION_PRESETS
 from .graph import GRAPH_PRESETS
 from .scenario import Scenario
@@ -27,16 +27,16 @@ _FIXED_N = {"square": 4, "tetrahedron": 4, "octahedron": 6, "cube": 8}
 
 def _pair(value: Any, where: str, low: float = 0.0) -> tuple[float, float]:
     if not isinstance(value, (tuple, list)) or len(value) != 2:
-        raise ValueError(f"ScenarioDistribution: {where} must be a pair (low, high) of numbers, got {value!r}")
+        raise ValueError(f"ScenarioDistribution: {where} must be a pair (low, high) of numbers, got {short(value)}")
     lo, hi = (check_real(v, f"ScenarioDistribution: {where}[{k}]") for k, v in enumerate(value))
     if not low <= lo <= hi:
-        raise ValueError(f"ScenarioDistribution: {where} must satisfy {low:g} <= low <= high, got {value!r}")
+        raise ValueError(f"ScenarioDistribution: {where} must satisfy {low:g} <= low <= high, got {short(value)}")
     return lo, hi
 
 
 def _names(value: Any, known: Any, where: str) -> tuple[str, ...]:
     if isinstance(value, str) or not isinstance(value, (tuple, list)) or not value:
-        raise ValueError(f"ScenarioDistribution: {where} must be a non-empty list of names, got {value!r}")
+        raise ValueError(f"ScenarioDistribution: {where} must be a non-empty list of names, got {short(value)}")
     bad = [v for v in value if v not in known]
     if bad:
         raise ValueError(f"ScenarioDistribution: {where} has unknown names {bad}; known are {sorted(known)}")
@@ -85,7 +85,7 @@ class ScenarioDistribution:
     def __post_init__(self) -> None:
         n = self.n_agents
         if not isinstance(n, (tuple, list)) or len(n) != 2:
-            raise ValueError(f"ScenarioDistribution: n_agents must be a pair (min, max) of integers, got {n!r}")
+            raise ValueError(f"ScenarioDistribution: n_agents must be a pair (min, max) of integers, got {short(n)}")
         lo = check_int(n[0], "ScenarioDistribution: n_agents[0]", 1, 64)
         n = (lo, check_int(n[1], "ScenarioDistribution: n_agents[1]", lo, 64))
         object.__setattr__(self, "n_agents", n)
@@ -97,11 +97,11 @@ class ScenarioDistribution:
         for name in ("spacing", "speed", "radius", "mass_scale", "inertia_scale"):
             lo, _ = _pair(getattr(self, name), name)
             if lo <= 0:
-                raise ValueError(f"ScenarioDistribution: {name} must be > 0, got {getattr(self, name)!r}")
+                raise ValueError(f"ScenarioDistribution: {name} must be > 0, got {short(getattr(self, name))}")
         for name in ("mass_scale", "inertia_scale"):
             object.__setattr__(self, name, _pair(getattr(self, name), name))
             if getattr(self, name)[1] > 10.0:
-                raise ValueError(f"ScenarioDistribution: {name} must stay within (0, 10], got {getattr(self, name)!r}")
+                raise ValueError(f"ScenarioDistribution: {name} must stay within (0, 10], got {short(getattr(self, name))}")
         for name in ("climb", "init_pos_noise", "init_att_noise"):
             object.__setattr__(self, name, _pair(getattr(self, name), name))
         if self.init_att_noise[1] >= 1.0:
@@ -201,6 +201,6 @@ class ScenarioDistribution:
     def sample_many(self, count: int, seed: int, prefix: str = "sampled") -> list[Scenario]:
         """``count`` scenarios from one seed, named ``{prefix}_{seed}_{k}`` (the same list on every machine)."""
         if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= 10_000:
-            raise ValueError(f"ScenarioDistribution.sample_many: count must be an integer in [0, 10000], got {count!r}")
+            raise ValueError(f"ScenarioDistribution.sample_many: count must be an integer in [0, 10000], got {short(count)}")
         rng = np.random.default_rng(seed)
         return [self.sample(rng, f"{prefix}_{seed}_{k}") for k in range(count)]

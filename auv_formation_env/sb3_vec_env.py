@@ -26,7 +26,8 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from .frontend import agent_action_space, agent_observation_space, array_action, fleet_seeds
+from ._fields import check_real, short
+from .frontend import agent_action_space, agent_observation_space, array_action, check_seed, fleet_seeds
 from .scenario import ScenarioLike
 from .task import FormationTask
 
@@ -120,7 +121,7 @@ class FormationVecEnv(InProcessVecEnv):
         if obs_transform is not None and self.task.observation_type != "raw":
             raise ValueError(
                 f"obs_transform computes features of the raw observation; this env has observation_type="
-                f"{self.task.observation_type!r} (use one of the two)"
+                f"{short(self.task.observation_type)} (use one of the two)"
             )
         self.obs_transform = obs_transform
         self.state_transform = state_transform
@@ -128,10 +129,10 @@ class FormationVecEnv(InProcessVecEnv):
         obs_space = observation_space or agent_observation_space(self.task)
         super().__init__(num_fleets * self.n_agents, obs_space, agent_action_space())
         self.prior = prior
-        self.residual_scale = float(residual_scale)
+        self.residual_scale = check_real(residual_scale, "residual_scale", 0.0, 1.0)
         self._actions: np.ndarray | None = None
         self._raw = None
-        self._next_seed = seed
+        self._next_seed = check_seed(seed)
 
     # ------------------------------------------------------------------
     def _out(self, raw: np.ndarray, states: np.ndarray | None = None) -> np.ndarray:
@@ -144,10 +145,17 @@ class FormationVecEnv(InProcessVecEnv):
             x = np.concatenate([x, np.asarray(extra, dtype=np.float32)], axis=-1)
         return x.reshape(raw.shape[0] * raw.shape[1], -1)
 
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        """SB3's ``VecEnv.seed``: the next reset seeds sub-environment k with ``seed + k`` (fleet b with
+        its first agent's), an int >= 0 or None; 1.5, True or "7" are refused, not truncated."""
+        s = check_seed(seed)
+        self._seeds = [None if s is None else s + k for k in range(self.num_envs)]
+        return self._seeds
+
     def reset(self) -> np.ndarray:
         seeds = getattr(self, "_seeds", None) or []
         if seeds and seeds[0] is not None:
-            seeds_ = [seeds[b * self.n_agents] for b in range(self.num_fleets)]
+            seeds_ = [check_seed(seeds[b * self.n_agents]) for b in range(self.num_fleets)]
         else:
             seeds_ = fleet_seeds(self._next_seed, self.num_fleets)
         self._next_seed = None
@@ -158,6 +166,8 @@ class FormationVecEnv(InProcessVecEnv):
         return self._out(self._raw)
 
     def step_async(self, actions: np.ndarray) -> None:
+        if self._raw is None:
+            raise RuntimeError("step() called before reset(): no episode has started; call reset() first")
         a = array_action(actions, (self.num_envs, 6), "actions")  # one row per agent sub-environment
         self._actions = a.reshape(self.num_fleets, self.n_agents, 6)
 

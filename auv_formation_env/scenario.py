@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -21,7 +22,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from ._fields import FieldError, check_int, check_keys, check_real, limit, real_array
+from ._fields import FieldError, check_description_size, check_int, check_keys, check_real, limit, real_array, short
 from .conditions import Conditions
 from .disturbance import SinusoidalDisturbance
 from .formation import Formation
@@ -97,29 +98,20 @@ class Scenario:
             if not isinstance(getattr(self, name), typ):
                 raise ValueError(f"Scenario: {name} must be a {typ.__name__}, got {type(getattr(self, name)).__name__}")
         if not isinstance(self.name, str):
-            raise ValueError(f"Scenario: name must be a string, got {self.name!r}")
+            raise ValueError(f"Scenario: name must be a string, got {short(self.name)}")
         n = self.graph.n_agents
         if self.formation.n_agents != n:
             raise ValueError(
                 f"Scenario: the formation has {self.formation.n_agents} offsets but the graph has {n} agents"
             )
-        vehicles = self.vehicles or (VehicleParams.paper(),) * n
-        if isinstance(vehicles, VehicleParams):
-            vehicles = (vehicles,) * n
-        vehicles = tuple(vehicles)
-        if len(vehicles) != n:
-            raise ValueError(f"Scenario: {len(vehicles)} vehicle parameter sets for {n} agents")
-        object.__setattr__(self, "vehicles", vehicles)
-        if self.nominal_vehicles is not None:
-            nom = tuple(self.nominal_vehicles)
-            if len(nom) != n:
-                raise ValueError(f"Scenario: {len(nom)} nominal vehicle parameter sets for {n} agents")
-            object.__setattr__(self, "nominal_vehicles", nom)
+        vehicles = _coerce_vehicles(self.vehicles, n, "vehicles")
+        object.__setattr__(self, "vehicles", vehicles or (VehicleParams.paper(),) * n)
+        object.__setattr__(self, "nominal_vehicles", _coerce_vehicles(self.nominal_vehicles, n, "nominal_vehicles"))
         for name in ("duration", "dt", "tau_max", "position_limit"):
             if check_real(getattr(self, name), f"Scenario: {name}") <= 0:
-                raise ValueError(f"Scenario: {name} must be a positive number, got {getattr(self, name)!r}")
+                raise ValueError(f"Scenario: {name} must be a positive number, got {short(getattr(self, name))}")
         if self.dt < limit("dt_min"):
-            raise ValueError(f"Scenario: dt = {self.dt!r} s is below the limit {limit('dt_min'):g} s")
+            raise ValueError(f"Scenario: dt = {short(self.dt)} s is below the limit {limit('dt_min'):g} s")
         if self.dt > self.duration:
             raise ValueError(f"Scenario: dt ({self.dt}) is longer than the duration ({self.duration})")
         if self.duration / self.dt > limit("episode_steps"):
@@ -234,12 +226,13 @@ class Scenario:
         """
         if not isinstance(data, dict):
             raise ValueError(f"Scenario: expected a table of fields, got {type(data).__name__}")
+        check_description_size(data)
         unknown = unknown_keys(data)
         if unknown:  # every typo of a file at once, each with its closest valid key
             raise ValueError(f"Scenario: unknown key(s): {'; '.join(unknown)}")
         for req in ("graph", "formation"):
             if req not in data:
-                raise ValueError(f"Scenario: missing required key {req!r}")
+                raise ValueError(f"Scenario: missing required key {short(req)}")
         n = _n_agents(data)
         kw: dict[str, Any] = {k: v for k, v in data.items() if k != "n_agents"}
         kw["graph"] = _graph_from(data["graph"], n)
@@ -263,7 +256,7 @@ class Scenario:
         if isinstance(data.get("initial_eta"), str):
             if data["initial_eta"] != "formation":
                 raise ValueError(
-                    f"Scenario: initial_eta is an [N, 6] array or 'formation', got {data['initial_eta']!r}"
+                    f"Scenario: initial_eta is an [N, 6] array or 'formation', got {short(data['initial_eta'])}"
                 )
             kw["initial_eta"] = None
         return cls(**kw)  # __post_init__ checks the remaining fields
@@ -272,37 +265,49 @@ class Scenario:
     def from_file(cls, path: str | os.PathLike[str]) -> Scenario:
         """Read a scenario file: TOML (``.toml``) or YAML (``.yaml``/``.yml``), same fields as :meth:`from_dict`."""
         p = Path(path)
-        if not p.exists():
-            raise FileNotFoundError(f"scenario file not found: {str(p)!r}")
-        if not p.is_file():  # a directory, a FIFO, a device: reading it could block or never end
-            raise ValueError(f"scenario file {str(p)!r}: not a regular file")
+        name = short(str(p), 200)
         suffix = p.suffix.lower()
         if suffix not in (".toml", ".yaml", ".yml"):
+            raise ValueError(f"scenario file {name}: use a .toml, .yaml or .yml file (got {short(suffix or 'no suffix')})")
+        try:
+            st = os.stat(p)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"scenario file not found: {name}") from None
+        except OSError as exc:  # a name longer than the file system takes, a loop of links, no permission
+            raise ValueError(f"scenario file {name}: cannot be read ({exc.strerror or exc})") from None
+        if not stat.S_ISREG(st.st_mode):  # a directory, a FIFO, a device: reading it could block or never end
+            raise ValueError(f"scenario file {name}: not a regular file")
+        size, most = st.st_size, int(limit("file_bytes"))
+        if size == 0:  # (an empty scenario is no scenario; a kernel pseudo-file reports 0 and may block)
+            raise ValueError(f"scenario file {name}: empty (or a kernel pseudo-file, which is never read)")
+        if size > most:
             raise ValueError(
-                f"scenario file {str(p)!r}: use a .toml, .yaml or .yml file (got {suffix or 'no suffix'!r})"
-            )
-        size = p.stat().st_size
-        if size > limit("file_bytes"):
-            raise ValueError(
-                f"scenario file {str(p)!r}: {size} bytes is above the limit {limit('file_bytes'):g} bytes "
+                f"scenario file {name}: {size} bytes is above the limit {most:g} bytes "
                 "(a scenario is a few hundred bytes; large arrays belong in code)"
             )
         try:
-            text = p.read_bytes().decode("utf-8")
+            with open(p, "rb") as f:
+                raw = f.read(most + 1)
+        except OSError as exc:
+            raise ValueError(f"scenario file {name}: cannot be read ({exc.strerror or exc})") from None
+        if len(raw) > most:
+            raise ValueError(f"scenario file {name}: more than {most:g} bytes (the limit)")
+        try:
+            text = raw.decode("utf-8")
         except UnicodeDecodeError as exc:
-            raise ValueError(f"scenario file {str(p)!r}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+            raise ValueError(f"scenario file {name}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
         try:
             data = tomllib.loads(text) if suffix == ".toml" else _load_yaml(text)
         except RecursionError:
-            raise ValueError(f"scenario file {str(p)!r}: nested too deeply to parse") from None
+            raise ValueError(f"scenario file {name}: nested too deeply to parse") from None
         except (tomllib.TOMLDecodeError, ValueError) as exc:
-            raise ValueError(f"scenario file {str(p)!r} cannot be parsed: {exc}") from None
+            raise ValueError(f"scenario file {name} cannot be parsed: {short(str(exc), 300)}") from None
         try:
             sc = cls.from_dict(data)
         except (ValueError, TypeError) as exc:
-            raise ValueError(f"scenario file {str(p)!r}: {exc}") from None
+            raise ValueError(f"scenario file {name}: {exc}") from None
         except RecursionError:
-            raise ValueError(f"scenario file {str(p)!r}: nested too deeply") from None
+            raise ValueError(f"scenario file {name}: nested too deeply") from None
         return sc if "name" in data else sc.replace(name=p.stem)
 
     def to_file(self, path: str | os.PathLike[str]) -> None:
@@ -335,7 +340,7 @@ def _load_yaml(text: str) -> Any:
             except TypeError:
                 raise ValueError(f"line {key_node.start_mark.line + 1}: a key must be a plain value") from None
             if key in out:
-                raise ValueError(f"line {key_node.start_mark.line + 1}: duplicate key {key!r}")
+                raise ValueError(f"line {key_node.start_mark.line + 1}: duplicate key {short(key)}")
             out[key] = loader.construct_object(value_node, deep=deep)
         return out
 
@@ -383,7 +388,7 @@ def _unknown_in(table: Any, known: Any, where: str) -> list[str]:
     for key in sorted(table, key=str):
         if key not in known:
             close = difflib.get_close_matches(str(key), valid, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = f" (did you mean {short(close[0])}?)" if close else ""
             name = key if isinstance(key, str) else repr(key)
             out.append(f"{where}{name[:80]}{hint}")
     return out
@@ -416,7 +421,7 @@ def _expect(value: Any, types: type | tuple[type, ...], where: str) -> None:
     types = types if isinstance(types, tuple) else (types,)
     if not isinstance(value, types) or (isinstance(value, bool) and bool not in types):
         names = " or ".join(t.__name__ for t in types)
-        raise ValueError(f"{where} must be a {names}, got {type(value).__name__} {value!r}")
+        raise ValueError(f"{where} must be a {names}, got {type(value).__name__} {short(value)}")
 
 
 def _n_agents(data: dict[str, Any]) -> int:
@@ -464,7 +469,7 @@ def _graph_from(g: Any, n: int) -> CommGraph:
     for e in g["edges"]:
         _expect(e, list, "graph.edges[k]")
         if len(e) == 3 and (not isinstance(e[2], (int, float)) or e[2] < 0):
-            raise ValueError(f"graph.edges: edge {e!r} has a negative or non-numeric weight")
+            raise ValueError(f"graph.edges: edge {short(e)} has a negative or non-numeric weight")
     return CommGraph.from_edges(n, [tuple(e) for e in g["edges"]], pinning)
 
 
@@ -480,6 +485,30 @@ def _formation_from(f: Any, n: int) -> Formation:
     if len(f["offsets"]) != n:
         raise ValueError(f"formation.offsets has {len(f['offsets'])} rows for {n} agents")
     return Formation(real_array(f["offsets"], "formation.offsets"))
+
+
+def _coerce_vehicles(v: Any, n: int, where: str) -> tuple[VehicleParams, ...] | None:
+    """A scenario's vehicles as given to the constructor or a keyword override: None (the default), one
+    VehicleParams or one table for every vehicle, 'paper', or one per agent (VehicleParams or tables)."""
+    if v is None or (isinstance(v, (list, tuple)) and len(v) == 0):  # (the default: the paper's vehicle)
+        return None
+    if isinstance(v, VehicleParams):
+        return (v,) * n
+    if isinstance(v, (str, dict)):
+        return _vehicles_from(v, n, where)
+    if isinstance(v, (list, tuple)):
+        if v and all(isinstance(x, VehicleParams) for x in v):
+            if len(v) != n:
+                raise ValueError(
+                    f"Scenario: {where} lists {len(v)} VehicleParams for {n} agents (give one for every vehicle, "
+                    "or one per agent)"
+                )
+            return tuple(v)
+        return _vehicles_from(list(v), n, where)
+    raise FieldError(
+        f"Scenario: {where} must be a VehicleParams or a table (every vehicle), 'paper', or a list with one per "
+        f"agent, got {type(v).__name__} {short(v)}"
+    )
 
 
 def _vehicles_from(v: Any, n: int, where: str) -> tuple[VehicleParams, ...]:
@@ -538,7 +567,7 @@ def make_scenario(scenario: ScenarioLike | None = "paper", **changes: Any) -> Sc
     elif isinstance(scenario, str):
         if scenario not in PRESETS:
             raise ValueError(
-                f"unknown scenario preset {scenario!r}; known presets are {sorted(PRESETS)} "
+                f"unknown scenario preset {short(scenario)}; known presets are {sorted(PRESETS)} "
                 "(or give a .toml/.yaml file path)"
             )
         sc = PRESETS[scenario]()

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 
-from ._fields import check_int, check_keys, check_number, limit, unexpected_keyword
+from ._fields import check_int, check_keys, check_number, check_real, limit, real_array, short, unexpected_keyword
 from .conditions import ConditionState
 from .core import FormationSim, run_kernel
 from .dynamics import jacobian_inverse, state_derivative
@@ -88,6 +88,10 @@ class RewardWeights:
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
             check_number(getattr(self, name), f"reward_weights.{name}")
+            if getattr(self, name) > limit("reward_weight"):  # (a mean over agents would overflow to inf)
+                raise ValueError(
+                    f"reward_weights.{name} = {short(getattr(self, name))} is above the limit {limit('reward_weight'):g}"
+                )
 
     @classmethod
     def v1(cls) -> RewardWeights:
@@ -140,12 +144,19 @@ class RewardWeights:
         return np.array([getattr(self, name) for name in WEIGHT_NAMES])
 
 
+def check_env_version(value: Any) -> int:
+    """An env version: one of :data:`ENV_VERSIONS` as an int (True, 1.0 or an array are refused)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) not in ENV_VERSIONS:
+        raise ValueError(f"env_version must be one of {ENV_VERSIONS}, got {short(value)}")
+    return int(value)
+
+
 def resolve_reward_weights(
     rw: RewardWeights | dict[str, float] | None, env_version: int = ENV_VERSION
 ) -> RewardWeights:
     """A RewardWeights from itself, or None (the env version's defaults), or a dict of fields
     (overrides of the env version's defaults)."""
-    base = RewardWeights.for_version(env_version) if env_version in ENV_VERSIONS else RewardWeights.v2()
+    base = RewardWeights.for_version(check_env_version(env_version))
     if rw is None:
         return base
     if isinstance(rw, RewardWeights):
@@ -330,22 +341,24 @@ class FormationTask:
         observation_type: str = "raw",
     ) -> None:
         self.observation_type = check_observation_type(observation_type)
-        if env_version not in ENV_VERSIONS:
-            raise ValueError(f"env_version must be one of {ENV_VERSIONS}, got {env_version!r}")
+        env_version = check_env_version(env_version)
+        pitch_limit = check_real(pitch_limit, "pitch_limit")
         if not 0 < pitch_limit < np.pi / 2:
             raise ValueError(f"pitch_limit must be in (0, pi/2), got {pitch_limit}")
-        if start_time_range < 0:
-            raise ValueError(f"start_time_range must be >= 0, got {start_time_range}")
-        if action_type not in ACTION_TYPES:
-            raise ValueError(f"action_type must be one of {ACTION_TYPES}, got {action_type!r}")
+        velocity_limit = check_real(velocity_limit, "velocity_limit", minimum=0.0)
+        start_time_range = check_real(start_time_range, "start_time_range", minimum=0.0)
+        if not isinstance(action_type, str) or action_type not in ACTION_TYPES:
+            raise ValueError(f"action_type must be one of {ACTION_TYPES}, got {short(action_type)}")
+        if not isinstance(scenario, Scenario):
+            raise TypeError(f"FormationTask: scenario must be a Scenario, got {type(scenario).__name__}")
         if accel_max is None:
-            accel_max = scenario.tau_max / np.max([v.mass_diag for v in scenario.nominal], axis=0)
-        try:
-            amax = np.array(accel_max, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            raise ValueError(f"accel_max must be 6 positive numbers, got {accel_max!r}") from None
-        if amax.shape != (6,) or not (np.isfinite(amax).all() and (amax > 0).all()):
-            raise ValueError(f"accel_max must be 6 positive finite numbers, got {accel_max!r}")
+            with np.errstate(all="ignore"):  # (a non-finite result is named below)
+                amax = scenario.tau_max / np.max([v.mass_diag for v in scenario.nominal], axis=0)
+            where = "accel_max (the default: tau_max / the heaviest nominal mass per DOF)"
+        else:
+            amax, where = real_array(accel_max, "accel_max").reshape(-1), "accel_max"
+        if amax.shape != (6,) or not (np.isfinite(amax).all() and (amax > 0).all() and (amax <= limit("magnitude")).all()):
+            raise ValueError(f"{where} must be 6 positive finite numbers up to {limit('magnitude'):g}, got {short(amax)}")
         self.scenario = scenario
         self.env_version = int(env_version)
         check_int(num_envs, "num_envs", 1, limit("num_envs"))
@@ -371,6 +384,18 @@ class FormationTask:
         self.pitch_limit = float(pitch_limit)
         self.start_time_range = float(start_time_range)
         self.start = start or StartDistribution()
+        horizon = max(self.start_time_range, self.start.time_range)  # (reset(options) may force any kind)
+        if horizon > 0:  # episodes may start later on the reference: it must stay finite there too
+            t = np.linspace(0.0, horizon + scenario.duration, 201)
+            with np.errstate(all="ignore"):
+                ref = scenario.trajectory(t)
+            for part, arr in zip(("pose", "velocity", "acceleration"), ref, strict=True):
+                bad = ~np.all(np.isfinite(arr) & (np.abs(arr) <= limit("magnitude")), axis=-1)
+                if bad.any():
+                    raise ValueError(
+                        f"start_time_range / start.time_range = {horizon:g} s: the trajectory ({scenario.trajectory.kind}) "
+                        f"gives a non-finite or out-of-range reference {part} at t = {t[bad][0]:g} s"
+                    )
         self.action_type = action_type
         self.accel_max = amax
         self.autoreset = autoreset
@@ -485,7 +510,7 @@ class FormationTask:
         the current observation array, which the caller has not handed out yet.
         """
         if start is not None and start not in StartDistribution.KINDS:
-            raise ValueError(f"reset option start must be one of {StartDistribution.KINDS}, got {start!r}")
+            raise ValueError(f"reset option start must be one of {StartDistribution.KINDS}, got {short(start)}")
         ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64)
         if seeds is not None:
             if len(seeds) != len(ids):

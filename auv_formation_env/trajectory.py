@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 import numba
 import numpy as np
 
-from ._fields import check_keys, check_real, limit, real_array
+from ._fields import check_keys, check_real, limit, real_array, short
 
 Array = np.ndarray
 
@@ -214,7 +214,7 @@ class Helix(Trajectory):
 
     def __post_init__(self) -> None:
         if not self.radius > 0:
-            raise ValueError(f"trajectory {self.kind!r}: radius must be > 0, got {self.radius!r}")
+            raise ValueError(f"trajectory {short(self.kind)}: radius must be > 0, got {short(self.radius)}")
 
     _code: ClassVar[int] = _HELIX
 
@@ -249,7 +249,7 @@ class Lawnmower(Trajectory):
     def __post_init__(self) -> None:
         for name in ("leg_length", "spacing", "speed"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"trajectory 'lawnmower': {name} must be > 0, got {getattr(self, name)!r}")
+                raise ValueError(f"trajectory 'lawnmower': {name} must be > 0, got {short(getattr(self, name))}")
 
     _code: ClassVar[int] = _LAWNMOWER
 
@@ -278,12 +278,12 @@ class WaypointPath(Trajectory):
         w = np.asarray(self.waypoints, dtype=float)
         if w.ndim != 2 or w.shape[1] != 3 or w.shape[0] < 2 or not np.all(np.isfinite(w)):
             raise ValueError(
-                f"trajectory 'waypoints': waypoints must be [M >= 2, 3] finite values, got {self.waypoints!r}"
+                f"trajectory 'waypoints': waypoints must be [M >= 2, 3] finite values, got {short(self.waypoints)}"
             )
         object.__setattr__(self, "waypoints", tuple(tuple(float(c) for c in row) for row in w))
         if self.times is None:
             if not self.speed > 0:
-                raise ValueError(f"trajectory 'waypoints': speed must be > 0, got {self.speed!r}")
+                raise ValueError(f"trajectory 'waypoints': speed must be > 0, got {short(self.speed)}")
             tk = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))]) / self.speed
             if np.any(np.diff(tk) <= 0):
                 raise ValueError("trajectory 'waypoints': consecutive waypoints must differ")
@@ -319,10 +319,10 @@ def trajectory_from_dict(data: dict[str, Any]) -> Trajectory:
     data = dict(data)
     kind = data.pop("kind", None)
     if not isinstance(kind, str) or kind not in TRAJECTORIES:
-        raise ValueError(f"trajectory: unknown kind {kind!r}; known kinds are {sorted(TRAJECTORIES)}")
+        raise ValueError(f"trajectory: unknown kind {short(kind)}; known kinds are {sorted(TRAJECTORIES)}")
     cls = TRAJECTORIES[kind]
     known = {f.name: f for f in dataclasses.fields(cls) if not f.name.startswith("_")}
-    check_keys(data, known, f"trajectory {kind!r}")
+    check_keys(data, known, f"trajectory {short(kind)}")
     kw: dict[str, Any] = {}
     for key, value in data.items():
         where = f"trajectory.{key}"
@@ -343,4 +343,4 @@ def trajectory_from_dict(data: dict[str, Any]) -> Trajectory:
     try:
         return cls(**kw)
     except TypeError as exc:  # a wrong type inside the dataclass arithmetic
-        raise ValueError(f"trajectory {kind!r}: {exc}") from None
+        raise ValueError(f"trajectory {short(kind)}: {exc}") from None

@@ -20,7 +20,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ._fields import check_keys, check_real, real_array, tuples
+from ._fields import check_keys, check_real, real_array, short, tuples
 
 InertiaReading = Literal["fossen", "paper"]
 INERTIA_READINGS: tuple[str, ...] = ("fossen", "paper")
@@ -81,7 +81,7 @@ class VehicleParams:
         object.__setattr__(self, "quad_damping", tuple(float(x) for x in qd))
         if not isinstance(self.inertia_reading, str) or self.inertia_reading not in INERTIA_READINGS:
             raise ValueError(
-                f"VehicleParams.inertia_reading must be one of {INERTIA_READINGS}, got {self.inertia_reading!r}"
+                f"VehicleParams.inertia_reading must be one of {INERTIA_READINGS}, got {short(self.inertia_reading)}"
             )
 
     @classmethod

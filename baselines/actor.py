@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from auv_formation_env._fields import short
+
 from .features import FEATURE_DIM
 
 ACTOR_FORMAT = 1
@@ -36,6 +38,12 @@ MAX_STACK = 64
 #: the largest layer a shipped actor may have (a 4096 x 4096 float32 matrix is 64 MiB)
 MAX_WIDTH = 4096
 MAX_FILE_BYTES = 256 * 2**20
+#: the most layers an actor may list (each a weight and a bias in the safetensors file)
+MAX_LAYERS = 32
+#: the largest safetensors header (JSON) read: a few hundred bytes per tensor
+MAX_HEADER_BYTES = 1 << 16
+#: the largest checkpoint JSON file (actor.json, meta.json, selected.json)
+MAX_JSON_BYTES = 1 << 20
 
 
 class CheckpointError(ValueError):
@@ -43,7 +51,39 @@ class CheckpointError(ValueError):
 
 
 def _fail(path: Path, problem: str) -> CheckpointError:
-    return CheckpointError(f"checkpoint {str(path)!r}: {problem}")
+    return CheckpointError(f"checkpoint {short(str(path), 200)}: {problem}")
+
+
+def _regular(path: Path, limit: int, missing: str = "missing") -> None:
+    """``path`` is a regular file of at most ``limit`` bytes, checked without opening it: a FIFO would
+    block the read and a device (or a link to one) never end."""
+    import os
+    import stat
+
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise _fail(path, missing) from None
+    except OSError as exc:  # a name too long, a loop of links, no permission
+        raise _fail(path, f"cannot be read ({exc.strerror or exc})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise _fail(path, "not a regular file (a FIFO, a device or a folder is never read)")
+    if st.st_size > limit:
+        raise _fail(path, f"{st.st_size} bytes; the limit is {limit} bytes")
+
+
+def read_regular_file(path: Path, limit: int, missing: str = "missing") -> bytes:
+    """The bytes of the regular file ``path`` (:func:`_regular`), at most ``limit + 1`` of them read: a
+    kernel pseudo-file reports size 0 whatever it holds."""
+    _regular(path, limit, missing)
+    try:
+        with open(path, "rb") as f:
+            data = f.read(limit + 1)
+    except OSError as exc:
+        raise _fail(path, f"cannot be read ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        raise _fail(path, f"more than {limit} bytes (the limit)")
+    return data
 
 
 class NumpyActor:
@@ -141,18 +181,50 @@ def export_actor(model: Any, folder: Path, meta: dict[str, Any]) -> None:
 
 
 def read_json_object(path: Path) -> dict[str, Any]:
-    """A checkpoint's JSON file (actor.json, meta.json) as a dict; every problem a CheckpointError naming it."""
-    if not path.is_file():
-        raise _fail(path, "missing (a pickle-free checkpoint has actor.json beside actor.safetensors)")
-    if path.stat().st_size > 1 << 20:
-        raise _fail(path, f"{path.stat().st_size} bytes; a checkpoint's JSON file is at most 1 MiB")
+    """A checkpoint's JSON file (actor.json, meta.json, selected.json) as a dict; every problem a
+    CheckpointError naming it (a regular file of at most 1 MiB; integers past Python's 4300 digits and
+    nesting past its recursion limit are refused by the parser, and named here)."""
+    raw = read_regular_file(path, MAX_JSON_BYTES, "missing (a pickle-free checkpoint has actor.json beside actor.safetensors)")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise _fail(path, f"not valid JSON ({exc})") from None
+        data = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:  # (JSONDecodeError is a ValueError)
+        raise _fail(path, f"not valid JSON ({short(str(exc), 120)})") from None
     if not isinstance(data, dict):
         raise _fail(path, f"expected a JSON object, got {type(data).__name__}")
     return data
+
+
+def check_safetensors_header(path: Path, names: list[str]) -> None:
+    """Read only the header of a safetensors file and check it before the weights are loaded: its size,
+    the weight and bias of each listed layer, and the dtype of every entry (float32), so that a header of
+    a million entries or a bfloat16 tensor (numpy has no such dtype) is named, not parsed."""
+    import struct
+
+    with open(path, "rb") as f:
+        head = f.read(8)
+        if len(head) < 8:
+            raise _fail(path, "not a safetensors file (shorter than its 8-byte header length)")
+        (n,) = struct.unpack("<Q", head)
+        if n > MAX_HEADER_BYTES:
+            raise _fail(
+                path,
+                f"not a safetensors file of an actor: its header length says {n} bytes; the limit is "
+                f"{MAX_HEADER_BYTES} (a few hundred bytes per tensor)",
+            )
+        try:
+            header = json.loads(f.read(n).decode("utf-8"))
+        except (UnicodeDecodeError, ValueError, RecursionError):
+            raise _fail(path, "not a safetensors file (its header is not JSON)") from None
+    if not isinstance(header, dict):
+        raise _fail(path, "not a safetensors file (its header is not a JSON object)")
+    for n in names:
+        if f"{n}.weight" not in header or f"{n}.bias" not in header:
+            raise _fail(path, f"no tensors {n}.weight / {n}.bias (actor.json lists layer {n!r})")
+    for key in sorted(k for k in header if k != "__metadata__"):
+        entry = header[key]
+        dtype = entry.get("dtype") if isinstance(entry, dict) else None
+        if dtype != "F32":
+            raise _fail(path, f"tensor {short(key)} has dtype {short(dtype)}; the actor's tensors are float32 (F32)")
 
 
 def read_actor(folder: Path) -> tuple[NumpyActor, dict[str, Any]]:
@@ -163,57 +235,60 @@ def read_actor(folder: Path) -> tuple[NumpyActor, dict[str, Any]]:
     jpath, wpath = folder / ACTOR_JSON, folder / ACTOR_WEIGHTS
     desc = read_json_object(jpath)
     if desc.get("format") != ACTOR_FORMAT:
-        raise _fail(jpath, f"format {desc.get('format')!r}; this package reads format {ACTOR_FORMAT}")
+        raise _fail(jpath, f"format {short(desc.get('format'))}; this package reads format {ACTOR_FORMAT}")
     if desc.get("algo") not in ("ppo", "sac", "dagger"):
-        raise _fail(jpath, f"unknown algorithm {desc.get('algo')!r}; known are 'ppo', 'sac', 'dagger'")
+        raise _fail(jpath, f"unknown algorithm {short(desc.get('algo'))}; known are 'ppo', 'sac', 'dagger'")
     for key, choices in (("activation", ACTIVATIONS), ("squash", SQUASH)):
-        if desc.get(key) not in choices:
-            raise _fail(jpath, f"{key} {desc.get(key)!r} is not one of {sorted(choices)}")
-    if desc.get("action_type") not in ("force", "acceleration"):
-        raise _fail(jpath, f"action_type {desc.get('action_type')!r} is not 'force' or 'acceleration'")
+        if not isinstance(desc.get(key), str) or desc.get(key) not in choices:
+            raise _fail(jpath, f"{key} {short(desc.get(key))} is not one of {sorted(choices)}")
+    if not isinstance(desc.get("action_type"), str) or desc.get("action_type") not in ("force", "acceleration"):
+        raise _fail(jpath, f"action_type {short(desc.get('action_type'))} is not 'force' or 'acceleration'")
     for key in ("feature_version", "obs_dim", "act_dim"):
-        if isinstance(desc.get(key), bool) or not isinstance(desc.get(key), int):
-            raise _fail(jpath, f"{key} must be an integer, got {desc.get(key)!r}")
+        v = desc.get(key)
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= MAX_WIDTH * MAX_STACK:
+            raise _fail(jpath, f"{key} must be an integer in [0, {MAX_WIDTH * MAX_STACK}], got {short(v)}")
     scale = desc.get("residual_scale", 0.0)
-    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not np.isfinite(scale) or scale < 0:
-        raise _fail(jpath, f"residual_scale must be a finite number >= 0, got {scale!r}")
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0 <= scale <= 1e6:
+        raise _fail(jpath, f"residual_scale must be a finite number in [0, 1e6], got {short(scale)}")
     if not isinstance(desc.get("residual", False), bool):
-        raise _fail(jpath, f"residual must be true or false, got {desc.get('residual')!r}")
+        raise _fail(jpath, f"residual must be true or false, got {short(desc.get('residual'))}")
     names = desc.get("layers")
-    if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
-        raise _fail(jpath, f"layers must be a non-empty list of names, got {names!r}")
-    if not wpath.is_file():
-        raise _fail(wpath, "missing (the weights of actor.json)")
-    if wpath.stat().st_size > MAX_FILE_BYTES:
-        raise _fail(wpath, f"{wpath.stat().st_size} bytes; the limit is {MAX_FILE_BYTES} bytes")
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) and 0 < len(n) <= 64 for n in names):
+        raise _fail(jpath, f"layers must be a non-empty list of names (up to 64 characters), got {short(names)}")
+    if len(names) > MAX_LAYERS or len(set(names)) != len(names):
+        raise _fail(
+            jpath, f"layers must name at most {MAX_LAYERS} distinct layers (each stored once), got {short(names)}"
+        )
+    _regular(wpath, MAX_FILE_BYTES, "missing (the weights of actor.json)")
+    check_safetensors_header(wpath, names)
     try:
         tensors = load_file(str(wpath))
-    except (SafetensorError, OSError, ValueError) as exc:
-        raise _fail(wpath, f"not a safetensors file ({exc})") from None
+    except (SafetensorError, OSError, ValueError, TypeError) as exc:
+        raise _fail(wpath, f"not a safetensors file numpy can read ({short(str(exc), 120)})") from None
     layers = []
     width = desc["obs_dim"]
     for name in names:
         w, b = tensors.get(f"{name}.weight"), tensors.get(f"{name}.bias")
         if w is None or b is None:
-            raise _fail(wpath, f"no tensors {name}.weight / {name}.bias (actor.json lists layer {name!r})")
+            raise _fail(wpath, f"no tensors {name}.weight / {name}.bias (actor.json lists layer {short(name)})")
         if w.dtype != np.float32 or b.dtype != np.float32:
-            raise _fail(wpath, f"layer {name!r}: expected float32 tensors, got {w.dtype} / {b.dtype}")
+            raise _fail(wpath, f"layer {short(name)}: expected float32 tensors, got {w.dtype} / {b.dtype}")
         if w.ndim != 2 or w.shape[1] != width or b.shape != (w.shape[0],) or w.shape[0] > MAX_WIDTH:
             raise _fail(
                 wpath,
-                f"layer {name!r}: weight {w.shape} and bias {b.shape} do not take {width} inputs "
+                f"layer {short(name)}: weight {w.shape} and bias {b.shape} do not take {width} inputs "
                 f"(widths up to {MAX_WIDTH})",
             )
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
-            raise _fail(wpath, f"layer {name!r} holds non-finite weights")
+            raise _fail(wpath, f"layer {short(name)} holds non-finite weights")
         layers.append((w, b))
         width = w.shape[0]
     stack = desc.get("stack", 1)  # a memory policy reads its last `stack` feature rows
     if isinstance(stack, bool) or not isinstance(stack, int) or not 1 <= stack <= MAX_STACK:
-        raise _fail(jpath, f"stack must be an integer in [1, {MAX_STACK}], got {stack!r}")
+        raise _fail(jpath, f"stack must be an integer in [1, {MAX_STACK}], got {short(stack)}")
     inputs = desc.get("inputs", [])  # a memory policy's constant inputs (baselines.memory.EXTRA_INPUTS)
     if not isinstance(inputs, list) or not all(i in ("delay", "degree", "pinning") for i in inputs):
-        raise _fail(jpath, f"inputs must be a list of 'delay', 'degree', 'pinning', got {inputs!r}")
+        raise _fail(jpath, f"inputs must be a list of 'delay', 'degree', 'pinning', got {short(inputs)}")
     width_in = FEATURE_DIM * stack + len(inputs)
     if desc["obs_dim"] != width_in:
         extra = f" and {len(inputs)} inputs" if inputs else ""

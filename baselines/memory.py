@@ -115,6 +115,11 @@ class MemoryPolicy:
         self, actor: NumpyActor | Any, env: Any, stack: int, name: str = "memory", inputs: tuple[str, ...] = ()
     ) -> None:
         base = getattr(env, "unwrapped", env)
+        if not hasattr(base, "possible_agents"):
+            raise TypeError(
+                f"policy {name!r} acts on a PettingZoo ParallelEnv (auv_formation_env.parallel_env(...)), got "
+                f"{type(base).__name__}"
+            )
         level = getattr(getattr(base, "task", None), "action_type", "force")
         if level != "acceleration":
             raise ValueError(

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from auv_formation_env._fields import short
 
 from .actor import ACTOR_JSON, CheckpointError, NumpyActor, read_actor, read_json_object
 from .features import FEATURE_VERSION, body_features
@@ -43,24 +44,29 @@ class LearnedPolicy:
         self.residual_scale = float(residual_scale)
         self.name = name
         base = getattr(env, "unwrapped", env)
+        if not hasattr(base, "possible_agents"):
+            raise TypeError(
+                f"policy {short(name)} acts on a PettingZoo ParallelEnv (auv_formation_env.parallel_env(...)), got "
+                f"{type(base).__name__}; a Gymnasium env's joint view is not a set of agents"
+            )
         self.agents = list(base.possible_agents)
         env_level = getattr(getattr(base, "task", None), "action_type", "force")
         if env_level != action_type:
             raise ValueError(
-                f"policy {name!r} was trained at the {action_type!r} action level; this env has "
-                f"action_type={env_level!r} (build it with action_type={action_type!r})"
+                f"policy {short(name)} was trained at the {short(action_type)} action level; this env has "
+                f"action_type={short(env_level)} (build it with action_type={short(action_type)})"
             )
         # an env that hands out the body features already (observation_type="body") is fed as it is;
         # a residual's controller prior acts on the raw observation, so it needs a raw env
         self._body_env = getattr(getattr(base, "task", None), "observation_type", "raw") == "body"
         if self._body_env and prior is not None:
             raise ValueError(
-                f"policy {name!r} is a residual on a controller, which acts on the raw observation; this env has "
+                f"policy {short(name)} is a residual on a controller, which acts on the raw observation; this env has "
                 "observation_type='body' (build it with observation_type='raw')"
             )
         if feature_version != FEATURE_VERSION:
             raise ValueError(
-                f"policy {name!r} was trained on feature version {feature_version}; this package computes "
+                f"policy {short(name)} was trained on feature version {feature_version}; this package computes "
                 f"version {FEATURE_VERSION} (use the package release it was trained with)"
             )
 
@@ -111,11 +117,35 @@ def shipped_checkpoints() -> list[str]:
     return names
 
 
-def checkpoint_path(name: str) -> Path:
-    """A checkpoint name or path -> its folder or .zip (a multi-seed folder -> its selected seed)."""
-    path = CHECKPOINTS / name if (CHECKPOINTS / name).is_dir() else Path(name)
-    if (path / "selected.json").exists():
-        path = path / json.loads((path / "selected.json").read_text())["seed_folder"]
+def checkpoint_path(name: Any) -> Path:
+    """A checkpoint name or path -> its folder or .zip (a multi-seed folder -> its selected seed, which
+    ``selected.json`` names: a plain name of one of its subfolders, nothing else)."""
+    import os
+
+    if not isinstance(name, (str, os.PathLike)):
+        raise TypeError(f"a policy is named by a str or a path, got {type(name).__name__} {short(name)}")
+    if isinstance(name, str) and not 0 < len(name) <= 4096:
+        raise ValueError(f"a policy name or path has 1 to 4096 characters, got {len(name)}")
+    try:
+        path = CHECKPOINTS / name if (CHECKPOINTS / name).is_dir() else Path(name)
+        selected = path / "selected.json"
+        has_selected = selected.exists() or selected.is_symlink()
+    except OSError as exc:  # a name too long for the file system
+        raise ValueError(f"policy {short(str(name))}: not a usable path ({exc.strerror or exc})") from None
+    if has_selected:
+        seed = read_json_object(selected).get("seed_folder")
+        parts = Path(seed).parts if isinstance(seed, str) and 0 < len(seed) <= 255 else ()
+        if not parts or Path(seed).is_absolute() or any(p in (".", "..") for p in parts) or len(parts) > 3:
+            raise CheckpointError(
+                f"checkpoint {short(str(selected), 200)}: seed_folder must name a folder inside {short(path.name)} "
+                f"(a relative path without '..'), got {short(seed)}"
+            )
+        target = path / seed
+        if not target.is_dir() or not target.resolve().is_relative_to(path.resolve()):
+            raise CheckpointError(
+                f"checkpoint {short(str(selected), 200)}: seed_folder {short(seed)} is not a folder inside {short(path.name)}"
+            )
+        path = path / seed
     return path
 
 
@@ -150,7 +180,7 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
         from agents.registry import REFERENCE
 
         raise FileNotFoundError(
-            f"no policy or checkpoint {name!r}: reference controllers are {sorted(REFERENCE)}; shipped "
+            f"no policy or checkpoint {short(name)}: reference controllers are {sorted(REFERENCE)}; shipped "
             f"checkpoints are {shipped_checkpoints()} (the study runs under marl/ and marl_scratch/ load by "
             "path); or give a path to a checkpoint folder"
         )
@@ -161,12 +191,12 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
     else:
         if path.is_file():
             raise CheckpointError(
-                f"checkpoint {str(path)!r}: a file; the default load reads a checkpoint folder's pickle-free "
+                f"checkpoint {short(str(path))}: a file; the default load reads a checkpoint folder's pickle-free "
                 f"actor ({ACTOR_JSON}). An SB3 zip is unpickled (it can run code) only with trusted=True"
             )
         if not (folder / ACTOR_JSON).exists() and (folder / "best_model.zip").exists():
             raise CheckpointError(
-                f"checkpoint {str(folder)!r}: no pickle-free actor ({ACTOR_JSON}), only an SB3 zip, which "
+                f"checkpoint {short(str(folder))}: no pickle-free actor ({ACTOR_JSON}), only an SB3 zip, which "
                 "unpickles (and can run code): export it with python -m baselines.export, or load it with "
                 "trusted=True if you made it"
             )
@@ -174,14 +204,14 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
         for key in ("action_type", "feature_version", "residual"):
             if key in meta and meta[key] != desc.get(key):
                 raise CheckpointError(
-                    f"checkpoint {str(folder)!r}: meta.json says {key} = {meta[key]!r}, "
-                    f"{ACTOR_JSON} says {desc.get(key)!r}"
+                    f"checkpoint {short(str(folder))}: meta.json says {key} = {short(meta[key])}, "
+                    f"{ACTOR_JSON} says {short(desc.get(key))}"
                 )
     required = meta.get("accel_max_required")
     task = getattr(getattr(env, "unwrapped", env), "task", None)
     if required is not None and task is not None and not np.allclose(task.accel_max, required):
         raise ValueError(
-            f"policy {name!r} was trained with accel_max = {required}; this env has accel_max = "
+            f"policy {short(name)} was trained with accel_max = {required}; this env has accel_max = "
             f"{task.accel_max.tolist()} (build it with accel_max={required}, e.g. the rung's env)"
         )
     if desc.get("stack", 1) > 1:  # a memory policy: its own history per agent row
@@ -217,15 +247,15 @@ def _load_sb3(zip_path: Path, meta: dict[str, Any], device: str) -> tuple[Any, d
     from stable_baselines3 import PPO, SAC
 
     if not zip_path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {str(zip_path)!r}")
+        raise FileNotFoundError(f"no checkpoint at {short(str(zip_path))}")
     if not zipfile.is_zipfile(zip_path):
-        raise CheckpointError(f"checkpoint {str(zip_path)!r}: not a zip file (an SB3 model is a .zip)")
+        raise CheckpointError(f"checkpoint {short(str(zip_path))}: not a zip file (an SB3 model is a .zip)")
     algo = meta.get("algo", "ppo")
     if algo not in ("ppo", "sac"):
-        raise CheckpointError(f"checkpoint {str(zip_path)!r}: unknown algorithm {algo!r} in meta.json")
+        raise CheckpointError(f"checkpoint {short(str(zip_path))}: unknown algorithm {short(algo)} in meta.json")
     scale = meta.get("residual_scale", 0.0)
     if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not np.isfinite(scale):
-        raise CheckpointError(f"checkpoint {str(zip_path)!r}: residual_scale {scale!r} in meta.json is not a number")
+        raise CheckpointError(f"checkpoint {short(str(zip_path))}: residual_scale {short(scale)} in meta.json is not a number")
     model = {"ppo": PPO, "sac": SAC}[algo].load(str(zip_path), device=device)
     desc = {k: meta.get(k, d) for k, d in (("action_type", "force"), ("feature_version", 1), ("residual", False))}
     return model, desc | {"residual_scale": scale}

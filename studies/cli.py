@@ -301,10 +301,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="run the cells as Ray tasks: on the cluster at ADDRESS, or on a local Ray instance (no ADDRESS)",
     )
     fz = sub.add_parser(
-        "fuzz", help="mutate every preset's description; count the outcomes (all must be named or finite)"
+        "fuzz", help="hostile inputs in four families; every outcome must be a named error or a finite run"
     )
-    fz.add_argument("--cases", type=_positive_int, default=5000, help="mutated descriptions to try (default 5000)")
-    fz.add_argument("--seed", type=_seed, default=0, help="seed of the mutations (default 0)")
+    fz.add_argument(
+        "--family",
+        choices=["scenario", "file", "lifecycle", "checkpoint", "all"],
+        default="all",
+        help="scenario (dicts and keywords), file (scenario files and paths), lifecycle (every front end), "
+        "checkpoint (load_policy on mutated checkpoints), or all four (default)",
+    )
+    fz.add_argument("--cases", type=_positive_int, default=2000, help="cases per family (default 2000)")
+    fz.add_argument("--seed", type=_seed, default=0, help="seed of the cases (default 0)")
     fz.add_argument("--out", type=Path, default=None, help="also write the counts as JSON here (and a table as .md)")
     fz.add_argument("--quiet", action="store_true", help=quiet)
     sw.add_argument(
@@ -365,17 +372,17 @@ def _run(args: argparse.Namespace) -> int:
         print((args.out / "robustness.md").read_text())
         print(f"robustness study written to {args.out}/ ({time.perf_counter() - start:.1f} s)")
     elif args.cmd == "fuzz":
-        import json
+        from .fuzz_families import FAMILIES, GOOD, families_markdown, run_family
 
-        from .fuzz import fuzz, fuzz_markdown
-
-        result = fuzz(args.cases, seed=args.seed, quiet=args.quiet)
-        print(json.dumps(result, indent=2))
+        families = list(FAMILIES) if args.family == "all" else [args.family]
+        results = [run_family(f, args.cases, seed=args.seed, quiet=args.quiet) for f in families]
+        print(json.dumps(results, indent=2))
+        command = f"auv-formation fuzz --family {args.family} --cases {args.cases} --seed {args.seed}"
         if args.out is not None:  # the counts as JSON, and as the README's table next to it (.md)
             args.out.parent.mkdir(parents=True, exist_ok=True)
-            args.out.write_text(json.dumps(result, indent=2) + "\n")
-            args.out.with_suffix(".md").write_text(fuzz_markdown(result))
-        bad = sum(result["counts"][k] for k in ("unnamed_error", "non_finite", "crash"))
+            args.out.write_text(json.dumps({"command": command, "families": results}, indent=2) + "\n")
+            args.out.with_suffix(".md").write_text(families_markdown(results, command))
+        bad = sum(n for r in results for o, n in r["counts"].items() if o not in GOOD)
         return 1 if bad else 0
     elif args.cmd == "sweep":
         sweep(args.out, args.phis, args.hs, quiet=args.quiet)

@@ -56,12 +56,64 @@ def test_the_checker_tells_an_unnamed_error_from_a_named_one():
 
 
 def test_fuzz_command_counts(tmp_path):
+    import json
+
     from studies.cli import main
 
     out = tmp_path / "fuzz.json"
-    assert main(["fuzz", "--cases", "200", "--seed", "5", "--quiet", "--out", str(out)]) == 0
-    import json
-
-    r = json.loads(out.read_text())
-    assert r["cases"] == 200 and sum(r["counts"].values()) == 200
+    assert main(["fuzz", "--family", "scenario", "--cases", "60", "--seed", "5", "--quiet", "--out", str(out)]) == 0
+    (r,) = json.loads(out.read_text())["families"]
+    assert r["cases"] == 60 and sum(r["counts"].values()) == 60
     assert r["counts"]["named_error"] > 0 and r["counts"]["accepted_finite"] > 0
+    assert "| scenario | 60 |" in out.with_suffix(".md").read_text()
+
+
+@pytest.mark.parametrize("family", ["scenario", "file", "lifecycle", "checkpoint"])
+def test_every_fuzz_family_gives_named_errors_or_finite_runs(family):
+    """Each family's cases (drawn by hypothesis from the command's own generators), in this process
+    under a per-case time limit: a named error or a finite run, never anything else."""
+    import signal
+
+    from studies.fuzz_families import GOOD, _Hang, run_one
+
+    def alarm(signum, frame):  # noqa: ANN001, ANN202
+        raise _Hang()
+
+    @settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
+    @given(seed=st.integers(0, 2**31 - 1), k=st.integers(0, 10**6))
+    def check(seed, k):  # noqa: ANN001, ANN202
+        old = signal.signal(signal.SIGALRM, alarm)
+        signal.setitimer(signal.ITIMER_REAL, 20)
+        try:
+            outcome, what, detail = run_one(family, seed, k)
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, old)
+        assert outcome in GOOD, f"{family} case ({seed}, {k}): {what}: {outcome}: {detail}"
+
+    check()
+
+
+def test_the_guarded_runner_counts_a_hang_and_a_memory_blow_up(monkeypatch):
+    """The command's child process turns a case past its time limit into 'hang' and one past the memory
+    cap into 'memory', and goes on with the next case."""
+    from studies import fuzz_families as ff
+
+    def case(rng):  # noqa: ANN001, ANN202
+        k = int(rng.integers(3))
+        if k == 0:
+            return "sleep", lambda: (time.sleep(60), ("accepted_finite", ""))[1]
+        if k == 1:
+            return "allocate", lambda: ff._classify(lambda: bool(np.ones(10**10).sum()), (), False)
+        return "fine", lambda: ("accepted_finite", "")
+
+    import time
+
+    import numpy as np
+
+    monkeypatch.setitem(ff.CASES, "scenario", case)
+    monkeypatch.setattr(ff, "CASE_SECONDS", 1)
+    r = ff.run_family("scenario", 12, seed=1, quiet=True)
+    c = r["counts"]
+    assert c["hang"] > 0 and c["memory"] > 0 and c["accepted_finite"] > 0
+    assert sum(c.values()) == 12

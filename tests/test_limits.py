@@ -154,9 +154,26 @@ def test_position_limit_is_measured_from_the_reference():
 
 
 def test_every_limit_is_in_the_readme():
+    """Every limit of the package and of the checkpoint reader has a row of the README's limits table
+    with its value."""
+    from baselines import actor
+
     readme = (__import__("pathlib").Path(__file__).parent.parent / "README.md").read_text()
+    table = readme.split("| limit | value | bounds |", 1)[1].split("\n\n", 1)[0]
+    rows = {"file_bytes": "file size", "batch_bytes": "batch memory", "magnitude": "magnitude", "dt_min": "magnitude",
+            "episode_steps": "episode steps", "waypoints": "waypoints"}  # fmt: skip
     for name, (value, _) in LIMITS.items():
-        shown = {"file_bytes": "1 MiB", "batch_bytes": "4 GiB", "magnitude": "1e9", "dt_min": "1e-5"}.get(
-            name, f"{int(value):,}"
-        )
-        assert shown in readme, name
+        shown = {"file_bytes": "1 MiB", "batch_bytes": "4 GiB", "magnitude": "1e9", "dt_min": "1e-5",
+                 "reward_weight": "1e6"}.get(name, f"{int(value):,}")  # fmt: skip
+        row = next((ln for ln in table.splitlines() if rows.get(name, f"`{name}`") in ln), "")
+        assert shown in row, (name, row)
+    for label, value in (
+        ("checkpoint JSON", "1 MiB" if actor.MAX_JSON_BYTES == 1 << 20 else None),
+        ("safetensors header", f"{actor.MAX_HEADER_BYTES:,} bytes"),
+        ("actor layers", f"{actor.MAX_LAYERS}"),
+        ("actor width", f"{actor.MAX_WIDTH:,}"),
+        ("actor weights file", f"{actor.MAX_FILE_BYTES >> 20} MiB"),
+        ("observation history", f"{actor.MAX_STACK}"),
+    ):
+        row = next((ln for ln in table.splitlines() if ln.startswith(f"| {label} |")), "")
+        assert value and value in row, (label, row)
