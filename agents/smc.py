@@ -223,3 +223,12 @@ class ZeroPolicy:
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Batched form: obs [..., N, D] -> zeros [..., N, 6]."""
         return np.zeros(np.shape(obs)[:-1] + (6,))
+
+
+#: the reference policies by name (the studies' and make_policy's names)
+REFERENCE: dict[str, Any] = {
+    "bioinspired": BioinspiredSMC,
+    "smc": lambda env: ConventionalSMC(env, phi=1.0),  # the paper's reproduction setting
+    "smc_phi3": lambda env: ConventionalSMC(env, phi=3.0),
+    "zero": ZeroPolicy,
+}

@@ -1,6 +1,7 @@
 """RL baselines (stable-baselines3) for the formation task, behind the reference-policy interface."""
 
-from .actor import CheckpointError
-from .policy import ALGOS, CHECKPOINTS, LearnedPolicy, load_policy
+# the runtime of the learned policies lives in agents (numpy only); re-exported for published snippets
+from agents.actor import CheckpointError
+from agents.policy import ALGOS, CHECKPOINTS, LearnedPolicy, load_policy
 
 __all__ = ["ALGOS", "CHECKPOINTS", "CheckpointError", "LearnedPolicy", "load_policy"]

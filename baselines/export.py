@@ -12,8 +12,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from agents.policy import CHECKPOINTS, _load_sb3, _read_meta
+
 from .actor import export_actor
-from .policy import CHECKPOINTS, _load_sb3, _read_meta
 
 
 def export_folder(folder: Path) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Any
 
 from auv_formation_env.render import pyplot
@@ -43,3 +44,13 @@ class Progress:
         if pct != self.last and (pct % 10 == 0 or k == n):
             self.last = pct
             print(f"\r  {self.label}: {pct:3d}%", end="" if k < n else "\n", file=sys.stderr, flush=True)
+
+
+def write_between_markers(path: Path, name: str, text: str) -> None:
+    """Replace what stands between ``<!-- name: begin ... -->`` and ``<!-- name: end -->`` in ``path``
+    (a README or docs page keeps a command's table in step with the command's output)."""
+    page = path.read_text()
+    begin = page.index(f"<!-- {name}: begin")
+    begin = page.index("-->", begin) + 3
+    end = page.index(f"<!-- {name}: end -->")
+    path.write_text(page[:begin] + "\n" + text.strip("\n") + "\n" + page[end:])

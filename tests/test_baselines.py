@@ -203,7 +203,7 @@ def test_acceleration_recipe_improves_on_its_start(tmp_path):
 def test_pure_checkpoints_refuse_another_action_level():
     for name, level in (("pure_acceleration", "acceleration"), ("pure_force", "force")):
         if not (CHECKPOINTS / name / "selected.json").exists():
-            pytest.fail(f"{name} has no shipped seed (run python -m baselines.report)")
+            pytest.fail(f"{name} has no shipped seed (run python -m studies.report)")
         other = "force" if level == "acceleration" else "acceleration"
         with pytest.raises(ValueError, match=f"trained at the '{level}' action level"):
             load_policy(name, parallel_env("paper", action_type=other))
@@ -295,7 +295,7 @@ def test_mixed_vec_env_is_its_parts_end_to_end():
 def _ladder_report() -> dict:
     path = CHECKPOINTS.parent.parent / "docs" / "results" / "scratch" / "ladder.json"
     if not path.exists():
-        pytest.fail("docs/results/scratch/ladder.json is missing (python -m baselines.ladder_study report)")
+        pytest.fail("docs/results/scratch/ladder.json is missing (python -m studies.ladder_study report)")
     return {r["rung"]: r for r in json.loads(path.read_text())}
 
 
@@ -303,8 +303,8 @@ def test_scratch_shipped_result():
     """load_policy("scratch") is the paper rung's median from-scratch seed, pickle-free, and reproduces its
     held-out episodes as the report says (locks the committed checkpoint; docs/results/scratch/ladder.json)."""
     from auv_formation_env import rung
-    from baselines.ladder_report import _episodes
-    from baselines.ladder_study import HELD_OUT
+    from studies.ladder_report import _episodes
+    from studies.ladder_study import HELD_OUT
 
     rep = _ladder_report()["paper"]
     selected = json.loads((CHECKPOINTS / "scratch" / "selected.json").read_text())["seed_folder"]
@@ -345,7 +345,7 @@ def _between(page: str, name: str) -> str:
 
 def test_readme_tables_are_the_reports():
     """The README's and the docs' result tables are what the commands wrote (no hand-copied numbers)."""
-    from baselines.ladder_report import table
+    from studies.ladder_report import table
 
     root = CHECKPOINTS.parent.parent
     ladder = table(json.loads((root / "docs" / "results" / "scratch" / "ladder.json").read_text()))

@@ -16,7 +16,7 @@ from auv_formation_env.task import FormationTask  # noqa: E402
 from baselines import marl  # noqa: E402
 from baselines.actor import numpy_actor  # noqa: E402
 from baselines.features import FEATURE_DIM, body_features, critic_dim, critic_features  # noqa: E402
-from baselines.marl_report import iqm, iqm_ci, probability_of_improvement  # noqa: E402
+from studies.marl_report import iqm, iqm_ci, probability_of_improvement  # noqa: E402
 
 
 def _stepped_task(autoreset: bool, duration: float = 0.05) -> FormationTask:
@@ -193,7 +193,7 @@ def test_marl_scratch_configs_train_at_the_rung_defaults(tmp_path, scenario, cri
 def test_study_queue_skips_finished_runs_and_reports_the_worst_rc(tmp_path):
     import json
 
-    from baselines.study_runs import run_queue
+    from studies.study_runs import run_queue
 
     for name, status in (("a", "done"), ("b", "running")):
         (tmp_path / name).mkdir()

@@ -89,7 +89,7 @@ def test_every_console_command_in_a_small_setting(tmp_path, capsys):
 
 def test_rl_comparison_command_in_a_small_setting(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from baselines.evaluate import main as evaluate_main
+    from studies.evaluate import main as evaluate_main
 
     assert evaluate_main(["--out", str(tmp_path), "--checkpoints", "residual", "--random", "0"]) == 0
     table = (tmp_path / "comparison.md").read_text()

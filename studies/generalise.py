@@ -1,4 +1,4 @@
-"""Zero-shot evaluation on every shipped preset: ``python -m baselines.generalise``.
+"""Zero-shot evaluation on every shipped preset: ``python -m studies.generalise``.
 
 Runs each training seed of the generalist (``baselines/checkpoints/generalist/seed_<k>/``,
 written by ``python -m baselines.train --config baselines/configs/generalist.toml --seed k
@@ -31,12 +31,12 @@ from typing import Any
 import numpy as np
 
 from agents import BioinspiredSMC
+from agents.policy import CHECKPOINTS, load_policy
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout_batch
 from auv_formation_env.scenario import PRESETS, Scenario
-from studies.reporting import pyplot
 
-from .policy import CHECKPOINTS, load_policy
+from .reporting import pyplot
 
 NAME = "generalist"
 EPISODE_SEEDS = (0, 1, 2)
@@ -243,7 +243,7 @@ def variants(out: Path, preset: str = "random8_cube_waypoints") -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m baselines.generalise", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m studies.generalise", description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
     ap.add_argument("--presets", nargs="*", default=None, help="a subset of the presets (default: all)")
     ap.add_argument("--variants", action="store_true", help="only the one-change-at-a-time study of random8")

@@ -1,4 +1,4 @@
-"""IPPO vs MAPPO: ``python -m baselines.marl_study train`` then ``python -m baselines.marl_study report``.
+"""IPPO vs MAPPO: ``python -m studies.marl_study train`` then ``python -m studies.marl_study report``.
 
 ``train`` runs every (scenario, critic, seed) of the study with ``baselines.train``
 (configs ``baselines/configs/marl/<scenario>.toml``, ``--set critic=...``), two runs
@@ -19,25 +19,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .study_runs import ROOT, run_queue, train_run
-
-CHECKPOINTS = ROOT / "baselines" / "checkpoints" / "marl"
-RESULTS = ROOT / "docs" / "results" / "marl"
-SCENARIOS = {"paper": "paper", "ring6": "ring6_hexagon_helix"}
-CRITICS = {"ippo": "local", "mappo": "central"}
-HELD_OUT = (1, 2, 3, 4)
-#: The study's two recipes: ``cloned`` (0.5: the actor starts from the generalist's DAgger actor, version-1
-#: reward, 100 Hz) and ``scratch`` (the ladder's from-scratch recipe: version-2 reward, 20 Hz, no cloning).
-#: name -> (configs folder, checkpoints folder, results folder)
-RECIPES = {
-    "cloned": ("baselines/configs/marl", CHECKPOINTS, RESULTS),
-    "scratch": ("baselines/configs/marl_scratch", ROOT / "baselines" / "checkpoints" / "marl_scratch",
-                ROOT / "docs" / "results" / "marl_scratch"),
-}  # fmt: skip
-
-
-def run_dir(scenario: str, algo: str, seed: int, recipe: str = "cloned") -> Path:
-    return RECIPES[recipe][1] / scenario / algo / f"seed_{seed}"
+from .marl_runs import CRITICS, RECIPES, SCENARIOS, run_dir
+from .study_runs import run_queue, train_run
 
 
 def train(scenarios: list[str], seeds: list[int], workers: int, quiet: bool = False, recipe: str = "cloned") -> int:
@@ -54,7 +37,7 @@ def train(scenarios: list[str], seeds: list[int], workers: int, quiet: bool = Fa
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m baselines.marl_study", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m studies.marl_study", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("train", help="train every run of the study that is not done yet")
     t.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))

@@ -1,4 +1,4 @@
-"""The IPPO vs MAPPO report (``python -m baselines.marl_study report``): table, curves, every run's JSON.
+"""The IPPO vs MAPPO report (``python -m studies.marl_study report``): table, curves, every run's JSON.
 
 Aggregation follows the rliable protocol for one task: the interquartile mean
 (the 25 %-trimmed mean) over training seeds, with 95 % percentile-bootstrap
@@ -20,15 +20,15 @@ import numpy as np
 from scipy import stats
 
 from agents import BioinspiredSMC
+from agents.policy import load_policy
 from auv_formation_env import parallel_env
 from auv_formation_env.ladder import RUNG_OPTIONS
 from auv_formation_env.rollout import rollout, rollout_batch
 from auv_formation_env.scenario import make_scenario
+from baselines.train import steady_metrics
 
-from .marl_study import CRITICS, HELD_OUT, RECIPES, SCENARIOS, run_dir
-from .policy import load_policy
+from .marl_runs import CRITICS, HELD_OUT, RECIPES, SCENARIOS, run_dir
 from .report import HELD_OUT as PAPER_HELD_OUT
-from .train import steady_metrics
 
 #: an evaluation that lost a vehicle counts as this steady RMS [m] in the aggregates (and is reported)
 FAILED_RMS = 10.0
@@ -94,7 +94,7 @@ def env_options(recipe: str) -> dict[str, Any]:
 def held_out(make: Any, scenario: str, recipe: str = "cloned") -> list[dict[str, float]]:
     """The steady metrics (last quarter) of ``make(env)`` on the held-out episodes (seeds 1-4). The paper
     scenario starts every episode the same: its held-out episodes randomise the initial poses (+-3 m,
-    +-0.1 rad, as ``baselines.report``'s and the paper rung's); ring6 randomises its own (+-2 m, +-0.1 rad)."""
+    +-0.1 rad, as ``studies.report``'s and the paper rung's); ring6 randomises its own (+-2 m, +-0.1 rad)."""
     sc = make_scenario(scenario, **(PAPER_HELD_OUT if scenario == "paper" else {}))
     eps = rollout_batch(sc, make, list(HELD_OUT), **env_options(recipe))
     return [_steady(ep, sc.duration) for ep in eps]
@@ -208,7 +208,7 @@ def markdown(summary: dict[str, Any], recipe: str = "cloned") -> str:
         f"IPPO vs MAPPO: the same shared actor ({start}), the same env, budget and "
         "PPO settings; only the critic's input differs. IQM over training seeds [95 % percentile-bootstrap CI]; "
         "steady formation RMS [m] over the last quarter of the episode (lower is better); a lost vehicle counts "
-        f"{FAILED_RMS:g} m. `python -m baselines.marl_study report --recipe {recipe}` writes this file.",
+        f"{FAILED_RMS:g} m. `python -m studies.marl_study report --recipe {recipe}` writes this file.",
         "",
         "| scenario | critic | seeds | held-out episodes (seeds 1-4: other initial poses), selected checkpoint | "
         "eval episode, last 4 evaluations | eval episode, final model | median wall time per run [s] |",
@@ -241,7 +241,7 @@ def markdown(summary: dict[str, Any], recipe: str = "cloned") -> str:
 
 
 def figure(summary: dict[str, Any], runs: list[dict[str, Any]], path: Path, reps: int, recipe: str = "cloned") -> None:
-    from studies.reporting import pyplot
+    from .reporting import pyplot
 
     plt = pyplot()
     keys = list(summary)

@@ -1,5 +1,5 @@
-"""The from-scratch ladder's report (``python -m baselines.ladder_study report``): held-out episodes,
-median and range over training seeds, learning curves. See :mod:`baselines.ladder_study`."""
+"""The from-scratch ladder's report (``python -m studies.ladder_study report``): held-out episodes,
+median and range over training seeds, learning curves. See :mod:`studies.ladder_study`."""
 
 from __future__ import annotations
 
@@ -11,12 +11,14 @@ from typing import Any
 import numpy as np
 
 from agents import BioinspiredSMC
+from agents.policy import load_policy
 from auv_formation_env.ladder import rung as get_rung
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout_batch
 
-from .ladder_study import CHECKPOINTS, HELD_OUT, read_meta, run_dir
-from .policy import load_policy
+from .ladder_runs import CHECKPOINTS, HELD_OUT, run_dir
+from .reporting import write_between_markers  # noqa: F401  (re-exported)
+from .study_runs import read_meta
 
 
 def _episodes(scenario: str, make: Any, options: dict[str, Any]) -> dict[str, Any]:
@@ -167,23 +169,13 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
-def write_between_markers(path: Path, name: str, text: str) -> None:
-    """Replace what stands between ``<!-- name: begin ... -->`` and ``<!-- name: end -->`` in ``path``
-    (a README or docs page keeps a command's table in step with the command's output)."""
-    page = path.read_text()
-    begin = page.index(f"<!-- {name}: begin")
-    begin = page.index("-->", begin) + 3
-    end = page.index(f"<!-- {name}: end -->")
-    path.write_text(page[:begin] + "\n" + text.strip("\n") + "\n" + page[end:])
-
-
 def report(rungs: list[str], out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     results = [evaluate_rung(name) for name in rungs]
     md = [
         "# PPO from scratch on the task ladder",
         "",
-        "Written by `python -m baselines.ladder_study report`. Steady formation RMS over the last quarter of",
+        "Written by `python -m studies.ladder_study report`. Steady formation RMS over the last quarter of",
         f"each held-out episode (episode seeds {HELD_OUT[0]}-{HELD_OUT[-1]} of the rung's env; checkpoint",
         "selection saw only seed 0), averaged over the episodes of a run (`lost` if any lost a vehicle); median",
         "and range over the training seeds. *selected*: the checkpoint the run kept by its evaluation episode;",

@@ -1,4 +1,4 @@
-"""PPO from scratch on the task ladder: ``python -m baselines.ladder_study train`` then ``... report``.
+"""PPO from scratch on the task ladder: ``python -m studies.ladder_study train`` then ``... report``.
 
 ``train`` runs every (rung, seed) with ``baselines.train`` (configs ``baselines/configs/scratch/<rung>.toml``:
 no cloning, no controller in the loop), two runs at a time with one torch and one numba thread each,
@@ -23,18 +23,10 @@ from pathlib import Path
 
 from auv_formation_env.ladder import LADDER_NAMES
 
-from .study_runs import ROOT, read_meta, run_queue, train_run
+from .ladder_runs import CHECKPOINTS, HELD_OUT, RESULTS, run_dir
+from .study_runs import read_meta, run_queue, train_run
 
 __all__ = ["CHECKPOINTS", "HELD_OUT", "RESULTS", "read_meta", "run_dir", "train"]
-
-CHECKPOINTS = ROOT / "baselines" / "checkpoints" / "scratch"
-RESULTS = ROOT / "docs" / "results" / "scratch"
-HELD_OUT = tuple(range(1001, 1011))
-
-
-def run_dir(rung: str, seed: int) -> Path:
-    return CHECKPOINTS / rung / f"seed_{seed}"
-
 
 def train(rungs: list[str], seeds: list[int], workers: int, quiet: bool = False) -> int:
     """Every run not yet done, rung by rung in the order given, ``workers`` at a time."""
@@ -49,7 +41,7 @@ def train(rungs: list[str], seeds: list[int], workers: int, quiet: bool = False)
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m baselines.ladder_study", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m studies.ladder_study", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("train", help="train every run of the study that is not done yet")
     t.add_argument("--rungs", nargs="+", default=list(LADDER_NAMES), choices=list(LADDER_NAMES))
@@ -66,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.cmd == "ablations":
         index = json.loads((RESULTS / "ablations" / "index.json").read_text())
-        md = ["# Pilot runs of the from-scratch recipe", "", "Written by `python -m baselines.ladder_study ablations`.",
+        md = ["# Pilot runs of the from-scratch recipe", "", "Written by `python -m studies.ladder_study ablations`.",
               "", index["about"], "", ablation_table(), ""]  # fmt: skip
         (RESULTS / "ablations.md").write_text("\n".join(md))
         print("\n".join(md))

@@ -1,4 +1,4 @@
-"""Compare reference controllers and RL checkpoints: ``python -m baselines.evaluate [--out DIR]``.
+"""Compare reference controllers and RL checkpoints: ``python -m studies.evaluate [--out DIR]``.
 
 Every policy runs on the same scenarios and seeds: the paper scenario exactly
 (seed 0) and the paper scenario with randomised initial poses (+-3 m, +-0.1 rad;
@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 
 from agents import make_policy
+from agents.policy import ALGOS, checkpoint_meta, checkpoint_path
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import Episode, rollout_batch
-from studies.reporting import fmt, pyplot
 
-from .policy import ALGOS, checkpoint_meta, checkpoint_path
+from .reporting import fmt, pyplot
 
 COLUMNS = [
     ("formation_pos_rms", "steady formation RMS [m]"),
@@ -83,7 +83,7 @@ def run(out: Path, names: list[str], n_random: int = 4, t0: float = 15.0) -> dic
     paper = {n: {k: v[0] for k, v in r.items()} for n, r in results.items()}
     lines = [
         f"Paper scenario (seed 0); in brackets mean ± std over it and {n_random} randomised initial poses. Steady window t >= {t0:g} s.",
-        "A multi-seed checkpoint (pure_*) is its shipped seed (selected.json); `python -m baselines.report` gives every seed.",
+        "A multi-seed checkpoint (pure_*) is its shipped seed (selected.json); `python -m studies.report` gives every seed.",
         "",
         "| policy | " + " | ".join(lab for _, lab in COLUMNS) + " |",
         "|---|" + "---|" * len(COLUMNS),
@@ -148,7 +148,7 @@ def learning_curves(names: list[str], out: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m baselines.evaluate", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m studies.evaluate", description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
     ap.add_argument("--checkpoints", nargs="*", default=[a for a in ALGOS if checkpoint_meta(a)])
     ap.add_argument("--random", type=int, default=4, help="number of randomised-initial-pose seeds")

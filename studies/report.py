@@ -1,4 +1,4 @@
-"""Multi-seed report of the pure learned policies: ``python -m baselines.report``.
+"""Multi-seed report of the pure learned policies: ``python -m studies.report``.
 
 For each trained configuration (``pure_acceleration``, ``pure_force``) it reads
 every seed's run folder ``baselines/checkpoints/<name>/seed_<k>/`` (written by
@@ -28,12 +28,12 @@ from typing import Any
 import numpy as np
 
 from agents import BioinspiredSMC
+from agents.policy import CHECKPOINTS, load_policy
 from auv_formation_env import parallel_env
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout
-from studies.reporting import pyplot
 
-from .policy import CHECKPOINTS, load_policy
+from .reporting import pyplot
 
 NAMES = ("pure_acceleration", "pure_force")
 T0 = 15.0
@@ -182,7 +182,7 @@ def _plot(result: dict[str, Any], path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m baselines.report", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m studies.report", description=__doc__)
     ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
     args = ap.parse_args(argv)
     run(args.out)

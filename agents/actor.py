@@ -1,0 +1,245 @@
+"""Checkpoints that load without running code: an actor as safetensors weights plus a JSON description.
+
+An SB3 ``.zip`` holds pickles, and unpickling a file runs whatever code the file
+names: a shared checkpoint could run a shell command inside ``load_policy``. The
+shipped checkpoints therefore carry their deterministic actor twice over:
+
+* ``actor.safetensors``: the weight matrices and biases, in the safetensors format
+  (a JSON header and raw little-endian arrays: nothing in it can execute), read
+  with ``safetensors.numpy`` into numpy arrays;
+* ``actor.json``: what the weights mean: the layer names in order, the
+  activation, the output squashing, input and output sizes, the action level, the
+  feature version and the residual settings.
+
+:class:`NumpyActor` evaluates the network in numpy (``a = out(act(W_k ... x))``,
+clipped to [-1, 1]), which needs neither torch nor SB3 at run time. The SB3 zip
+stays beside it for resuming training and is read only with ``trusted=True``.
+
+This module reads and runs an actor (numpy and safetensors only); writing one from a live SB3 model
+is training's (:mod:`baselines.actor`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auv_formation_env._fields import short
+from auv_formation_env.observation import BODY_DIM as FEATURE_DIM
+
+ACTOR_FORMAT = 1
+ACTOR_JSON = "actor.json"
+ACTOR_WEIGHTS = "actor.safetensors"
+ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
+SQUASH = {"none": lambda x: x, "tanh": np.tanh}
+#: the longest observation history a memory policy may read (its input is stack x 33 features)
+MAX_STACK = 64
+#: the largest layer a shipped actor may have (a 4096 x 4096 float32 matrix is 64 MiB)
+MAX_WIDTH = 4096
+MAX_FILE_BYTES = 256 * 2**20
+#: the most layers an actor may list (each a weight and a bias in the safetensors file)
+MAX_LAYERS = 32
+#: the largest safetensors header (JSON) read: a few hundred bytes per tensor
+MAX_HEADER_BYTES = 1 << 16
+#: the largest checkpoint JSON file (actor.json, meta.json, selected.json)
+MAX_JSON_BYTES = 1 << 20
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used: the message names the file and the problem."""
+
+
+def _fail(path: Path, problem: str) -> CheckpointError:
+    return CheckpointError(f"checkpoint {short(str(path), 200)}: {problem}")
+
+
+def _regular(path: Path, limit: int, missing: str = "missing") -> None:
+    """``path`` is a regular file of at most ``limit`` bytes, checked without opening it: a FIFO would
+    block the read and a device (or a link to one) never end."""
+    import os
+    import stat
+
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise _fail(path, missing) from None
+    except OSError as exc:  # a name too long, a loop of links, no permission
+        raise _fail(path, f"cannot be read ({exc.strerror or exc})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise _fail(path, "not a regular file (a FIFO, a device or a folder is never read)")
+    if st.st_size > limit:
+        raise _fail(path, f"{st.st_size} bytes; the limit is {limit} bytes")
+
+
+def read_regular_file(path: Path, limit: int, missing: str = "missing") -> bytes:
+    """The bytes of the regular file ``path`` (:func:`_regular`), at most ``limit + 1`` of them read: a
+    kernel pseudo-file reports size 0 whatever it holds."""
+    _regular(path, limit, missing)
+    try:
+        with open(path, "rb") as f:
+            data = f.read(limit + 1)
+    except OSError as exc:
+        raise _fail(path, f"cannot be read ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        raise _fail(path, f"more than {limit} bytes (the limit)")
+    return data
+
+
+class NumpyActor:
+    """The deterministic actor of a PPO (mean action) or SAC (tanh of the mean) policy, in numpy.
+
+    Each row is evaluated on its own (one matrix-vector product per layer, in float64), so a
+    row's action does not depend on how many rows are evaluated together: a batched rollout
+    of many fleets gives bit for bit the actions of one fleet at a time (a matrix-matrix
+    product's blocking would change the last bits with the batch size).
+    """
+
+    def __init__(self, layers: list[tuple[np.ndarray, np.ndarray]], activation: str, squash: str) -> None:
+        self.layers = [(w.astype(np.float64), b.astype(np.float64)) for w, b in layers]
+        self.activation = activation
+        self.squash = squash
+        self._act = ACTIVATIONS[activation]
+        self._squash = SQUASH[squash]
+
+    def __call__(self, features: np.ndarray) -> np.ndarray:
+        """features [M, F] -> actions [M, act_dim] in [-1, 1]."""
+        x = np.asarray(features, dtype=np.float64).reshape(-1, self.obs_dim)
+        *hidden, (w_out, b_out) = self.layers
+        out = np.empty((len(x), self.act_dim))
+        for m in range(len(x)):
+            h = x[m]
+            for w, b in hidden:
+                h = self._act(w @ h + b)
+            out[m] = self._squash(w_out @ h + b_out)
+        return np.clip(out, -1.0, 1.0)
+
+    @property
+    def obs_dim(self) -> int:
+        return int(self.layers[0][0].shape[1])
+
+    @property
+    def act_dim(self) -> int:
+        return int(self.layers[-1][0].shape[0])
+
+
+def read_json_object(path: Path) -> dict[str, Any]:
+    """A checkpoint's JSON file (actor.json, meta.json, selected.json) as a dict; every problem a
+    CheckpointError naming it (a regular file of at most 1 MiB; integers past Python's 4300 digits and
+    nesting past its recursion limit are refused by the parser, and named here)."""
+    raw = read_regular_file(path, MAX_JSON_BYTES, "missing (a pickle-free checkpoint has actor.json beside actor.safetensors)")
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:  # (JSONDecodeError is a ValueError)
+        raise _fail(path, f"not valid JSON ({short(str(exc), 120)})") from None
+    if not isinstance(data, dict):
+        raise _fail(path, f"expected a JSON object, got {type(data).__name__}")
+    return data
+
+
+def check_safetensors_header(path: Path, names: list[str]) -> None:
+    """Read only the header of a safetensors file and check it before the weights are loaded: its size,
+    the weight and bias of each listed layer, and the dtype of every entry (float32), so that a header of
+    a million entries or a bfloat16 tensor (numpy has no such dtype) is named, not parsed."""
+    import struct
+
+    with open(path, "rb") as f:
+        head = f.read(8)
+        if len(head) < 8:
+            raise _fail(path, "not a safetensors file (shorter than its 8-byte header length)")
+        (n,) = struct.unpack("<Q", head)
+        if n > MAX_HEADER_BYTES:
+            raise _fail(
+                path,
+                f"not a safetensors file of an actor: its header length says {n} bytes; the limit is "
+                f"{MAX_HEADER_BYTES} (a few hundred bytes per tensor)",
+            )
+        try:
+            header = json.loads(f.read(n).decode("utf-8"))
+        except (UnicodeDecodeError, ValueError, RecursionError):
+            raise _fail(path, "not a safetensors file (its header is not JSON)") from None
+    if not isinstance(header, dict):
+        raise _fail(path, "not a safetensors file (its header is not a JSON object)")
+    for n in names:
+        if f"{n}.weight" not in header or f"{n}.bias" not in header:
+            raise _fail(path, f"no tensors {n}.weight / {n}.bias (actor.json lists layer {n!r})")
+    for key in sorted(k for k in header if k != "__metadata__"):
+        entry = header[key]
+        dtype = entry.get("dtype") if isinstance(entry, dict) else None
+        if dtype != "F32":
+            raise _fail(path, f"tensor {short(key)} has dtype {short(dtype)}; the actor's tensors are float32 (F32)")
+
+
+def read_actor(folder: Path) -> tuple[NumpyActor, dict[str, Any]]:
+    """Load and check an exported actor: every inconsistency is a :class:`CheckpointError` naming the file."""
+    from safetensors import SafetensorError
+    from safetensors.numpy import load_file
+
+    jpath, wpath = folder / ACTOR_JSON, folder / ACTOR_WEIGHTS
+    desc = read_json_object(jpath)
+    if desc.get("format") != ACTOR_FORMAT:
+        raise _fail(jpath, f"format {short(desc.get('format'))}; this package reads format {ACTOR_FORMAT}")
+    if desc.get("algo") not in ("ppo", "sac", "dagger"):
+        raise _fail(jpath, f"unknown algorithm {short(desc.get('algo'))}; known are 'ppo', 'sac', 'dagger'")
+    for key, choices in (("activation", ACTIVATIONS), ("squash", SQUASH)):
+        if not isinstance(desc.get(key), str) or desc.get(key) not in choices:
+            raise _fail(jpath, f"{key} {short(desc.get(key))} is not one of {sorted(choices)}")
+    if not isinstance(desc.get("action_type"), str) or desc.get("action_type") not in ("force", "acceleration"):
+        raise _fail(jpath, f"action_type {short(desc.get('action_type'))} is not 'force' or 'acceleration'")
+    for key in ("feature_version", "obs_dim", "act_dim"):
+        v = desc.get(key)
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= MAX_WIDTH * MAX_STACK:
+            raise _fail(jpath, f"{key} must be an integer in [0, {MAX_WIDTH * MAX_STACK}], got {short(v)}")
+    scale = desc.get("residual_scale", 0.0)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0 <= scale <= 1e6:
+        raise _fail(jpath, f"residual_scale must be a finite number in [0, 1e6], got {short(scale)}")
+    if not isinstance(desc.get("residual", False), bool):
+        raise _fail(jpath, f"residual must be true or false, got {short(desc.get('residual'))}")
+    names = desc.get("layers")
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) and 0 < len(n) <= 64 for n in names):
+        raise _fail(jpath, f"layers must be a non-empty list of names (up to 64 characters), got {short(names)}")
+    if len(names) > MAX_LAYERS or len(set(names)) != len(names):
+        raise _fail(
+            jpath, f"layers must name at most {MAX_LAYERS} distinct layers (each stored once), got {short(names)}"
+        )
+    _regular(wpath, MAX_FILE_BYTES, "missing (the weights of actor.json)")
+    check_safetensors_header(wpath, names)
+    try:
+        tensors = load_file(str(wpath))
+    except (SafetensorError, OSError, ValueError, TypeError) as exc:
+        raise _fail(wpath, f"not a safetensors file numpy can read ({short(str(exc), 120)})") from None
+    layers = []
+    width = desc["obs_dim"]
+    for name in names:
+        w, b = tensors.get(f"{name}.weight"), tensors.get(f"{name}.bias")
+        if w is None or b is None:
+            raise _fail(wpath, f"no tensors {name}.weight / {name}.bias (actor.json lists layer {short(name)})")
+        if w.dtype != np.float32 or b.dtype != np.float32:
+            raise _fail(wpath, f"layer {short(name)}: expected float32 tensors, got {w.dtype} / {b.dtype}")
+        if w.ndim != 2 or w.shape[1] != width or b.shape != (w.shape[0],) or w.shape[0] > MAX_WIDTH:
+            raise _fail(
+                wpath,
+                f"layer {short(name)}: weight {w.shape} and bias {b.shape} do not take {width} inputs "
+                f"(widths up to {MAX_WIDTH})",
+            )
+        if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
+            raise _fail(wpath, f"layer {short(name)} holds non-finite weights")
+        layers.append((w, b))
+        width = w.shape[0]
+    stack = desc.get("stack", 1)  # a memory policy reads its last `stack` feature rows
+    if isinstance(stack, bool) or not isinstance(stack, int) or not 1 <= stack <= MAX_STACK:
+        raise _fail(jpath, f"stack must be an integer in [1, {MAX_STACK}], got {short(stack)}")
+    inputs = desc.get("inputs", [])  # a memory policy's constant inputs (baselines.memory.EXTRA_INPUTS)
+    if not isinstance(inputs, list) or not all(i in ("delay", "degree", "pinning") for i in inputs):
+        raise _fail(jpath, f"inputs must be a list of 'delay', 'degree', 'pinning', got {short(inputs)}")
+    width_in = FEATURE_DIM * stack + len(inputs)
+    if desc["obs_dim"] != width_in:
+        extra = f" and {len(inputs)} inputs" if inputs else ""
+        raise _fail(
+            jpath, f"obs_dim {desc['obs_dim']}, but {stack} stacked rows of the policy features{extra} have {width_in}"
+        )
+    if width != desc["act_dim"] or width != 6:
+        raise _fail(jpath, f"act_dim {desc['act_dim']}, the weights give {width}; an action has 6 values")
+    return NumpyActor(layers, desc["activation"], desc["squash"]), desc

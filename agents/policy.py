@@ -1,0 +1,267 @@
+"""Learned policies behind the reference policies' interface (``reset()``, ``policy(obs) -> actions``).
+
+Loading and running a shipped checkpoint needs numpy and safetensors only: the actor is read from its
+pickle-free files (:mod:`agents.actor`); only ``trusted=True`` imports stable-baselines3 to unpickle a zip.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auv_formation_env._fields import short
+from auv_formation_env.observation import BODY_VERSION as FEATURE_VERSION
+from auv_formation_env.observation import body_features
+
+from .actor import ACTOR_JSON, CheckpointError, NumpyActor, read_actor, read_json_object
+
+#: the shipped checkpoints: data of the training package, read here without importing it
+CHECKPOINTS = Path(__file__).resolve().parents[1] / "baselines" / "checkpoints"
+#: the shipped checkpoints the comparison shows by default
+ALGOS = ("pure_acceleration", "pure_force", "generalist", "ppo", "sac", "residual")
+
+
+class LearnedPolicy:
+    """A trained actor on each agent's features; with ``prior``, a residual on that controller.
+
+    ``model`` is a :class:`~baselines.actor.NumpyActor` (a shipped, pickle-free checkpoint) or
+    a live SB3 model (training's evaluations, ``trusted=True`` loads); both give the
+    deterministic action.
+
+    ``action_type`` and ``feature_version`` are what the model was trained with: an env at
+    another action level, or features of another version, would give actions that mean
+    something else, so both are checked against the env here.
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        env: Any,
+        prior: Any = None,
+        residual_scale: float = 0.0,
+        name: str = "rl",
+        action_type: str = "force",
+        feature_version: int = FEATURE_VERSION,
+    ) -> None:
+        self.model = model
+        self.prior = prior
+        self.residual_scale = float(residual_scale)
+        self.name = name
+        base = getattr(env, "unwrapped", env)
+        if not hasattr(base, "possible_agents"):
+            raise TypeError(
+                f"policy {short(name)} acts on a PettingZoo ParallelEnv (auv_formation_env.parallel_env(...)), got "
+                f"{type(base).__name__}; a Gymnasium env's joint view is not a set of agents"
+            )
+        self.agents = list(base.possible_agents)
+        env_level = getattr(getattr(base, "task", None), "action_type", "force")
+        if env_level != action_type:
+            raise ValueError(
+                f"policy {short(name)} was trained at the {short(action_type)} action level; this env has "
+                f"action_type={short(env_level)} (build it with action_type={short(action_type)})"
+            )
+        # an env that hands out the body features already (observation_type="body") is fed as it is;
+        # a residual's controller prior acts on the raw observation, so it needs a raw env
+        self._body_env = getattr(getattr(base, "task", None), "observation_type", "raw") == "body"
+        if self._body_env and prior is not None:
+            raise ValueError(
+                f"policy {short(name)} is a residual on a controller, which acts on the raw observation; this env has "
+                "observation_type='body' (build it with observation_type='raw')"
+            )
+        if feature_version != FEATURE_VERSION:
+            raise ValueError(
+                f"policy {short(name)} was trained on feature version {feature_version}; this package computes "
+                f"version {FEATURE_VERSION} (use the package release it was trained with)"
+            )
+
+    def reset(self) -> None:
+        if self.prior is not None:
+            self.prior.reset()
+
+    def _rl(self, obs: np.ndarray) -> np.ndarray:
+        flat = obs.reshape(-1, obs.shape[-1])
+        flat = flat.astype(np.float32) if self._body_env else body_features(flat)
+        if isinstance(self.model, NumpyActor):
+            a = self.model(flat)
+        else:
+            a, _ = self.model.predict(flat, deterministic=True)
+        return np.clip(np.asarray(a, dtype=float).reshape(obs.shape[:-1] + (6,)), -1.0, 1.0)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Batched form: obs [B, N, D] -> actions [B, N, 6] (each row from its own observation)."""
+        obs = np.asarray(obs)
+        a = self._rl(obs)
+        if self.prior is not None:
+            # the prior's action in float32, as its dict interface gives it (batched = one at a time, bit for bit)
+            a = np.clip(self.prior.act(obs).astype(np.float32) + self.residual_scale * a, -1.0, 1.0)
+        return a
+
+    def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        names = list(observations)
+        a = self._rl(np.stack([observations[n] for n in names]))
+        if self.prior is not None:
+            prior = self.prior(observations)
+            a = np.clip(np.stack([prior[n] for n in names]) + self.residual_scale * a, -1.0, 1.0)
+        return {n: a[k].astype(np.float32) for k, n in enumerate(names)}
+
+
+def shipped_checkpoints() -> list[str]:
+    """The names ``load_policy`` takes for the shipped checkpoints: every folder (two levels deep) with an
+    actor or a ``selected.json``, leaving out the seeds of a multi-seed folder (its name loads its
+    selected seed) and the study folders (``marl/...``, loadable by path)."""
+    if not CHECKPOINTS.exists():
+        return []
+    names = []
+    for top in sorted(p for p in CHECKPOINTS.iterdir() if p.is_dir()):
+        for folder in (top, *sorted(p for p in top.iterdir() if p.is_dir())):
+            if folder.name.startswith("seed_") or top.name.startswith("marl"):
+                continue
+            if (folder / ACTOR_JSON).exists() or (folder / "selected.json").exists():
+                names.append(folder.relative_to(CHECKPOINTS).as_posix())
+    return names
+
+
+def checkpoint_path(name: Any) -> Path:
+    """A checkpoint name or path -> its folder or .zip (a multi-seed folder -> its selected seed, which
+    ``selected.json`` names: a plain name of one of its subfolders, nothing else)."""
+    import os
+
+    if not isinstance(name, (str, os.PathLike)):
+        raise TypeError(f"a policy is named by a str or a path, got {type(name).__name__} {short(name)}")
+    if isinstance(name, str) and not 0 < len(name) <= 4096:
+        raise ValueError(f"a policy name or path has 1 to 4096 characters, got {len(name)}")
+    try:
+        path = CHECKPOINTS / name if (CHECKPOINTS / name).is_dir() else Path(name)
+        selected = path / "selected.json"
+        has_selected = selected.exists() or selected.is_symlink()
+    except OSError as exc:  # a name too long for the file system
+        raise ValueError(f"policy {short(str(name))}: not a usable path ({exc.strerror or exc})") from None
+    if has_selected:
+        seed = read_json_object(selected).get("seed_folder")
+        parts = Path(seed).parts if isinstance(seed, str) and 0 < len(seed) <= 255 else ()
+        if not parts or Path(seed).is_absolute() or any(p in (".", "..") for p in parts) or len(parts) > 3:
+            raise CheckpointError(
+                f"checkpoint {short(str(selected), 200)}: seed_folder must name a folder inside {short(path.name)} "
+                f"(a relative path without '..'), got {short(seed)}"
+            )
+        target = path / seed
+        if not target.is_dir() or not target.resolve().is_relative_to(path.resolve()):
+            raise CheckpointError(
+                f"checkpoint {short(str(selected), 200)}: seed_folder {short(seed)} is not a folder inside {short(path.name)}"
+            )
+        path = path / seed
+    return path
+
+
+def checkpoint_meta(name: str) -> dict[str, Any]:
+    """The meta.json of a checkpoint (``{}`` if there is none)."""
+    path = checkpoint_path(name)
+    return _read_meta((path.parent if path.suffix == ".zip" else path) / "meta.json")
+
+
+def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False) -> Any:
+    """Load a shipped checkpoint by name (``pure_acceleration``, ``pure_force``, ``generalist``, ``ppo``,
+    ``sac``, ``residual``, ``residual_robust``, ``memory``) or a path to a checkpoint folder (or, trusted,
+    an SB3 .zip). A :class:`LearnedPolicy`, or for ``memory`` (a stacked-observation actor) a
+    :class:`~baselines.memory.MemoryPolicy`, whose ``reset()`` clears its history.
+
+    By default only the pickle-free actor is read (``actor.safetensors`` + ``actor.json``,
+    see :mod:`baselines.actor`): nothing in the folder can run code. ``trusted=True``
+    unpickles the SB3 ``best_model.zip`` instead, which executes whatever the file
+    names: use it only for files you made yourself. A multi-seed folder (``seed_0``,
+    ``seed_1``, ...) names the seed it ships in ``selected.json`` (the median seed,
+    written by ``python -m studies.report`` or ``python -m studies.generalise``).
+    Every bad checkpoint raises :class:`~baselines.actor.CheckpointError` (or
+    ``FileNotFoundError``) naming the file and the problem.
+    """
+    if not isinstance(trusted, bool):  # a "False" from a config file or a 1 must never unpickle
+        raise TypeError(
+            f"load_policy: trusted must be True or False (a Python bool), got {type(trusted).__name__} "
+            f"{str(trusted)[:40]!r}; only trusted=True unpickles an SB3 zip"
+        )
+    path = checkpoint_path(name)
+    if not path.exists():
+        from .smc import REFERENCE
+
+        raise FileNotFoundError(
+            f"no policy or checkpoint {short(name)}: reference controllers are {sorted(REFERENCE)}; shipped "
+            f"checkpoints are {shipped_checkpoints()} (the study runs under marl/ and marl_scratch/ load by "
+            "path); or give a path to a checkpoint folder"
+        )
+    folder = path.parent if path.is_file() else path
+    meta = _read_meta(folder / "meta.json")
+    if trusted is True and meta.get("algo") != "dagger":  # (a memory policy has no SB3 zip: its actor is all it is)
+        model, desc = _load_sb3(path if path.is_file() else folder / "best_model.zip", meta, device)
+    else:
+        if path.is_file():
+            raise CheckpointError(
+                f"checkpoint {short(str(path))}: a file; the default load reads a checkpoint folder's pickle-free "
+                f"actor ({ACTOR_JSON}). An SB3 zip is unpickled (it can run code) only with trusted=True"
+            )
+        if not (folder / ACTOR_JSON).exists() and (folder / "best_model.zip").exists():
+            raise CheckpointError(
+                f"checkpoint {short(str(folder))}: no pickle-free actor ({ACTOR_JSON}), only an SB3 zip, which "
+                "unpickles (and can run code): export it with python -m baselines.export, or load it with "
+                "trusted=True if you made it"
+            )
+        model, desc = read_actor(folder)
+        for key in ("action_type", "feature_version", "residual"):
+            if key in meta and meta[key] != desc.get(key):
+                raise CheckpointError(
+                    f"checkpoint {short(str(folder))}: meta.json says {key} = {short(meta[key])}, "
+                    f"{ACTOR_JSON} says {short(desc.get(key))}"
+                )
+    required = meta.get("accel_max_required")
+    task = getattr(getattr(env, "unwrapped", env), "task", None)
+    if required is not None and task is not None and not np.allclose(task.accel_max, required):
+        raise ValueError(
+            f"policy {short(name)} was trained with accel_max = {required}; this env has accel_max = "
+            f"{task.accel_max.tolist()} (build it with accel_max={required}, e.g. the rung's env)"
+        )
+    if desc.get("stack", 1) > 1:  # a memory policy: its own history per agent row
+        from .memory import MemoryPolicy
+
+        label = meta.get("name", desc.get("name") or name)
+        return MemoryPolicy(model, env, desc["stack"], name=label, inputs=tuple(desc.get("inputs", [])))
+    prior = None
+    if desc.get("residual"):
+        from .smc import BioinspiredSMC
+
+        prior = BioinspiredSMC(env)
+    return LearnedPolicy(
+        model,
+        env,
+        prior=prior,
+        residual_scale=desc.get("residual_scale", 0.0),
+        name=meta.get("name", desc.get("name") or name),
+        action_type=desc.get("action_type", "force"),
+        feature_version=desc.get("feature_version", 1),
+    )
+
+
+def _read_meta(path: Path) -> dict[str, Any]:
+    """A checkpoint's meta.json (``{}`` if it has none)."""
+    return read_json_object(path) if path.exists() else {}
+
+
+def _load_sb3(zip_path: Path, meta: dict[str, Any], device: str) -> tuple[Any, dict[str, Any]]:
+    """``trusted=True``: unpickle an SB3 zip (this runs code the file names)."""
+    import zipfile
+
+    from stable_baselines3 import PPO, SAC
+
+    if not zip_path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {short(str(zip_path))}")
+    if not zipfile.is_zipfile(zip_path):
+        raise CheckpointError(f"checkpoint {short(str(zip_path))}: not a zip file (an SB3 model is a .zip)")
+    algo = meta.get("algo", "ppo")
+    if algo not in ("ppo", "sac"):
+        raise CheckpointError(f"checkpoint {short(str(zip_path))}: unknown algorithm {short(algo)} in meta.json")
+    scale = meta.get("residual_scale", 0.0)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not np.isfinite(scale):
+        raise CheckpointError(f"checkpoint {short(str(zip_path))}: residual_scale {short(scale)} in meta.json is not a number")
+    model = {"ppo": PPO, "sac": SAC}[algo].load(str(zip_path), device=device)
+    desc = {k: meta.get(k, d) for k, d in (("action_type", "force"), ("feature_version", 1), ("residual", False))}
+    return model, desc | {"residual_scale": scale}
