@@ -22,7 +22,7 @@ from agents.policy import ALGOS, checkpoint_meta, checkpoint_path
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import Episode, rollout_batch
 
-from .reporting import fmt, pyplot
+from .reporting import fmt, pyplot, save_figure
 
 COLUMNS = [
     ("formation_pos_rms", "steady formation RMS [m]"),
@@ -118,9 +118,7 @@ def overlay(eps: dict[str, Episode], out: Path) -> None:
     bx.set_ylim(-320, 320)
     bx.grid(alpha=0.3)
     fig.suptitle("Paper scenario: reference controllers vs RL baselines")
-    fig.tight_layout()
-    fig.savefig(out / "comparison_overlay.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "comparison_overlay.png")
 
 
 def learning_curves(names: list[str], out: Path) -> None:
@@ -142,9 +140,7 @@ def learning_curves(names: list[str], out: Path) -> None:
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     ax.set_title("Learning curves (evaluation on the paper scenario)")
-    fig.tight_layout()
-    fig.savefig(out / "learning_curves.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "learning_curves.png")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -36,7 +36,7 @@ from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout_batch
 from auv_formation_env.scenario import PRESETS, Scenario
 
-from .reporting import pyplot
+from .reporting import pyplot, save_figure
 
 NAME = "generalist"
 EPISODE_SEEDS = (0, 1, 2)
@@ -200,9 +200,7 @@ def _plot(runs: list[Path], ppo: list[Path], path: Path) -> None:
     ax.set_title("Generalist on 6 drawn validation scenarios")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 #: one change at a time to ``random8_cube_waypoints``, to find what its gap comes from

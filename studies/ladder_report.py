@@ -17,7 +17,10 @@ from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout_batch
 
 from .ladder_runs import CHECKPOINTS, HELD_OUT, run_dir
-from .reporting import write_between_markers  # noqa: F401  (re-exported)
+from .reporting import (
+    save_figure,
+    write_between_markers,  # noqa: F401  (re-exported)
+)
 from .study_runs import read_meta
 
 
@@ -164,9 +167,7 @@ def plot(results: list[dict[str, Any]], path: Path) -> None:
             ax.set_title(f"{res['rung']}: evaluation episode (seed 0; gaps: a vehicle lost)", fontsize=9)
             ax.grid(alpha=0.3, which="both")
         row[0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def report(rungs: list[str], out: Path) -> None:

@@ -241,7 +241,7 @@ def markdown(summary: dict[str, Any], recipe: str = "cloned") -> str:
 
 
 def figure(summary: dict[str, Any], runs: list[dict[str, Any]], path: Path, reps: int, recipe: str = "cloned") -> None:
-    from .reporting import pyplot
+    from .reporting import pyplot, save_figure
 
     plt = pyplot()
     keys = list(summary)
@@ -269,6 +269,4 @@ def figure(summary: dict[str, Any], runs: list[dict[str, Any]], path: Path, reps
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper left")
     fig.suptitle("IPPO vs MAPPO: IQM over training seeds, 95 % bootstrap CI", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)

@@ -33,7 +33,7 @@ from auv_formation_env import parallel_env
 from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout
 
-from .reporting import pyplot
+from .reporting import pyplot, save_figure
 
 NAMES = ("pure_acceleration", "pure_force")
 T0 = 15.0
@@ -176,9 +176,7 @@ def _plot(result: dict[str, Any], path: Path) -> None:
         ax.set_ylabel("steady formation RMS [m], paper scenario")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv: list[str] | None = None) -> int:

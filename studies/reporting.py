@@ -54,3 +54,12 @@ def write_between_markers(path: Path, name: str, text: str) -> None:
     begin = page.index("-->", begin) + 3
     end = page.index(f"<!-- {name}: end -->")
     path.write_text(page[:begin] + "\n" + text.strip("\n") + "\n" + page[end:])
+
+
+def save_figure(fig: Any, path: Path, dpi: int = 110) -> None:
+    """Lay out, write and close a matplotlib figure (every study's figures end the same way)."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)

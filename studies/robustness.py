@@ -22,7 +22,7 @@ import numpy as np
 from agents import action_level, make_policy
 from auv_formation_env.conditions import Conditions
 
-from .reporting import fmt_pm, pyplot
+from .reporting import fmt_pm, pyplot, save_figure
 
 #: named condition levels of the robustness table (each switches one imperfection on)
 CONDITION_LEVELS: dict[str, tuple[str, Conditions]] = {
@@ -283,6 +283,4 @@ def robustness_figure(summary: dict[str, Any], policies: list[str], conditions: 
     axes[1].set_xticks(x)
     axes[1].set_xticklabels(conditions, rotation=20)
     axes[0].set_title("Robustness: mean ± std over seeds (red: runs that failed)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
