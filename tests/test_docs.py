@@ -1,0 +1,47 @@
+"""The documentation site: one page per registered environment, written from its docstring with
+Gymnasium's sections, and the whole site building without a warning (sphinx-build -W)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import pytest
+
+import auv_formation_env  # noqa: F401  (registers the ids)
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+
+import envpages  # noqa: E402
+
+
+def test_every_registered_environment_has_a_page_with_gymnasiums_sections():
+    pages = envpages.pages()
+    ids = [i for i, spec in gym.registry.items() if str(spec.entry_point).startswith("auv_formation_env")]
+    assert len(ids) >= 8
+    for gid in ids:
+        assert gid in pages, gid
+        heads = [h.split(" (")[0] for h in envpages.sections(pages[gid])]
+        missing = [s for s in envpages.SECTIONS if s not in heads]
+        assert not missing, (gid, missing)
+    for version in auv_formation_env.ENV_VERSIONS:
+        heads = envpages.sections(pages[f"auv_formation_v{version}"])
+        assert all(s in heads for s in envpages.SECTIONS), heads
+    assert ":class:" not in "".join(pages.values())  # (reST roles converted to Markdown)
+
+
+def test_the_site_builds_without_a_warning(tmp_path):
+    pytest.importorskip("sphinx")
+    pytest.importorskip("furo")
+    pytest.importorskip("myst_parser")
+    out = subprocess.run(
+        [sys.executable, "-m", "sphinx", "-W", "-q", "-b", "html", str(ROOT / "docs"), str(tmp_path / "html")],
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert (tmp_path / "html" / "envs" / "AUVFormation-v2.html").exists()
+    assert (tmp_path / "html" / "model.html").exists()
