@@ -36,7 +36,7 @@ from auv_formation_env.metrics import episode_metrics
 from auv_formation_env.rollout import rollout_batch
 from auv_formation_env.scenario import PRESETS, Scenario
 
-from .reporting import pyplot, save_figure
+from .reporting import pyplot, save_figure, write_blocks
 
 NAME = "generalist"
 EPISODE_SEEDS = (0, 1, 2)
@@ -122,11 +122,7 @@ def run(
     result["runs"] = [json.loads((r / "meta.json").read_text()) for r in runs]
     (out / f"{name}.json").write_text(json.dumps(result, indent=2, default=float) + "\n")
     (out / f"{name}.md").write_text(_table(result))
-    readme = Path(__file__).resolve().parent.parent / "README.md"
-    if f"<!-- {name}_table: begin" in readme.read_text():  # the README shows the table as written here
-        from .ladder_report import write_between_markers
-
-        write_between_markers(readme, f"{name}_table", _table(result))
+    write_blocks(f"{name}_table", _table(result))  # the documentation shows the table as written here
     ppo = sorted((out / "ablations" / "generalist_ppo").glob("seed_*")) if name == NAME else []
     _plot(runs, ppo, out / f"{name}_curves.png")
     return result

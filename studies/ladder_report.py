@@ -20,6 +20,7 @@ from .ladder_runs import CHECKPOINTS, HELD_OUT, run_dir
 from .reporting import (
     save_figure,
     write_between_markers,  # noqa: F401  (re-exported)
+    write_blocks,
 )
 from .study_runs import read_meta
 
@@ -186,10 +187,7 @@ def report(rungs: list[str], out: Path) -> None:
         "",
     ]
     (out / "ladder.md").write_text("\n".join(md))
-    root = Path(__file__).resolve().parent.parent
-    for page in (root / "README.md", root / "docs" / "rl.md"):
-        if "<!-- ladder_table: begin" in page.read_text():
-            write_between_markers(page, "ladder_table", table(results))
+    write_blocks("ladder_table", table(results))
     (out / "ladder.json").write_text(json.dumps(results, indent=1))
     plot(results, out / "ladder_curves.png")
     _select(results)

@@ -29,6 +29,7 @@ from baselines.train import steady_metrics
 
 from .marl_runs import CRITICS, HELD_OUT, RECIPES, SCENARIOS, run_dir
 from .report import HELD_OUT as PAPER_HELD_OUT
+from .reporting import write_blocks
 
 #: an evaluation that lost a vehicle counts as this steady RMS [m] in the aggregates (and is reported)
 FAILED_RMS = 10.0
@@ -183,13 +184,8 @@ def report(scenarios: list[str], out: Path, reps: int = 2000, recipe: str = "clo
     (out / "marl.json").write_text(json.dumps({"summary": summary, "runs": runs}, indent=1))
     table = markdown(summary, recipe)
     (out / "marl.md").write_text(table)
-    if recipe == "scratch":  # the README and docs/marl.md show the from-scratch tables as written here
-        from .ladder_report import write_between_markers
-
-        root = Path(__file__).resolve().parent.parent
-        for page in (root / "README.md", root / "docs" / "marl.md"):
-            if "<!-- marl_scratch_table: begin" in page.read_text():
-                write_between_markers(page, "marl_scratch_table", table)
+    if recipe == "scratch":  # the documentation shows the from-scratch tables as written here
+        write_blocks("marl_scratch_table", table)
     figure(summary, runs, out / "marl_curves.png", reps, recipe)
     return summary
 

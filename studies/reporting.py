@@ -63,3 +63,15 @@ def save_figure(fig: Any, path: Path, dpi: int = 110) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
+
+
+def write_blocks(name: str, text: str) -> list[Path]:
+    """Write ``text`` into every page (the README and docs/*.md) that has the block ``name``: a command's
+    table stands the same wherever the documentation shows it. Returns the pages written."""
+    root = Path(__file__).resolve().parents[1]
+    written = []
+    for page in (root / "README.md", *sorted((root / "docs").glob("*.md"))):
+        if f"<!-- {name}: begin" in page.read_text():
+            write_between_markers(page, name, text)
+            written.append(page)
+    return written

@@ -20,7 +20,7 @@ import numpy as np
 from agents import BioinspiredSMC, ZeroPolicy
 from auv_formation_env import RewardWeights, SinusoidalDisturbance, StraightLine, make_scenario, parallel_env, rung
 from auv_formation_env.rollout import rollout
-from studies.ladder_report import write_between_markers
+from studies.reporting import write_between_markers
 
 OUT = Path(__file__).resolve().parent.parent / "docs" / "results" / "reward"
 DOC = Path(__file__).resolve().parent.parent / "docs" / "reward.md"

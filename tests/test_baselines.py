@@ -349,13 +349,13 @@ def test_readme_tables_are_the_reports():
 
     root = CHECKPOINTS.parent.parent
     ladder = table(json.loads((root / "docs" / "results" / "scratch" / "ladder.json").read_text()))
-    for page in ("README.md", "docs/rl.md"):
+    for page in ("README.md", "docs/rl.md", "docs/baselines.md"):
         assert _between((root / page).read_text(), "ladder_table") == ladder.strip("\n"), page
     reward = (root / "docs" / "results" / "reward" / "reward_table.md").read_text().split("\n", 1)[1]
     assert _between((root / "docs" / "reward.md").read_text(), "reward_table") == reward.strip("\n")
     marl = root / "docs" / "results" / "marl_scratch" / "marl.md"
     if marl.exists():
-        for page in ("README.md", "docs/marl.md"):
+        for page in ("docs/baselines.md", "docs/marl.md"):
             assert _between((root / page).read_text(), "marl_scratch_table") == marl.read_text().strip("\n"), page
 
 
@@ -377,6 +377,6 @@ def test_generalist_envelope_shipped_result():
     assert m["formation_pos_rms"] == pytest.approx(cell["per_seed"][0], rel=1e-9)
     with pytest.raises(ValueError, match="trained with accel_max"):
         load_policy("generalist_envelope", parallel_env("paper", action_type="acceleration", accel_max=[4] * 6))
-    readme = (root / "README.md").read_text()
+    readme = (root / "docs" / "baselines.md").read_text()
     table = (root / "docs" / "results" / "rl" / "generalist_envelope.md").read_text()
     assert _between(readme, "generalist_envelope_table") == table.strip("\n")

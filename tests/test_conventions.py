@@ -84,10 +84,14 @@ def _python_blocks(text: str) -> list[str]:
     return re.findall(r"```python\n(.*?)```", text, flags=re.S)
 
 
-@pytest.mark.parametrize("k", range(len(_python_blocks(README.read_text()))))
-def test_readme_code_blocks_run_as_written(k, tmp_path, monkeypatch):
-    """Every Python block of the README runs (in a fresh namespace, in a temporary folder)."""
-    block = _python_blocks(README.read_text())[k]
+DOC_PAGES = [README, *sorted((README.parent / "docs").glob("*.md"))]
+BLOCKS = [(page, k) for page in DOC_PAGES for k in range(len(_python_blocks(page.read_text())))]
+
+
+@pytest.mark.parametrize(("page", "k"), BLOCKS, ids=[f"{p.name}:{k}" for p, k in BLOCKS])
+def test_readme_code_blocks_run_as_written(page, k, tmp_path, monkeypatch):
+    """Every Python block of the README and the docs pages runs (in a fresh namespace, in a temporary folder)."""
+    block = _python_blocks(page.read_text())[k]
     if "my_mission" in block:  # refers to the user's own files: write them first
         from auv_formation_env import Scenario
 
@@ -97,8 +101,8 @@ def test_readme_code_blocks_run_as_written(k, tmp_path, monkeypatch):
         )
     monkeypatch.chdir(tmp_path)
     try:
-        exec(compile(block, f"README block {k}", "exec"), {"__name__": "__readme__"})
+        exec(compile(block, f"{page.name} block {k}", "exec"), {"__name__": "__readme__"})
     except ModuleNotFoundError as exc:
         if exc.name not in OPTIONAL_ELSEWHERE:
             raise
-        pytest.skip(f"README block {k} needs {exc.name}, installed in a venv of its own")
+        pytest.skip(f"{page.name} block {k} needs {exc.name}, installed in a venv of its own")

@@ -159,13 +159,13 @@ def test_registered_id():
 
 
 def test_observation_tables_come_from_the_field_table():
-    """The README's and the env docstring's observation tables list exactly the kernel's layout."""
+    """The usage page's and the env docstring's observation tables list exactly the kernel's layout."""
     from pathlib import Path
 
     from auv_formation_env.kernel import OWN_DIM, SLOT_DIM, observation_table
     from auv_formation_env.parallel_env import AUVFormationParallelEnv
 
-    readme = (Path(__file__).parent.parent / "README.md").read_text()
+    readme = (Path(__file__).parent.parent / "docs" / "usage.md").read_text()
     for row in observation_table():
         assert row in readme, row
     for row in observation_table(rst=True):

@@ -153,12 +153,12 @@ def test_position_limit_is_measured_from_the_reference():
         Scenario.from_dict({**far, "position_limit": 0.0})
 
 
-def test_every_limit_is_in_the_readme():
-    """Every limit of the package and of the checkpoint reader has a row of the README's limits table
-    with its value."""
+def test_every_limit_is_in_the_limits_table():
+    """Every limit of the package and of the checkpoint reader has a row of the limits table (the scenario
+    page) with its value."""
     from baselines import actor
 
-    readme = (__import__("pathlib").Path(__file__).parent.parent / "README.md").read_text()
+    readme = (__import__("pathlib").Path(__file__).parent.parent / "docs" / "scenarios.md").read_text()
     table = readme.split("| limit | value | bounds |", 1)[1].split("\n\n", 1)[0]
     rows = {"file_bytes": "file size", "batch_bytes": "batch memory", "magnitude": "magnitude", "dt_min": "magnitude",
             "episode_steps": "episode steps", "waypoints": "waypoints"}  # fmt: skip

@@ -273,11 +273,11 @@ def test_conditions_as_a_table_of_overrides():
 
 
 def test_readme_scenario_reference_is_a_valid_file(tmp_path):
-    """The README's scenario-file reference parses and builds (so the documentation cannot drift)."""
+    """The scenario page's file reference parses and builds (so the documentation cannot drift)."""
     from pathlib import Path
 
-    text = (Path(__file__).parents[1] / "README.md").read_text()
-    block = text.split("### Scenario-file reference", 1)[1].split("```toml", 1)[1].split("```", 1)[0]
+    text = (Path(__file__).parents[1] / "docs" / "scenarios.md").read_text()
+    block = text.split("## Scenario-file reference", 1)[1].split("```toml", 1)[1].split("```", 1)[0]
     path = tmp_path / "reference.toml"
     path.write_text(block)
     sc = Scenario.from_file(path)
@@ -310,14 +310,14 @@ def test_non_finite_reference_is_refused_and_never_observed():
 
 
 def test_every_key_and_condition_is_documented():
-    """Every scenario-file key, section key, trajectory field and condition appears in the README reference."""
+    """Every scenario-file key, section key, trajectory field and condition appears in the scenario page's reference."""
     from pathlib import Path
 
     from auv_formation_env.scenario import _KNOWN_KEYS
 
-    text = (Path(__file__).parents[1] / "README.md").read_text()
-    ref = text.split("### Scenario-file reference", 1)[1].split("### Imperfect conditions", 1)[0]
-    cond = text.split("### Imperfect conditions", 1)[1].split("\n## ", 1)[0]
+    text = (Path(__file__).parents[1] / "docs" / "scenarios.md").read_text()
+    ref = text.split("## Scenario-file reference", 1)[1].split("## Imperfect conditions", 1)[0]
+    cond = text.split("## Imperfect conditions", 1)[1].split("\n## ", 1)[0]
     missing = [k for k in sorted(_KNOWN_KEYS) if k not in ref]
     missing += [
         k
