@@ -14,7 +14,7 @@ import auv_formation_env  # noqa: E402
 project = "auv-formation-env"
 author = "the auv-formation-env developers"
 release = auv_formation_env.__version__
-extensions = ["myst_parser", "envpages"]
+extensions = ["myst_parser", "envpages", "apipages"]
 source_suffix = {".md": "markdown"}
 root_doc = "index"
 html_theme = "furo"

@@ -13,7 +13,7 @@ import pytest
 import auv_formation_env  # noqa: F401  (registers the ids)
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+sys.path.insert(0, str(ROOT / "docs" / "_ext"))  # (the site's own extensions: envpages, apipages)
 
 import envpages  # noqa: E402
 
@@ -43,5 +43,15 @@ def test_the_site_builds_without_a_warning(tmp_path):
         text=True,
     )
     assert out.returncode == 0, out.stderr[-3000:]
-    assert (tmp_path / "html" / "envs" / "AUVFormation-v2.html").exists()
-    assert (tmp_path / "html" / "model.html").exists()
+    for page in ("envs/AUVFormation-v2", "model", "scenarios", "controllers", "baselines", "marl", "robustness",
+                 "speed", "reliability", "api/agents", "api/auv_formation_env.task"):  # fmt: skip
+        assert (tmp_path / "html" / f"{page}.html").exists(), page
+
+
+def test_the_api_reference_lists_what_it_names():
+    import apipages
+
+    for module, names in apipages.MODULES.items():
+        text = apipages.page(module, names)
+        for name in names or ():
+            assert f"## `{name}`" in text, (module, name)
