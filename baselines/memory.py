@@ -44,8 +44,9 @@ from auv_formation_env.rollout import rollout_batch
 from auv_formation_env.sb3_vec_env import FormationVecEnv
 from auv_formation_env.scenario import make_scenario
 
+from .cloning import fit_regression
+from .evaluation import steady_metrics
 from .features import FEATURE_DIM, FEATURE_VERSION, body_features
-from .train import fit_regression, steady_metrics
 
 ROOT = Path(__file__).resolve().parent.parent
 

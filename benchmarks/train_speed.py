@@ -118,7 +118,9 @@ def recipe(rung: str, steps: int) -> dict[str, float]:
 
     import tomllib
 
-    from baselines.train import EvalCallback, _make_model, make_vec_env
+    from baselines.config import make_vec_env
+    from baselines.evaluation import EvalCallback
+    from baselines.learning import _make_model
 
     cfg = tomllib.loads((Path(__file__).parent.parent / "baselines/configs/scratch" / f"{rung}.toml").read_text())
     torch.set_num_threads(cfg.get("torch_threads", 1))

@@ -25,7 +25,7 @@ from auv_formation_env import parallel_env
 from auv_formation_env.ladder import RUNG_OPTIONS
 from auv_formation_env.rollout import rollout, rollout_batch
 from auv_formation_env.scenario import make_scenario
-from baselines.train import steady_metrics
+from baselines.evaluation import steady_metrics
 
 from .marl_runs import CRITICS, HELD_OUT, RECIPES, SCENARIOS, run_dir
 from .report import HELD_OUT as PAPER_HELD_OUT

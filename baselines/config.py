@@ -1,0 +1,126 @@
+"""Training configs: the TOML tables and ``--set`` overrides, and the envs they build (the training VecEnv,
+the evaluation episode, the generalist's scenario draws, the residual scale)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib
+
+from agents import BioinspiredSMC
+from auv_formation_env import parallel_env, rung
+from auv_formation_env.sampling import ScenarioDistribution
+from auv_formation_env.sb3_vec_env import FormationVecEnv
+from auv_formation_env.scenario import make_scenario
+
+from . import marl
+from .mixed import MixedVecEnv
+
+#: Env options that define the policy's interface: the evaluation env and the expert share them.
+INTERFACE_KEYS = ("action_type", "accel_max")
+
+
+def eval_env(cfg: dict[str, Any]) -> Any:
+    """The evaluation episode: a ladder rung's own env (``rung = "..."``), or ``eval_scenario`` (default the
+    paper; its own duration and start) with the ``[eval_options]`` table, or by default at the training
+    env's action level."""
+    env_cfg = cfg.get("env", {})
+    if "rung" in cfg:
+        return rung(cfg["rung"]).parallel_env(**{k: env_cfg[k] for k in INTERFACE_KEYS if k in env_cfg})
+    if "eval_options" in cfg:  # the evaluation env spelled out (decision period, action scale, ...)
+        return parallel_env(cfg.get("eval_scenario", "paper"), **cfg["eval_options"])
+    return parallel_env(cfg.get("eval_scenario", "paper"), **{k: env_cfg[k] for k in INTERFACE_KEYS if k in env_cfg})
+
+
+def residual_scale(cfg: dict[str, Any]) -> float:
+    """The residual formulation's scale (0 when the run is not residual): one default for env, eval and meta."""
+    residual = cfg.get("residual", {})
+    return float(residual.get("scale", 0.3)) if residual.get("enabled") else 0.0
+
+
+def sampled_scenarios(cfg: dict[str, Any], which: str) -> list[Any]:
+    """The config's ``[scenarios]`` draws: ``"train"`` (count, seed), ``"bc"`` (bc_count, seed + 1) or
+    ``"validation"`` (eval_count, eval_seed): three disjoint draws of one distribution."""
+    sc = cfg["scenarios"]
+    dist = ScenarioDistribution.from_dict(sc.get("distribution", {}))
+    count, seed = {
+        "train": (sc.get("count", 16), sc.get("seed", 0)),
+        "bc": (sc.get("bc_count", sc.get("count", 16)), sc.get("seed", 0) + 1),
+        "validation": (sc.get("eval_count", 6), sc.get("eval_seed", 10_000)),
+    }[which]
+    return dist.sample_many(count, seed, prefix=which)
+
+
+def env_options(cfg: dict[str, Any], *drop: str) -> dict[str, Any]:
+    """The ``[env]`` table as env options: without ``num_fleets`` (a training size) and ``drop``, and one
+    numba thread unless ``[env] threads`` says otherwise (two training processes share the machine).
+    With ``rung = "..."`` the rung's scenario, options and training starts come first ([env] overrides them)."""
+    base: dict[str, Any] = {"threads": 1}
+    if "rung" in cfg:
+        r = rung(cfg["rung"])
+        base |= {"scenario": r.scenario, **r.env_options, "start": r.train_start}
+    opts = base | {k: v for k, v in cfg.get("env", {}).items() if k != "num_fleets"}
+    return {k: v for k, v in opts.items() if k not in drop}
+
+
+def _parts(cfg: dict[str, Any], scenarios: list[Any], fleets: int, seed: int, **kw: Any) -> list[FormationVecEnv]:
+    """One FormationVecEnv per scenario, ``fleets`` fleets each, part k seeded ``seed + 1000 k``."""
+    env_cfg = env_options(cfg, "scenario") | kw
+    return [
+        FormationVecEnv(num_fleets=fleets, scenario=sc, seed=seed + 1000 * k, **env_cfg)
+        for k, sc in enumerate(scenarios)
+    ]
+
+
+def make_vec_env(cfg: dict[str, Any], seed: int) -> FormationVecEnv | MixedVecEnv:
+    fleets = cfg.get("env", {}).get("num_fleets", 8)
+    residual = cfg.get("residual", {})
+    if "scenarios" in cfg:  # the generalist: many drawn scenarios side by side
+        if residual.get("enabled"):
+            raise ValueError("[scenarios] training has no residual prior (one controller per scenario)")
+        scenarios = sampled_scenarios(cfg, "train")
+        return MixedVecEnv(
+            _parts(cfg, scenarios, fleets, seed, observation_type="body")
+        )
+    if "critic" in cfg:  # IPPO / MAPPO: the critic's privileged columns follow the actor's features
+        scenario = make_scenario(env_options(cfg).get("scenario", "paper"))
+        return FormationVecEnv(
+            num_fleets=fleets,
+            observation_type="body",
+            observation_space=marl.observation_space(scenario.n_agents),
+            state_transform=marl.state_transform(scenario.formation.offsets),
+            seed=seed,
+            **env_options(cfg),
+        )
+    prior = None
+    if residual.get("enabled"):
+        prior = BioinspiredSMC(eval_env(cfg))
+    return FormationVecEnv(
+        num_fleets=fleets,
+        observation_type="body",  # the actor's features (the prior, if any, acts on the raw observation)
+        prior=prior,
+        residual_scale=residual_scale(cfg),
+        seed=seed,
+        **env_options(cfg),
+    )
+
+
+def with_overrides(cfg: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """``cfg`` with ``section.key=value`` entries replaced (values in TOML syntax), for ablations from one config."""
+    for item in overrides:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE")
+        try:
+            parsed = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            parsed = value  # a bare string
+        *path, last = key.strip().split(".")
+        node = cfg
+        for part in path:
+            node = node.setdefault(part, {})
+        node[last] = parsed
+    return cfg

@@ -1,0 +1,70 @@
+"""PPO (and SAC) models from a config, and learning with the optional critic warm-up (the actor frozen)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3 import PPO, SAC
+
+from . import marl
+from .cloning import behaviour_cloning
+from .evaluation import EvalCallback
+
+ALGOS = {"ppo": PPO, "sac": SAC}
+
+
+def actor_parameters(model: Any) -> list[Any]:
+    """The parameters of an SB3 PPO actor (policy branch, action head, log std)."""
+    pol = model.policy
+    return list(pol.mlp_extractor.policy_net.parameters()) + list(pol.action_net.parameters()) + [pol.log_std]
+
+
+def _make_model(
+    cfg: dict[str, Any], venv: Any, seed: int, out: Path, resume: Path | None
+) -> tuple[Any, dict[str, Any]]:
+    """A fresh model (behaviour-cloned if the config says so) or the one to resume; and what BC reported."""
+    cls = ALGOS[cfg["algo"]]
+    if resume:
+        return cls.load(str(resume), env=venv, device="cpu", tensorboard_log=str(out / "tb")), {}
+    hp = dict(cfg.get("hyperparameters", {}))
+    pk = hp.pop("policy_kwargs", {})
+    policy: Any = "MlpPolicy"
+    if "critic" in cfg:  # IPPO ("local") or MAPPO ("central"): the same actor, the critic's columns differ
+        policy, pk = marl.SplitCriticPolicy, pk | {"critic": cfg["critic"]}
+    model = cls(
+        policy, venv, seed=seed, device="cpu", tensorboard_log=str(out / "tb"), policy_kwargs=pk, verbose=0, **hp
+    )
+    info: dict[str, Any] = {}
+    if "init_actor" in cfg:  # start from a shipped actor (its weights; the critic starts fresh)
+        marl.load_actor_weights(model, Path(__file__).parent.parent / cfg["init_actor"])
+        info["init_actor"] = cfg["init_actor"]
+    if cfg.get("bc", {}).get("enabled"):
+        info |= behaviour_cloning(model, cfg, seed)
+    return model, info
+
+
+def _learn(
+    model: Any, cfg: dict[str, Any], cb: EvalCallback, steps: int, name: str, fresh: bool, progress: bool
+) -> None:
+    """PPO/SAC learning, after an optional critic warm-up with the actor frozen (a fresh PPO run only)."""
+    warmup = int(cfg.get("critic_warmup_steps", 0)) if fresh else 0
+    if warmup:  # fit the value function to the start's returns before the actor moves
+        if cfg["algo"] != "ppo":
+            raise ValueError("critic_warmup_steps needs algo = 'ppo'")
+        frozen = actor_parameters(model)
+        for p in frozen:
+            p.requires_grad_(False)
+        cb.phase = "critic_warmup"
+        model.learn(total_timesteps=warmup, callback=cb, progress_bar=progress, tb_log_name=name)
+        for p in frozen:
+            p.requires_grad_(True)
+        cb.phase = "rl"
+        cb.updates_before_rl = model._n_updates
+    model.learn(
+        total_timesteps=max(steps - model.num_timesteps, 0) if warmup else steps,
+        callback=cb,
+        progress_bar=progress,
+        reset_num_timesteps=fresh and not warmup,
+        tb_log_name=name,
+    )
