@@ -55,3 +55,34 @@ def test_the_api_reference_lists_what_it_names():
         text = apipages.page(module, names)
         for name in names or ():
             assert f"## `{name}`" in text, (module, name)
+
+
+def _slugs(text: str) -> set[str]:
+    import re
+
+    out = set()
+    for h in re.findall(r"^#{1,6} (.+?)\s*$", text, flags=re.M):
+        s = re.sub(r"[^\w\- ]", "", h.strip().lower()).replace(" ", "-")
+        out.add(s)
+    return out
+
+
+def test_every_relative_link_of_the_readme_and_the_pages_resolves():
+    """A link to a file that does not exist, or to an anchor its page lacks, fails (the site's build
+    leaves links into the repository, which are not pages, to this test)."""
+    import re
+
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    broken = []
+    for page in pages:
+        text = page.read_text()
+        for target in re.findall(r"\]\(([^)\s]+)\)", text):
+            if target.startswith(("http://", "https://", "mailto:")):
+                continue
+            path, _, anchor = target.partition("#")
+            dest = (page.parent / path).resolve() if path else page
+            if not dest.exists():
+                broken.append(f"{page.name}: {target} (no such file)")
+            elif anchor and dest.suffix == ".md" and anchor not in _slugs(dest.read_text()):
+                broken.append(f"{page.name}: {target} (no such heading)")
+    assert not broken, broken
