@@ -15,7 +15,7 @@ import numba
 import numpy as np
 
 from ._fields import check_threads, short
-from .dynamics import PARAM_SIZE, pose_rates, rk4_step, rk4_step_threaded
+from .dynamics import PARAM_SIZE, pose_rates, rk4_step, rk4_step_restoring, rk4_step_threaded
 from .scenario import Scenario
 
 
@@ -54,6 +54,8 @@ class FormationSim:
         packed = np.stack([v.packed() for v in scenario.vehicles])
         # homogeneous over the batch: a stride-0 view, no copy (per-env plants use set_params)
         self.params = np.broadcast_to(packed, (B, N, PARAM_SIZE))
+        #: whether any vehicle has restoring forces g(eta) (the RK4 kernel's compiled specialisation)
+        self.restoring = bool(np.any(packed[:, 27:31]))
         self.dist = scenario.disturbance.table(N)
         self.d_extra = np.zeros((B, N, 6))
         self.dt = float(scenario.dt)
@@ -65,6 +67,7 @@ class FormationSim:
         if not self.params.flags.writeable:
             self.params = self.params.copy()
         self.params[env_id] = packed
+        self.restoring = self.restoring or bool(np.any(np.asarray(packed)[..., 27:31]))
 
     def set_state(self, env_id: int, eta: np.ndarray, nu: np.ndarray, t: float = 0.0) -> None:
         self.eta[env_id] = eta
@@ -75,7 +78,11 @@ class FormationSim:
     def step(self, tau: np.ndarray) -> None:
         """Hold ``tau`` [B, N, 6] (already saturated) for one control period."""
         args = (self.eta, self.nu, self.eta_dot, self.t, tau, self.params, self.dist, self.d_extra, self.current)
-        run_kernel(rk4_step, rk4_step_threaded, (*args, self.dt, self.substeps), self.num_envs, self.threads)
+        if self.threads > 1 and self.num_envs > 1:
+            args_t = (*args, self.dt, self.substeps, self.restoring)
+            run_kernel(rk4_step, rk4_step_threaded, args_t, self.num_envs, self.threads)
+        else:
+            (rk4_step_restoring if self.restoring else rk4_step)(*args, self.dt, self.substeps)
         self.t += self.dt
 
     def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

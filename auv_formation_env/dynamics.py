@@ -100,12 +100,18 @@ def _cos_sin_shifted(c: float, s: float, d: float) -> tuple[float, float]:
 def _deriv(x: np.ndarray, f: np.ndarray, params: np.ndarray, dx: np.ndarray) -> None:
     """dx = d/dt [eta, v] for one vehicle; f = tau + d (body frame, 6)."""
     _kinematics(x[:6], x[6:], dx)
-    _dynamics(x, f, params, dx)
+    if _has_restoring(params):
+        fg = np.empty(6)
+        _restoring(params, math.cos(x[3]), math.sin(x[3]), math.cos(x[4]), math.sin(x[4]), f, fg)
+        _dynamics(x, fg, params, dx)
+    else:
+        _dynamics(x, f, params, dx)
 
 
 @_inline
 def _dynamics(x: np.ndarray, f: np.ndarray, params: np.ndarray, dx: np.ndarray) -> None:
-    """dx[6:] = v_dot = M^-1 (f - C(v) v - D(v) v) for one vehicle (paper eq. 1)."""
+    """dx[6:] = v_dot = M^-1 (f - C(v) v - D(v) v) for one vehicle (paper eq. 1); the restoring forces
+    g(eta), where a vehicle has them, arrive subtracted from ``f`` (:func:`_restoring`)."""
     u, v, w, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
     # (C_RB + C_A) v, expanded: force = w x ((m+Ma) v1); moment = v1 x (Ma v1) + w x ((I+Ia) w)
     a0, a1, a2 = params[18] * u, params[19] * v, params[20] * w
@@ -126,6 +132,26 @@ def _dynamics(x: np.ndarray, f: np.ndarray, params: np.ndarray, dx: np.ndarray) 
 
 
 @_inline
+def _has_restoring(params: np.ndarray) -> bool:
+    """Whether the vehicle has restoring forces (W != B or CG != CB): the paper's vehicle has none, and
+    its arithmetic is then the same as without the term, bit for bit."""
+    return params[27] != 0.0 or params[28] != 0.0 or params[29] != 0.0 or params[30] != 0.0
+
+
+@_inline
+def _restoring(params: np.ndarray, cph: float, sph: float, cth: float, sth: float, f: np.ndarray, out: np.ndarray) -> None:
+    """out = f - g(eta): Fossen (2011) eq. 4.6 with Euler angles, from W - B and the moments
+    (x_g W - x_b B, y_g W - y_b B, z_g W - z_b B) the packed parameters hold."""
+    wb, gx, gy, gz = params[27], params[28], params[29], params[30]
+    out[0] = f[0] - wb * sth
+    out[1] = f[1] + wb * cth * sph
+    out[2] = f[2] + wb * cth * cph
+    out[3] = f[3] - (-gy * cth * cph + gz * cth * sph)
+    out[4] = f[4] - (gz * sth + gx * cth * cph)
+    out[5] = f[5] - (-gx * cth * sph - gy * sth)
+
+
+@_inline
 def _disturbance(dist: np.ndarray, t: float, out: np.ndarray) -> None:
     """out = bias + amp * sin(omega t + phase), per DOF; dist is (4, 6)."""
     for k in range(6):
@@ -133,15 +159,27 @@ def _disturbance(dist: np.ndarray, t: float, out: np.ndarray) -> None:
 
 
 @_inline
-def _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx):  # noqa: ANN001, ANN202
-    """One RK4 stage: dx = d/dt [eta, v] at xs, given the cos/sin of its three angles.
+def _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx, has_g, fg):  # noqa: ANN001, ANN202
+    """One RK4 stage: dx = d/dt [eta, v] at xs, given the cos/sin of its three angles. With restoring
+    forces (``has_g``, a constant of each compiled specialisation), the stage's force is ``f - g(eta)``
+    at its own angles (``fg`` is scratch)."""
+    _kinematics_cs(xs[6:], cph, sph, cth, sth, cps, sps, dx)
+    if has_g:
+        _restoring(params, cph, sph, cth, sth, f, fg)
+        _stage_dynamics(xs, cph, sph, cth, sth, cps, sps, fg, params, has_cur, cu0, cu1, cu2, xr, dx)
+    else:
+        _stage_dynamics(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx)
+
+
+@_inline
+def _stage_dynamics(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx):  # noqa: ANN001, ANN202
+    """dx[6:] of a stage, with the ocean current where there is one.
 
     With a current (cu0, cu1, cu2) [Earth frame, m/s], Fossen (2011, §10.3) for an
     irrotational current: with v_r = v - v_c, ``M v_r_dot + C(v_r) v_r + D(v_r) v_r
     = f`` and ``v_dot = v_r_dot + v_c_dot``, where a current fixed in the Earth
     frame gives ``v_c_dot = -w x v_c`` in the body frame (``xr`` is scratch).
     """
-    _kinematics_cs(xs[6:], cph, sph, cth, sth, cps, sps, dx)
     if has_cur:
         # v_c (body) = R^T v_c (Earth), R = Rzyx
         vb0 = cps * cth * cu0 + sps * cth * cu1 - sth * cu2
@@ -171,16 +209,16 @@ def _shifted_trig(cph0, sph0, cth0, sth0, cps0, sps0, d0, d1, d2):  # noqa: ANN0
 
 
 @_inline
-def _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f, params, has_cur, cu0, cu1, cu2, xr, dx):  # noqa: ANN001, ANN202
+def _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f, params, has_cur, cu0, cu1, cu2, xr, dx, has_g, fg):  # noqa: ANN001, ANN202
     """:func:`_stage` at xs, whose angles are x's (cos/sin cph0..sps0) shifted by a small step."""
     cph, sph, cth, sth, cps, sps = _shifted_trig(
         cph0, sph0, cth0, sth0, cps0, sps0, xs[3] - x[3], xs[4] - x[4], xs[5] - x[5]
     )
-    _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx)
+    _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx, has_g, fg)
 
 
-@_jit
-def rk4_step(
+@_inline
+def _rk4(
     eta: np.ndarray,
     nu: np.ndarray,
     eta_dot: np.ndarray,
@@ -192,8 +230,11 @@ def rk4_step(
     current: np.ndarray,
     dt: float,
     substeps: int,
+    restoring: bool,
 ) -> None:
-    """Advance every vehicle of every environment by ``dt`` in place (classic RK4).
+    """The RK4 step of :func:`rk4_step` (``restoring``: a constant of each compiled kernel).
+
+    Advance every vehicle of every environment by ``dt`` in place (classic RK4).
 
     Shapes: ``eta, nu, eta_dot, tau, d_extra: [B, N, 6]``; ``t: [B]``;
     ``params: [B, N, P]``; ``dist: [N, 4, 6]``; ``current: [B, 3]`` (Earth frame).
@@ -202,6 +243,11 @@ def rk4_step(
     is evaluated at each RK4 stage time. On return ``eta_dot`` = J(eta) nu at the
     new state (the consensus errors need it; computed here from the trig the
     step already has). ``t`` is not advanced here.
+
+    ``restoring``: whether any vehicle has restoring forces g(eta); each value is its own compiled
+    kernel (:func:`rk4_step`, :func:`rk4_step_restoring`): without, the loop is the one it always was
+    (the paper's vehicle, bit for bit and as fast); with, each vehicle that has them subtracts g at
+    every stage.
     """
     nb_, na = eta.shape[0], eta.shape[1]
     h = dt / substeps
@@ -219,6 +265,7 @@ def rk4_step(
     d1 = np.empty(6)
     p = np.empty(params.shape[2])
     xr = np.empty(12)
+    fg = np.empty(6)
     shared_dist = True
     for i in range(1, na):
         for r in range(4):
@@ -231,6 +278,7 @@ def rk4_step(
         for i in range(na):
             for k in range(params.shape[2]):  # contiguous copy (params may be a stride-0 view)
                 p[k] = params[b, i, k]
+            has_g = restoring and _has_restoring(p)
             for k in range(6):
                 x[k] = eta[b, i, k]
                 x[6 + k] = nu[b, i, k]
@@ -251,16 +299,16 @@ def rk4_step(
                 cph0, sph0 = math.cos(x[3]), math.sin(x[3])
                 cth0, sth0 = math.cos(x[4]), math.sin(x[4])
                 cps0, sps0 = math.cos(x[5]), math.sin(x[5])
-                _stage(x, cph0, sph0, cth0, sth0, cps0, sps0, f0, p, has_cur, cu0, cu1, cu2, xr, k1)
+                _stage(x, cph0, sph0, cth0, sth0, cps0, sps0, f0, p, has_cur, cu0, cu1, cu2, xr, k1, has_g, fg)
                 for k in range(12):
                     xs[k] = x[k] + 0.5 * h * k1[k]
-                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fh, p, has_cur, cu0, cu1, cu2, xr, k2)
+                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fh, p, has_cur, cu0, cu1, cu2, xr, k2, has_g, fg)
                 for k in range(12):
                     xs[k] = x[k] + 0.5 * h * k2[k]
-                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fh, p, has_cur, cu0, cu1, cu2, xr, k3)
+                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fh, p, has_cur, cu0, cu1, cu2, xr, k3, has_g, fg)
                 for k in range(12):
                     xs[k] = x[k] + h * k3[k]
-                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f1, p, has_cur, cu0, cu1, cu2, xr, k4)
+                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f1, p, has_cur, cu0, cu1, cu2, xr, k4, has_g, fg)
                 for k in range(12):
                     xs[k] = h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
                 for k in range(12):
@@ -271,6 +319,19 @@ def rk4_step(
             for k in range(6):
                 eta[b, i, k] = x[k]
                 nu[b, i, k] = x[6 + k]
+
+
+@_jit
+def rk4_step(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps):  # noqa: ANN001, ANN201
+    """Advance every vehicle of every environment by ``dt`` in place (classic RK4), without restoring
+    forces; see :func:`_rk4` (shapes, the zero-order hold, the pose rates it leaves in ``eta_dot``)."""
+    _rk4(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps, False)
+
+
+@_jit
+def rk4_step_restoring(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps):  # noqa: ANN001, ANN201
+    """:func:`rk4_step` for fleets in which a vehicle has restoring forces g(eta) (W != B or CG != CB)."""
+    _rk4(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps, True)
 
 
 @_jit
@@ -471,6 +532,7 @@ def rk4_step_threaded(
     current: np.ndarray,
     dt: float,
     substeps: int,
+    restoring: bool,
     chunks: int,
 ) -> None:
     """:func:`rk4_step` on ``chunks`` contiguous ranges of fleets, run on numba's threads.
@@ -482,7 +544,13 @@ def rk4_step_threaded(
     nb_ = eta.shape[0]
     for c in numba.prange(chunks):
         lo, hi = c * nb_ // chunks, (c + 1) * nb_ // chunks
-        rk4_step(
-            eta[lo:hi], nu[lo:hi], eta_dot[lo:hi], t[lo:hi], tau[lo:hi], params[lo:hi], dist, d_extra[lo:hi],
-            current[lo:hi], dt, substeps,
-        )  # fmt: skip
+        if restoring:
+            rk4_step_restoring(
+                eta[lo:hi], nu[lo:hi], eta_dot[lo:hi], t[lo:hi], tau[lo:hi], params[lo:hi], dist, d_extra[lo:hi],
+                current[lo:hi], dt, substeps,
+            )  # fmt: skip
+        else:
+            rk4_step(
+                eta[lo:hi], nu[lo:hi], eta_dot[lo:hi], t[lo:hi], tau[lo:hi], params[lo:hi], dist, d_extra[lo:hi],
+                current[lo:hi], dt, substeps,
+            )  # fmt: skip

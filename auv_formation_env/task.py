@@ -675,6 +675,7 @@ class FormationTask:
             self._graph, self._weights, self._limits, self._all,
             (errors[0], errors[1], errors[2]),
             (obs, reward, code),
+            sim.restoring,
         )  # fmt: skip
         self.steps += 1
         self.prev_action = clipped

@@ -26,7 +26,9 @@ InertiaReading = Literal["fossen", "paper"]
 INERTIA_READINGS: tuple[str, ...] = ("fossen", "paper")
 
 #: Length of the packed parameter vector used by the simulator kernels.
-PARAM_SIZE = 27
+PARAM_SIZE = 31
+#: standard gravity [m/s^2]: the default weight is mass * G
+G = 9.81
 
 
 def _vec3(name: str, value: Any) -> tuple[float, float, float]:
@@ -39,8 +41,11 @@ class VehicleParams:
     """Rigid-body and hydrodynamic parameters of one AUV (SI units).
 
     Coefficients follow Fossen's sign convention (damping and added-mass
-    derivatives are negative). CG = CB at the body origin, neutral buoyancy,
-    so there are no restoring forces.
+    derivatives are negative). By default the vehicle is neutrally buoyant with
+    CG = CB at the body origin, so there are no restoring forces (the paper's
+    vehicle). ``weight``, ``buoyancy``, ``r_g`` and ``r_b`` give the restoring
+    forces g(eta) of Fossen (2011, eq. 4.6) (docs/model.md: the mass matrix stays
+    diagonal, exact when the body origin is the CG, ``r_g = 0``).
 
     Attributes:
         mass: rigid-body mass m [kg].
@@ -52,6 +57,10 @@ class VehicleParams:
         quad_damping: optional quadratic damping |X_u|u| ...| for the 6 DOF,
             as non-negative magnitudes (the paper has none: zeros).
         inertia_reading: "fossen" (M = M_RB + M_A) or "paper" (as printed).
+        weight: W = m g [N] (None: mass x 9.81).
+        buoyancy: B [N] (None: equal to the weight, neutral).
+        r_g: centre of gravity (x_g, y_g, z_g) in the body frame [m] (z down).
+        r_b: centre of buoyancy (x_b, y_b, z_b) [m]; a bottom-heavy vehicle has z_b < z_g.
     """
 
     mass: float = 20.0
@@ -62,6 +71,10 @@ class VehicleParams:
     damping_rot: tuple[float, float, float] = (-0.2, -0.25, -0.15)
     quad_damping: tuple[float, ...] = field(default=(0.0,) * 6)
     inertia_reading: InertiaReading = "fossen"
+    weight: float | None = None
+    buoyancy: float | None = None
+    r_g: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    r_b: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if check_real(self.mass, "VehicleParams.mass") <= 0:
@@ -79,6 +92,12 @@ class VehicleParams:
         if np.any(qd < 0):
             raise ValueError(f"VehicleParams.quad_damping must be 6 finite values >= 0, got {self.quad_damping}")
         object.__setattr__(self, "quad_damping", tuple(float(x) for x in qd))
+        for name in ("weight", "buoyancy"):
+            if getattr(self, name) is not None and check_real(getattr(self, name), f"VehicleParams.{name}") < 0:
+                raise ValueError(f"VehicleParams.{name} must be >= 0 [N], got {short(getattr(self, name))}")
+        for name in ("r_g", "r_b"):
+            arr = real_array(getattr(self, name), f"VehicleParams.{name}", shape=(3,), maximum=1e3)
+            object.__setattr__(self, name, (float(arr[0]), float(arr[1]), float(arr[2])))
         if not isinstance(self.inertia_reading, str) or self.inertia_reading not in INERTIA_READINGS:
             raise ValueError(
                 f"VehicleParams.inertia_reading must be one of {INERTIA_READINGS}, got {short(self.inertia_reading)}"
@@ -104,13 +123,36 @@ class VehicleParams:
         """Diagonal of the linear damping matrix D (positive entries)."""
         return -np.concatenate([self.damping_lin, self.damping_rot])
 
+    @property
+    def weight_n(self) -> float:
+        """W [N]: ``weight``, or mass x 9.81."""
+        return float(self.mass * G if self.weight is None else self.weight)
+
+    @property
+    def buoyancy_n(self) -> float:
+        """B [N]: ``buoyancy``, or the weight (neutral)."""
+        return self.weight_n if self.buoyancy is None else float(self.buoyancy)
+
+    def restoring_coefficients(self) -> np.ndarray:
+        """(W - B, x_g W - x_b B, y_g W - y_b B, z_g W - z_b B): g(eta) is linear in these (all zero for
+        a neutral vehicle with CG = CB, and the kernels then skip it, so the paper's vehicle is unchanged)."""
+        w, b = self.weight_n, self.buoyancy_n
+        if self.buoyancy is None and self.weight is None:
+            wb = 0.0  # (exactly: neutral by default)
+        else:
+            wb = w - b
+        rg, rb = np.asarray(self.r_g), np.asarray(self.r_b)
+        moments = rg * w - rb * b if (np.any(rg) or np.any(rb)) else np.zeros(3)
+        return np.array([wb, *moments])
+
     def packed(self) -> np.ndarray:
         """Parameters in the flat layout the simulator kernels read.
 
-        Layout (27): 1/M (6) | D linear (6) | D quadratic (6) |
-        m + Ma (3) | Ma (3) | I + Ia (3). The Coriolis terms are
-        ``w x ((m+Ma) v1)`` (force) and ``v1 x (Ma v1) + w x ((I+Ia) w)`` (moment),
-        the expansion of ``(C_RB + C_A)(v) v`` with Fossen's signs.
+        Layout (31): 1/M (6) | D linear (6) | D quadratic (6) |
+        m + Ma (3) | Ma (3) | I + Ia (3) | W - B, (x_g W - x_b B, y_g W - y_b B, z_g W - z_b B).
+        The Coriolis terms are ``w x ((m+Ma) v1)`` (force) and ``v1 x (Ma v1) + w x ((I+Ia) w)``
+        (moment), the expansion of ``(C_RB + C_A)(v) v`` with Fossen's signs; the last four give the
+        restoring forces g(eta) (Fossen 2011, eq. 4.6).
         """
         ma = -np.asarray(self.added_mass_lin)
         ia = -np.asarray(self.added_mass_rot)
@@ -122,13 +164,19 @@ class VehicleParams:
                 self.mass + ma,
                 ma,
                 np.asarray(self.inertia) + ia,
+                self.restoring_coefficients(),
             ]
         )
         assert out.shape == (PARAM_SIZE,)
         return out
 
     def to_dict(self) -> dict[str, Any]:
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        """The fields; the restoring ones only where set (a neutral vehicle's dict is the earlier format)."""
+        d = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        for k, default in (("weight", None), ("buoyancy", None), ("r_g", [0.0] * 3), ("r_b", [0.0] * 3)):
+            if d[k] == default:
+                del d[k]
+        return d
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> VehicleParams:
@@ -153,4 +201,8 @@ class VehicleParams:
             damping_rot=tuple(np.asarray(self.damping_rot) * f[4]),
             quad_damping=self.quad_damping,
             inertia_reading=self.inertia_reading,
+            weight=None if self.weight is None else self.weight * f[0],
+            buoyancy=self.buoyancy,
+            r_g=self.r_g,
+            r_b=self.r_b,
         )
