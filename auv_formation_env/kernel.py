@@ -24,7 +24,7 @@ import numpy as np
 
 from ._fields import short
 from .consensus import consensus_errors
-from .dynamics import _deriv, rk4_step, rk4_step_restoring
+from .dynamics import _deriv, rk4_step
 from .trajectory import _reference_kernel
 
 _inline = numba.njit(cache=True, nogil=True, inline="always")
@@ -416,7 +416,7 @@ def evaluate_threaded(state, actions, refs, graph, weights, limits, env_mask, er
 
 
 @numba.njit(cache=True, nogil=True)
-def step_ideal(level, action, drive, sim, plant, reference, graph, weights, limits, env_mask, errors, out, restoring):  # noqa: ANN001, ANN202
+def step_ideal(level, action, drive, sim, plant, reference, graph, weights, limits, env_mask, errors, out):  # noqa: ANN001, ANN202
     """One control step of every env in one compiled call, under ideal conditions (nothing happens
     between the action and the physics, and every agent observes the true state): the task's
     ``_step`` composed of the same kernels in the same order, so bit-identical to it, without the
@@ -427,8 +427,10 @@ def step_ideal(level, action, drive, sim, plant, reference, graph, weights, limi
       nominal_mass [N, 6], nominal_packed [N, P])``: the first three written;
     * ``sim = (eta, nu, eta_dot, t)``, advanced; ``plant = (params, dist, d_extra, current, dt, substeps)``;
     * ``reference = (code, packed, refs [3, B, 6])``, refs written at the new time;
-    * the rest as :func:`evaluate`, which this calls (``errors`` and ``out`` written);
-    * ``restoring``: the RK4 kernel's specialisation (:func:`~auv_formation_env.dynamics.rk4_step`).
+    * the rest as :func:`evaluate`, which this calls (``errors`` and ``out`` written).
+
+    Fleets without restoring forces only (the RK4 kernel without the term; a fleet with them takes the
+    general path, so the restoring kernel is compiled only where it is used).
     """
     clipped, tau, saturated, prev_action, meas_eta, meas_nu, tau_max, accel_max, nominal_mass, nominal_packed = drive
     eta, nu, eta_dot, t = sim
@@ -456,10 +458,7 @@ def step_ideal(level, action, drive, sim, plant, reference, graph, weights, limi
                     f = nominal_mass[i, k] * (c * accel_max[k] - dx[6 + k])
                     saturated[b, i, k] = abs(f) > tau_max or abs(a) > 1.0
                     tau[b, i, k] = min(max(f, -tau_max), tau_max)
-    if restoring:
-        rk4_step_restoring(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps)
-    else:
-        rk4_step(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps)
+    rk4_step(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps)
     for b in range(B):
         t[b] += dt
     _reference_kernel(code, packed, t, refs)

@@ -421,7 +421,10 @@ class FormationTask:
         self._meas_nu = np.zeros((B, N, 6))
         self.reset_result: StepResult | None = None  # the last reset's evaluation (its infos; rows of its envs)
         # one compiled call per step where nothing runs between the kernels (see _step_fused)
-        self._fused = self.conditions.passes_through and self.threads == 1 and scenario.trajectory._code >= 0
+        self._fused = (
+            self.conditions.passes_through and self.threads == 1 and scenario.trajectory._code >= 0
+            and not self.sim.restoring  # (the fused kernel carries the paper's RK4 kernel only)
+        )  # fmt: skip
         nominal = scenario.nominal
         self._nominal_mass = np.stack([v.mass_diag for v in nominal])  # [N, 6]
         self._nominal_packed = np.stack([v.packed() for v in nominal])  # [N, P]
@@ -675,7 +678,6 @@ class FormationTask:
             self._graph, self._weights, self._limits, self._all,
             (errors[0], errors[1], errors[2]),
             (obs, reward, code),
-            sim.restoring,
         )  # fmt: skip
         self.steps += 1
         self.prev_action = clipped

@@ -137,21 +137,20 @@ def test_the_controllers_compensate_restoring_forces_through_their_nominal_model
     assert results["blind"] > 2 * results["compensated"], results
 
 
-def test_the_fused_step_and_the_threads_carry_restoring_forces_bit_for_bit():
+def test_the_serial_and_threaded_steps_carry_restoring_forces_bit_for_bit():
     from auv_formation_env import Scenario
     from auv_formation_env.task import FormationTask
 
     sc = Scenario.paper(vehicles=VehicleParams(buoyancy=200.0, r_b=(0.0, 0.0, -0.02), r_g=(0.01, 0.0, 0.0)))
     a = FormationTask(sc, num_envs=3, autoreset=True)
-    b = FormationTask(sc, num_envs=3, autoreset=True)
     c = FormationTask(sc, num_envs=3, autoreset=True, threads=2)
-    b._fused = False
-    assert a._fused and a.sim.restoring
+    b = FormationTask(Scenario.paper(), num_envs=3, autoreset=True)
+    assert a.sim.restoring and not a._fused  # (the fused kernel carries the paper's RK4 kernel only)
     for t in (a, b, c):
         t.reset(seeds=[1, 2, 3])
     rng = np.random.default_rng(0)
     for _ in range(50):
         act = rng.uniform(-1, 1, (3, 4, 6))
         ra, rb, rc = a.step(act), b.step(act), c.step(act)
-        np.testing.assert_array_equal(ra.obs, rb.obs)
         np.testing.assert_array_equal(ra.obs, rc.obs)
+    assert not np.array_equal(ra.obs, rb.obs)  # (and g(eta) did act: the neutral fleet moved otherwise)
