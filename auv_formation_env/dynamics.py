@@ -166,9 +166,8 @@ def _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, 
     _kinematics_cs(xs[6:], cph, sph, cth, sth, cps, sps, dx)
     if has_g:
         _restoring(params, cph, sph, cth, sth, f, fg)
-        _stage_dynamics(xs, cph, sph, cth, sth, cps, sps, fg, params, has_cur, cu0, cu1, cu2, xr, dx)
-    else:
-        _stage_dynamics(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx)
+    # (one inlined copy of the dynamics: a second, one per branch, doubled the kernel's compile time)
+    _stage_dynamics(xs, cph, sph, cth, sth, cps, sps, fg if has_g else f, params, has_cur, cu0, cu1, cu2, xr, dx)
 
 
 @_inline
