@@ -226,7 +226,7 @@ def compile_notice(quiet: bool) -> None:
 
     cache = Path(auv_formation_env.__file__).parent / "__pycache__"
     if not any(cache.glob("*.nbi")):
-        print("compiling the simulation kernels (first run on this machine only, 10-20 s; cached afterwards) ...", flush=True)
+        print("compiling the simulation kernels (first run on this machine only, 10-30 s; cached afterwards) ...", flush=True)
 
 
 def build_parser() -> argparse.ArgumentParser:
