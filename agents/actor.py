@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from auv_formation_env._fields import short
+from auv_formation_env._fields import read_at_most, short, stat_regular_file
 from auv_formation_env.observation import BODY_DIM as FEATURE_DIM
 
 ACTOR_FORMAT = 1
@@ -57,35 +57,24 @@ def _fail(path: Path, problem: str) -> CheckpointError:
 
 
 def _regular(path: Path, limit: int, missing: str = "missing") -> None:
-    """``path`` is a regular file of at most ``limit`` bytes, checked without opening it: a FIFO would
-    block the read and a device (or a link to one) never end."""
-    import os
-    import stat
-
+    """``path`` is a regular file of at most ``limit`` bytes (:func:`~auv_formation_env._fields.stat_regular_file`)."""
     try:
-        st = os.stat(path)
+        st = stat_regular_file(path)
     except FileNotFoundError:
         raise _fail(path, missing) from None
-    except OSError as exc:  # a name too long, a loop of links, no permission
-        raise _fail(path, f"cannot be read ({exc.strerror or exc})") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise _fail(path, "not a regular file (a FIFO, a device or a folder is never read)")
+    except ValueError as exc:
+        raise _fail(path, str(exc)) from None
     if st.st_size > limit:
         raise _fail(path, f"{st.st_size} bytes; the limit is {limit} bytes")
 
 
 def read_regular_file(path: Path, limit: int, missing: str = "missing") -> bytes:
-    """The bytes of the regular file ``path`` (:func:`_regular`), at most ``limit + 1`` of them read: a
-    kernel pseudo-file reports size 0 whatever it holds."""
+    """The bytes of the regular file ``path`` (:func:`_regular`), at most ``limit`` of them."""
     _regular(path, limit, missing)
     try:
-        with open(path, "rb") as f:
-            data = f.read(limit + 1)
-    except OSError as exc:
-        raise _fail(path, f"cannot be read ({exc.strerror or exc})") from None
-    if len(data) > limit:
-        raise _fail(path, f"more than {limit} bytes (the limit)")
-    return data
+        return read_at_most(path, limit)
+    except ValueError as exc:
+        raise _fail(path, str(exc)) from None
 
 
 class NumpyActor:

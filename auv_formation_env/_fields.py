@@ -30,6 +30,37 @@ def short(value: Any, width: int = 80) -> str:
     return text if len(text) <= width else text[: width - 3] + "..."
 
 
+def stat_regular_file(path: Any) -> Any:
+    """``os.stat`` of ``path``, which must be a regular file; checked without opening it (a FIFO would block
+    the read, a device or a link to one never end). FileNotFoundError if it is missing, else ValueError
+    with the problem (the caller names the file)."""
+    import os
+    import stat
+
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise
+    except (OSError, ValueError) as exc:  # a name too long, a loop of links, no permission, a NUL byte
+        raise ValueError(f"cannot be read ({getattr(exc, 'strerror', None) or exc})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError("not a regular file (a FIFO, a device or a folder is never read)")
+    return st
+
+
+def read_at_most(path: Any, limit: int) -> bytes:
+    """The bytes of ``path``, at most ``limit`` of them (``limit + 1`` read: a kernel pseudo-file reports
+    size 0 whatever it holds); ValueError with the problem otherwise."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read(limit + 1)
+    except OSError as exc:
+        raise ValueError(f"cannot be read ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        raise ValueError(f"more than {limit} bytes (the limit)")
+    return data
+
+
 class FieldError(ValueError, TypeError):
     """A field of the wrong type: both a ValueError (a bad value of the field, as every other
     boundary error here) and a TypeError (what Python raises for a wrong type)."""

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import stat
 import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -22,12 +21,23 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from ._fields import FieldError, check_description_size, check_int, check_keys, check_real, limit, real_array, short
+from ._fields import (
+    FieldError,
+    check_description_size,
+    check_int,
+    check_keys,
+    check_real,
+    limit,
+    read_at_most,
+    real_array,
+    short,
+    stat_regular_file,
+)
 from .conditions import Conditions
 from .disturbance import SinusoidalDisturbance
 from .formation import Formation
 from .graph import GRAPH_PRESETS, CommGraph, pinned_gains
-from .trajectory import PaperTrajectory, Trajectory, trajectory_from_dict
+from .trajectory import PaperTrajectory, Trajectory, check_reference, trajectory_from_dict
 from .vehicle import VehicleParams
 
 PAPER_INITIAL_ETA = np.array(
@@ -147,16 +157,7 @@ class Scenario:
         except ValueError:
             shapes = {k: list(np.shape(getattr(self.disturbance, k))) for k in ("amplitude", "omega", "phase", "bias")}
             raise ValueError(f"Scenario: the disturbance's fields {shapes} do not fit {n} agents x 6 DOF") from None
-        t = np.linspace(0.0, self.duration, 201)
-        with np.errstate(all="ignore"):  # an overflow shows up as a non-finite value, named below
-            ref = self.trajectory(t)
-        for part, arr in zip(("pose", "velocity", "acceleration"), ref, strict=True):
-            bad = ~np.all(np.isfinite(arr) & (np.abs(arr) <= limit("magnitude")), axis=-1)
-            if bad.any():
-                raise ValueError(
-                    f"Scenario: the trajectory ({self.trajectory.kind}) gives a non-finite or out-of-range "
-                    f"reference {part} at t = {t[bad][0]:g} s"
-                )
+        check_reference(self.trajectory, self.duration, "Scenario")
 
     # ------------------------------------------------------------------
     @property
@@ -270,13 +271,11 @@ class Scenario:
         if suffix not in (".toml", ".yaml", ".yml"):
             raise ValueError(f"scenario file {name}: use a .toml, .yaml or .yml file (got {short(suffix or 'no suffix')})")
         try:
-            st = os.stat(p)
+            st = stat_regular_file(p)
         except FileNotFoundError:
             raise FileNotFoundError(f"scenario file not found: {name}") from None
-        except OSError as exc:  # a name longer than the file system takes, a loop of links, no permission
-            raise ValueError(f"scenario file {name}: cannot be read ({exc.strerror or exc})") from None
-        if not stat.S_ISREG(st.st_mode):  # a directory, a FIFO, a device: reading it could block or never end
-            raise ValueError(f"scenario file {name}: not a regular file")
+        except ValueError as exc:
+            raise ValueError(f"scenario file {name}: {exc}") from None
         size, most = st.st_size, int(limit("file_bytes"))
         if size == 0:  # (an empty scenario is no scenario; a kernel pseudo-file reports 0 and may block)
             raise ValueError(f"scenario file {name}: empty (or a kernel pseudo-file, which is never read)")
@@ -286,12 +285,9 @@ class Scenario:
                 "(a scenario is a few hundred bytes; large arrays belong in code)"
             )
         try:
-            with open(p, "rb") as f:
-                raw = f.read(most + 1)
-        except OSError as exc:
-            raise ValueError(f"scenario file {name}: cannot be read ({exc.strerror or exc})") from None
-        if len(raw) > most:
-            raise ValueError(f"scenario file {name}: more than {most:g} bytes (the limit)")
+            raw = read_at_most(p, most)
+        except ValueError as exc:
+            raise ValueError(f"scenario file {name}: {exc}") from None
         try:
             text = raw.decode("utf-8")
         except UnicodeDecodeError as exc:

@@ -32,6 +32,7 @@ from .kernel import (
 )
 from .observation import BODY_DIM, body_features, check_observation_type
 from .scenario import Scenario, ScenarioLike, make_scenario
+from .trajectory import check_reference
 
 #: Latest version of the registered envs (``AUVFormation-v2``, ``auv_formation_v2``); see CHANGELOG.md.
 ENV_VERSION = 2
@@ -386,16 +387,8 @@ class FormationTask:
         self.start = start or StartDistribution()
         horizon = max(self.start_time_range, self.start.time_range)  # (reset(options) may force any kind)
         if horizon > 0:  # episodes may start later on the reference: it must stay finite there too
-            t = np.linspace(0.0, horizon + scenario.duration, 201)
-            with np.errstate(all="ignore"):
-                ref = scenario.trajectory(t)
-            for part, arr in zip(("pose", "velocity", "acceleration"), ref, strict=True):
-                bad = ~np.all(np.isfinite(arr) & (np.abs(arr) <= limit("magnitude")), axis=-1)
-                if bad.any():
-                    raise ValueError(
-                        f"start_time_range / start.time_range = {horizon:g} s: the trajectory ({scenario.trajectory.kind}) "
-                        f"gives a non-finite or out-of-range reference {part} at t = {t[bad][0]:g} s"
-                    )
+            where = f"start_time_range / start.time_range = {horizon:g} s"
+            check_reference(scenario.trajectory, horizon + scenario.duration, where)
         self.action_type = action_type
         self.accel_max = amax
         self.autoreset = autoreset

@@ -308,6 +308,21 @@ class WaypointPath(Trajectory):
         return d
 
 
+def check_reference(trajectory: Trajectory, t_end: float, where: str) -> None:
+    """Refuse, naming ``where``, a trajectory whose pose, velocity or acceleration is non-finite or beyond
+    the magnitude limit anywhere on [0, t_end] (201 points): the env reads it at every step."""
+    t = np.linspace(0.0, t_end, 201)
+    with np.errstate(all="ignore"):  # an overflow shows up as a non-finite value, named below
+        ref = trajectory(t)
+    for part, arr in zip(("pose", "velocity", "acceleration"), ref, strict=True):
+        bad = ~np.all(np.isfinite(arr) & (np.abs(arr) <= limit("magnitude")), axis=-1)
+        if bad.any():
+            raise ValueError(
+                f"{where}: the trajectory ({trajectory.kind}) gives a non-finite or out-of-range "
+                f"reference {part} at t = {t[bad][0]:g} s"
+            )
+
+
 TRAJECTORIES: dict[str, type[Trajectory]] = {
     c.kind: c for c in (PaperTrajectory, StraightLine, Helix, Circle, Lawnmower, WaypointPath)
 }
