@@ -225,9 +225,14 @@ def read_actor(folder: Path) -> tuple[NumpyActor, dict[str, Any]]:
     inputs = desc.get("inputs", [])  # a memory policy's constant inputs (baselines.memory.EXTRA_INPUTS)
     if not isinstance(inputs, list) or not all(i in ("delay", "degree", "pinning") for i in inputs):
         raise _fail(jpath, f"inputs must be a list of 'delay', 'degree', 'pinning', got {short(inputs)}")
-    width_in = FEATURE_DIM * stack + len(inputs)
+    # a policy that observes its own last command (observe_action): the command's values follow the features
+    commands = desc.get("command_inputs", 0)
+    if isinstance(commands, bool) or not isinstance(commands, int) or commands not in (0, 6):
+        raise _fail(jpath, f"command_inputs must be 0 or 6 (the last command's values), got {short(commands)}")
+    width_in = FEATURE_DIM * stack + len(inputs) + commands
     if desc["obs_dim"] != width_in:
         extra = f" and {len(inputs)} inputs" if inputs else ""
+        extra += f" and {commands} command values" if commands else ""
         raise _fail(
             jpath, f"obs_dim {desc['obs_dim']}, but {stack} stacked rows of the policy features{extra} have {width_in}"
         )

@@ -65,6 +65,9 @@ class LearnedPolicy:
         # an env that hands out the body features already (observation_type="body") is fed as it is;
         # a residual's controller prior acts on the raw observation, so it needs a raw env
         self._body_env = getattr(getattr(base, "task", None), "observation_type", "raw") == "body"
+        task = getattr(base, "task", None)
+        # with observe_action the env hands each agent its last command after the observation (the actor's input)
+        self._command_dim = task.action_dim if getattr(task, "observe_action", False) else 0
         if self._body_env and prior is not None:
             raise ValueError(
                 f"policy {short(name)} is a residual on a controller, which acts on the raw observation; this env has "
@@ -82,7 +85,13 @@ class LearnedPolicy:
 
     def _rl(self, obs: np.ndarray) -> np.ndarray:
         flat = obs.reshape(-1, obs.shape[-1])
-        flat = flat.astype(np.float32) if self._body_env else body_features(flat)
+        if self._body_env:
+            flat = flat.astype(np.float32)
+        elif self._command_dim:  # raw observation, then the agent's last command: the features, then the command
+            k = self._command_dim
+            flat = np.concatenate([body_features(flat[:, :-k]), flat[:, -k:].astype(np.float32)], axis=1)
+        else:
+            flat = body_features(flat)
         if isinstance(self.model, NumpyActor):
             a = self.model(flat)
         else:
@@ -220,6 +229,7 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
             f"policy {short(name)} was trained with accel_max = {required}; this env has accel_max = "
             f"{task.accel_max.tolist()} (build it with accel_max={required}, e.g. the rung's env)"
         )
+    _check_env_options(name, meta.get("env_options"), task)
     if desc.get("stack", 1) > 1:  # a memory policy: its own history per agent row
         from .memory import MemoryPolicy
 
@@ -239,6 +249,42 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
         action_type=desc.get("action_type", "force"),
         feature_version=desc.get("feature_version", 1),
     )
+
+
+#: the interface options a checkpoint's meta.json may fix (``env_options``), compared with the env's task
+_INTERFACE = ("dt", "action_type", "accel_max", "action_mode", "action_rate", "action_tau", "observe_action")
+
+
+def _check_env_options(name: Any, required: Any, task: Any) -> None:
+    """Refuse an env whose interface differs from the one the policy was trained on, naming the option.
+    (``substeps`` is recorded but not required: it changes the integration, not what an action means.)"""
+    if required is None or task is None:
+        return
+    if not isinstance(required, dict):
+        raise CheckpointError(f"policy {short(name)}: meta.json env_options must be a table, got {short(required)}")
+    have = {
+        "dt": float(task.scenario.dt),
+        "action_type": task.action_type,
+        "accel_max": [float(x) for x in task.accel_max],
+        "action_mode": getattr(task, "action_mode", "absolute"),
+        "action_rate": float(getattr(task, "action_rate", 10.0)),
+        "action_tau": float(getattr(task, "action_tau", 0.2)),
+        "observe_action": bool(getattr(task, "observe_action", False)),
+    }
+    for key in _INTERFACE:
+        if key not in required:
+            continue
+        want, got = required[key], have[key]
+        mode = {"action_rate": "rate", "action_tau": "filter"}.get(key)
+        if mode and have["action_mode"] != mode and required.get("action_mode") != mode:
+            continue  # (the rate matters in rate mode only, the time constant in filter mode only)
+        same = np.allclose(want, got) if key in ("dt", "accel_max", "action_rate", "action_tau") else want == got
+        if not same:
+            raise ValueError(
+                f"policy {short(name)} was trained with {key} = {short(want)}; this env has {key} = {short(got)} "
+                f"(build it with the checkpoint's env options: parallel_env(scenario, **checkpoint_meta(name)"
+                f"['env_options']))"
+            )
 
 
 def _read_meta(path: Path) -> dict[str, Any]:

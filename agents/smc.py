@@ -91,6 +91,16 @@ class _ConsensusSMCBase:
                 f"observation_type={task.observation_type!r} (build it with observation_type='raw')"
             )
         self.action_type = getattr(task, "action_type", "force")
+        if self.action_type == "thrusters":
+            raise ValueError(
+                f"{type(self).__name__} commands a generalized force (6 per agent), which the env allocates to the "
+                "thrusters; this env has action_type='thrusters' (build it with action_type='force')"
+            )
+        if getattr(task, "action_mode", "absolute") != "absolute" or getattr(task, "observe_action", False):
+            raise ValueError(
+                f"{type(self).__name__} commands the force itself from the raw observation; this env has "
+                f"action_mode={task.action_mode!r}, observe_action={task.observe_action!r} (build it with the defaults)"
+            )
         self.accel_max = np.asarray(getattr(task, "accel_max", np.ones(6)), dtype=float)
         self._index = {a: i for i, a in enumerate(self.agents)}
         nominal = scenario.nominal

@@ -18,6 +18,7 @@ from .kernel import TERMINATION_REASONS, split_observation, termination_reason
 from .ladder import LADDER, LADDER_NAMES, Rung, rung
 from .parallel_env import AUVFormationParallelEnv, parallel_env
 from .scenario import PRESETS, Scenario, make_scenario
+from .splits import SPLIT_NAMES, task_split
 from .task import (
     ACTION_TYPES,
     ENV_VERSION,
@@ -68,6 +69,8 @@ __all__ = [
     "parallel_env",
     "rung",
     "split_observation",
+    "SPLIT_NAMES",
+    "task_split",
 ]
 
 # each registered version fixes that release's defaults (env_version); v0 stays for reproducibility

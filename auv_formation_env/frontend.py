@@ -47,10 +47,14 @@ def raw_observation_bounds(task: FormationTask) -> tuple[np.ndarray, np.ndarray]
 
 def agent_observation_space(task: FormationTask) -> spaces.Box:
     """One agent's observation (``observation_type``): raw, with the bounds of :func:`raw_observation_bounds`,
-    or the body features in [-10, 10]."""
+    or the body features in [-10, 10]; with ``observe_action`` the agent's last command in [-1, 1] follows."""
     if task.observation_type == "body":
-        return spaces.Box(-BODY_CLIP, BODY_CLIP, (BODY_DIM,), np.float32)
-    low, high = raw_observation_bounds(task)
+        low, high = np.full(BODY_DIM, -BODY_CLIP, np.float32), np.full(BODY_DIM, BODY_CLIP, np.float32)
+    else:
+        low, high = raw_observation_bounds(task)
+    if task.observe_action:  # the agent's own last command, in [-1, 1]
+        low = np.concatenate([low, np.full(task.action_dim, -1.0, np.float32)])
+        high = np.concatenate([high, np.full(task.action_dim, 1.0, np.float32)])
     return spaces.Box(low, high, dtype=np.float32)
 
 

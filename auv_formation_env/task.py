@@ -147,6 +147,36 @@ class RewardWeights:
         return np.array([getattr(self, name) for name in WEIGHT_NAMES])
 
 
+def check_smoothness(
+    action_mode: Any, action_rate: Any, action_tau: Any, observe_action: Any
+) -> tuple[str, float, float, bool]:
+    """The smoothness options at the boundary: (action_mode, action_rate, action_tau, observe_action).
+
+    With ``action_mode="rate"`` each action changes the command by at most ``action_rate`` of full scale
+    per second; with ``"filter"`` the command moves towards the action as a first-order lag of time
+    constant ``action_tau`` [s], exactly discretised over the decision period. Either way the command
+    starts at zero, stays in [-1, 1] and is the agent's own state, so it is observed (``observe_action``
+    defaults to True there and may not be False)."""
+    if not isinstance(action_mode, str) or action_mode not in ACTION_MODES:
+        raise ValueError(f"action_mode must be one of {list(ACTION_MODES)}, got {short(action_mode)}")
+    rate = check_real(action_rate, "action_rate (full scales per second)", 0.0, 1e4)
+    if rate <= 0:
+        raise ValueError(f"action_rate must be > 0 full scales per second, got {short(action_rate)}")
+    tau = check_real(action_tau, "action_tau (the filter's time constant, s)", 0.0, 1e3)
+    if tau <= 0:
+        raise ValueError(f"action_tau must be > 0 s, got {short(action_tau)}")
+    if observe_action is None:
+        observe_action = action_mode != "absolute"
+    if not isinstance(observe_action, (bool, np.bool_)):
+        raise ValueError(f"observe_action must be True, False or None, got {short(observe_action)}")
+    if action_mode != "absolute" and not observe_action:
+        raise ValueError(
+            f"observe_action=False with action_mode={action_mode!r}: the action moves a command that the agent "
+            "must observe to know what its action does (leave observe_action at its default)"
+        )
+    return action_mode, rate, tau, bool(observe_action)
+
+
 def check_env_version(value: Any) -> int:
     """An env version: one of :data:`ENV_VERSIONS` as an int (True, 1.0 or an array are refused)."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) not in ENV_VERSIONS:
@@ -271,6 +301,7 @@ class StepResult:
     tau_achieved: np.ndarray | None = None  # [B, N, 6] the generalized force that thrust gives
     final_ids: np.ndarray | None = None
     final_obs: np.ndarray | None = None
+    final_command: np.ndarray | None = None
     #: the global state (:meth:`FormationTask.states`) of ``final_ids`` when they ended, before the reset
     final_state: np.ndarray | None = None
 
@@ -301,7 +332,16 @@ TASK_OPTIONS = (
     "env_version",
     "threads",
     "observation_type",
+    "action_mode",
+    "action_rate",
+    "action_tau",
+    "observe_action",
 )
+
+#: ``action_mode``: "absolute" (the action is the command), "rate" (the action changes the command by at
+#: most ``action_rate`` full scales per second) or "filter" (the command follows the action through a
+#: first-order low-pass filter of time constant ``action_tau``).
+ACTION_MODES = ("absolute", "rate", "filter")
 
 
 class FormationTask:
@@ -347,8 +387,15 @@ class FormationTask:
         env_version: int = ENV_VERSION,
         threads: int = 1,
         observation_type: str = "raw",
+        action_mode: str = "absolute",
+        action_rate: float = 10.0,
+        action_tau: float = 0.2,
+        observe_action: bool | None = None,
     ) -> None:
         self.observation_type = check_observation_type(observation_type)
+        self.action_mode, self.action_rate, self.action_tau, self.observe_action = check_smoothness(
+            action_mode, action_rate, action_tau, observe_action
+        )
         env_version = check_env_version(env_version)
         pitch_limit = check_real(pitch_limit, "pitch_limit")
         if not 0 < pitch_limit < np.pi / 2:
@@ -427,6 +474,13 @@ class FormationTask:
         self.max_steps = scenario.max_steps
         self.steps = np.zeros(B, dtype=np.int64)
         self.prev_action = np.zeros((B, N, 6))
+        #: the command each agent's action set at the last step, in [-1, 1] [B, N, action_dim] (zero at reset):
+        #: with ``action_mode="rate"`` the state the actions integrate; observed with ``observe_action``
+        self.command = np.zeros((B, N, self.action_dim))
+        # the command's largest change per decision (rate mode): action_rate [1/s] x the decision period
+        self._rate_step = self.action_rate * scenario.dt if self.action_mode == "rate" else 0.0
+        # the filter's gain per decision (filter mode): 1 - exp(-dt / tau), the exact first-order lag
+        self._filter_gain = -np.expm1(-scenario.dt / self.action_tau) if self.action_mode == "filter" else 0.0
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(B)]
         self._all = np.ones(B, dtype=bool)
         self.obs = np.zeros((B, N, self.obs_dim), dtype=np.float32)
@@ -550,6 +604,7 @@ class FormationTask:
             self.conditions.reset(int(b), self.rngs[b])
         self.steps[ids] = 0
         self.prev_action[ids] = 0.0
+        self.command[ids] = 0.0
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[ids] = True
         res = self._evaluate(self.prev_action, mask, in_place=_in_place)
@@ -561,14 +616,23 @@ class FormationTask:
         self.reset_result = res
         return res.obs
 
-    def present(self, raw: np.ndarray) -> np.ndarray:
-        """Raw observations [..., D] as the agents receive them (``observation_type``)."""
-        return raw if self.observation_type == "raw" else body_features(raw)
+    def present(self, raw: np.ndarray, command: np.ndarray | None = None) -> np.ndarray:
+        """Raw observations [..., N, D] as the agents receive them (``observation_type``); with
+        ``observe_action``, each agent's own last command (``command`` [..., N, action_dim], the rows of
+        :attr:`command` that go with ``raw``) follows."""
+        x = raw if self.observation_type == "raw" else body_features(raw)
+        if not self.observe_action:
+            return x
+        if command is None or command.shape != x.shape[:-1] + (self.action_dim,):
+            raise ValueError(f"present: observe_action needs the commands of these observations {x.shape[:-1]}")
+        return np.concatenate([x, command.astype(np.float32)], axis=-1)
 
     @property
     def agent_obs_dim(self) -> int:
-        """Width of one agent's observation as the front ends hand it out (``observation_type``)."""
-        return self.obs_dim if self.observation_type == "raw" else BODY_DIM
+        """Width of one agent's observation as the front ends hand it out (``observation_type``, then the
+        last command with ``observe_action``)."""
+        width = self.obs_dim if self.observation_type == "raw" else BODY_DIM
+        return width + (self.action_dim if self.observe_action else 0)
 
     def observe(self) -> np.ndarray:
         """Observations of the current state of every env [B, N, D], without stepping (for analysis:
@@ -712,6 +776,14 @@ class FormationTask:
     def _step(self, a: np.ndarray) -> StepResult:
         """:meth:`step` of an action already checked (a finite float array [B, N, 6]): the front ends check
         their own action format at the boundary and call this."""
+        if self._rate_step:  # the action moves the command by at most action_rate x dt per decision
+            a = np.minimum(np.maximum(self.command + self._rate_step * np.minimum(np.maximum(a, -1.0), 1.0), -1.0), 1.0)
+            self.command = a
+        elif self._filter_gain:  # the command follows the action through the first-order lag
+            a = self.command + self._filter_gain * (np.minimum(np.maximum(a, -1.0), 1.0) - self.command)
+            self.command = a
+        elif self.observe_action:
+            self.command = np.minimum(np.maximum(a, -1.0), 1.0)
         if self._fused:
             res = self._step_fused(a)
         elif self.n_thrusters:
@@ -740,6 +812,8 @@ class FormationTask:
             if len(done):
                 res.final_ids = done
                 res.final_obs = res.obs[done]  # a copy (fancy indexing)
+                res.final_command = self.command[done]
+                res.final_command = self.command[done]
                 res.final_state = self.states(done)  # (a centralised critic bootstraps from it)
                 self.reset(env_ids=done, _in_place=True)
                 res.obs = self.obs

@@ -81,6 +81,7 @@ def export_actor(model: Any, folder: Path, meta: dict[str, Any]) -> None:
         "feature_version": meta.get("feature_version", 1),
         "residual": bool(meta.get("residual", False)),
         "residual_scale": float(meta.get("residual_scale", 0.0)),
+        "command_inputs": int(meta.get("command_inputs", 0)),
     }
     folder.mkdir(parents=True, exist_ok=True)
     save_file(tensors, str(folder / ACTOR_WEIGHTS))

@@ -15,6 +15,7 @@ from auv_formation_env import parallel_env, rung
 from auv_formation_env.sampling import ScenarioDistribution
 from auv_formation_env.sb3_vec_env import FormationVecEnv
 from auv_formation_env.scenario import make_scenario
+from auv_formation_env.splits import task_split
 
 from . import marl
 from .mixed import MixedVecEnv
@@ -45,6 +46,17 @@ def sampled_scenarios(cfg: dict[str, Any], which: str) -> list[Any]:
     """The config's ``[scenarios]`` draws: ``"train"`` (count, seed), ``"bc"`` (bc_count, seed + 1) or
     ``"validation"`` (eval_count, eval_seed): three disjoint draws of one distribution."""
     sc = cfg["scenarios"]
+    if "split" in sc:  # the benchmark's task splits: train on "train", select on "validation"
+        if sc["split"] != "benchmark":
+            raise ValueError(
+                f"[scenarios] split must be 'benchmark' (auv_formation_env.task_split), got {sc['split']!r}"
+            )
+        if which == "bc":
+            raise ValueError(
+                "[scenarios] split = 'benchmark' has no cloning draw (the benchmark's methods learn from scratch)"
+            )
+        count, seed = (sc.get("count", 32), sc.get("seed", 0)) if which == "train" else (sc.get("eval_count", 8), 0)
+        return task_split(which, count, seed)
     dist = ScenarioDistribution.from_dict(sc.get("distribution", {}))
     count, seed = {
         "train": (sc.get("count", 16), sc.get("seed", 0)),

@@ -50,13 +50,20 @@ class Validation:
 
     def __init__(self, cfg: dict[str, Any]) -> None:
         self.cfg = cfg
-        level = {k: cfg.get("env", {})[k] for k in INTERFACE_KEYS if k in cfg.get("env", {})}
-        duration = cfg["scenarios"].get("eval_duration", 20.0)
-        self.envs = [
-            parallel_env(sc.replace(duration=duration), **level) for sc in sampled_scenarios(cfg, "validation")
-        ]
+        if cfg["scenarios"].get("split"):  # the benchmark: the policy's own env; the controller at 100 Hz force
+            opts = env_options(cfg, "start", "duration", "start_time_range")
+            scenarios = sampled_scenarios(cfg, "validation")
+            self.envs = [parallel_env(sc, **opts) for sc in scenarios]
+            references = [parallel_env(sc) for sc in scenarios]
+        else:
+            level = {k: cfg.get("env", {})[k] for k in INTERFACE_KEYS if k in cfg.get("env", {})}
+            duration = cfg["scenarios"].get("eval_duration", 20.0)
+            self.envs = [
+                parallel_env(sc.replace(duration=duration), **level) for sc in sampled_scenarios(cfg, "validation")
+            ]
+            references = self.envs
         self.reference = [
-            steady_metrics(rollout(env, BioinspiredSMC(env), seed=0))["formation_pos_rms"] for env in self.envs
+            steady_metrics(rollout(env, BioinspiredSMC(env), seed=0))["formation_pos_rms"] for env in references
         ]
 
     def __call__(self, model: Any) -> dict[str, float]:
@@ -183,5 +190,13 @@ def save_best(model: Any, cfg: dict[str, Any], out: Path, zip_name: str | None =
         "feature_version": FEATURE_VERSION,
         "residual": bool(residual.get("enabled")),
         "residual_scale": residual_scale(cfg),
+        "command_inputs": 6 if observes_command(cfg) else 0,
     }
     export_actor(model, out, interface)
+
+
+def observes_command(cfg: dict[str, Any]) -> bool:
+    """Whether the config's env hands each agent its last command (``observe_action``; rate mode's default)."""
+    opts = env_options(cfg)
+    observe = opts.get("observe_action")
+    return bool(opts.get("action_mode") == "rate" if observe is None else observe)

@@ -8,6 +8,7 @@ from typing import Any
 from stable_baselines3 import PPO, SAC
 
 from . import marl
+from .caps import CapsPPO
 from .cloning import behaviour_cloning
 from .evaluation import EvalCallback
 
@@ -25,6 +26,14 @@ def _make_model(
 ) -> tuple[Any, dict[str, Any]]:
     """A fresh model (behaviour-cloned if the config says so) or the one to resume; and what BC reported."""
     cls = ALGOS[cfg["algo"]]
+    caps = dict(cfg.get("caps", {}))
+    if caps:  # the CAPS smoothness terms in PPO's loss (baselines/caps.py)
+        if cfg["algo"] != "ppo":
+            raise ValueError("[caps] regularises PPO's loss: it needs algo = 'ppo'")
+        unknown = sorted(set(caps) - {"temporal", "spatial", "sigma"})
+        if unknown:
+            raise ValueError(f"[caps]: unknown key(s) {unknown}; known are ['sigma', 'spatial', 'temporal']")
+        cls = CapsPPO
     if resume:
         return cls.load(str(resume), env=venv, device="cpu", tensorboard_log=str(out / "tb")), {}
     hp = dict(cfg.get("hyperparameters", {}))
@@ -32,6 +41,8 @@ def _make_model(
     policy: Any = "MlpPolicy"
     if "critic" in cfg:  # IPPO ("local") or MAPPO ("central"): the same actor, the critic's columns differ
         policy, pk = marl.SplitCriticPolicy, pk | {"critic": cfg["critic"]}
+    if caps:
+        hp |= {f"caps_{k}": v for k, v in caps.items()}
     model = cls(
         policy, venv, seed=seed, device="cpu", tensorboard_log=str(out / "tb"), policy_kwargs=pk, verbose=0, **hp
     )

@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from agents import BioinspiredSMC
 from agents.policy import load_policy
@@ -30,40 +29,11 @@ from baselines.evaluation import steady_metrics
 from .marl_runs import CRITICS, HELD_OUT, RECIPES, SCENARIOS, run_dir
 from .report import HELD_OUT as PAPER_HELD_OUT
 from .reporting import write_blocks
+from .stats import iqm_ci, probability_of_improvement
 
 #: an evaluation that lost a vehicle counts as this steady RMS [m] in the aggregates (and is reported)
 FAILED_RMS = 10.0
 LABELS = {"ippo": "IPPO (local critic)", "mappo": "MAPPO (centralised critic)"}
-
-
-def iqm(x: np.ndarray, axis: int = -1) -> np.ndarray:
-    """Interquartile mean: the mean of the middle 50 % (scipy's 25 %-trimmed mean)."""
-    return stats.trim_mean(x, 0.25, axis=axis)
-
-
-def iqm_ci(x: np.ndarray, reps: int, seed: int = 0) -> tuple[float, float, float]:
-    """IQM of the runs ``x`` and its 95 % percentile-bootstrap interval over runs."""
-    x = np.asarray(x, dtype=float)
-    if np.allclose(x, x[0]):
-        return float(x[0]), float(x[0]), float(x[0])
-    res = stats.bootstrap(
-        (x,), iqm, n_resamples=reps, confidence_level=0.95, method="percentile", rng=np.random.default_rng(seed)
-    )
-    return float(iqm(x)), float(res.confidence_interval.low), float(res.confidence_interval.high)
-
-
-def probability_of_improvement(a: np.ndarray, b: np.ndarray, reps: int, seed: int = 0) -> tuple[float, float, float]:
-    """P(a run of ``a`` has a lower RMS than one of ``b``) (ties count half), with its bootstrap interval."""
-
-    def p(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
-        d = x[..., :, None] - y[..., None, :]
-        return ((d < 0).astype(float) + 0.5 * (d == 0)).mean(axis=(-1, -2))
-
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    res = stats.bootstrap(
-        (a, b), p, n_resamples=reps, confidence_level=0.95, method="percentile", rng=np.random.default_rng(seed)
-    )
-    return float(p(a, b)), float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
 def read_curve(folder: Path) -> list[dict[str, Any]]:

@@ -16,7 +16,7 @@ from auv_formation_env.task import FormationTask  # noqa: E402
 from baselines import marl  # noqa: E402
 from baselines.actor import numpy_actor  # noqa: E402
 from baselines.features import FEATURE_DIM, body_features, critic_dim, critic_features  # noqa: E402
-from studies.marl_report import iqm, iqm_ci, probability_of_improvement  # noqa: E402
+from studies.stats import iqm, iqm_ci, probability_of_improvement  # noqa: E402
 
 
 def _stepped_task(autoreset: bool, duration: float = 0.05) -> FormationTask:

@@ -1,0 +1,453 @@
+"""The benchmark protocol: ``python -m studies.benchmark train``, then ``run``, then ``report``.
+
+Every learned method and both reference controllers are judged on the same tasks
+(:func:`auv_formation_env.task_split`): trained on ``"train"``, checkpoints selected on ``"validation"``
+only, reported on ``"test"`` (the training distribution, other draws) and ``"test_extrapolation"``
+(ranges outside the training ranges). docs/benchmark.md describes the protocol and shows the results.
+
+* ``train`` trains every (method, seed) of :data:`METHODS` not yet done, two at a time (one torch and one
+  numba thread each), resumably: a run whose ``meta.json`` says ``done`` is skipped.
+* ``run`` rolls out every row on every task of the validation and both test splits (one episode each,
+  episode seed 0) and writes ``docs/results/benchmark/episodes.json``; it also writes each method's
+  ``selected.json``: the seed that is median on validation (never the best, never chosen on a test split).
+* ``report`` aggregates: per row and split, the IQM over (seed, task) of each metric with a 95 %
+  bootstrap interval that resamples seeds and tasks, survival, and P(the method's RMS is below the
+  controller's on the same task). It writes ``leaderboard.md`` / ``.json``, the Pareto figure (RMS
+  against force TV: the paper's chattering map with the learned methods on it) and the learning curves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .study_runs import ROOT, read_meta, run_queue, train_run
+
+CHECKPOINTS = ROOT / "baselines" / "checkpoints"
+RESULTS = ROOT / "docs" / "results" / "benchmark"
+#: tasks per split (the first n of each: task_split is a prefix-stable list); validation's are the
+#: training's selection tasks (the configs' eval_count), the test splits' the leaderboard's
+SPLIT_SIZES = {"validation": 8, "test": 24, "test_extrapolation": 12}
+REPORTED = ("test", "test_extrapolation")
+SEEDS = (0, 1, 2, 3, 4)
+#: the steady window: the second half of each 40 s episode
+STEADY_FROM = 0.5
+
+
+@dataclass(frozen=True)
+class Method:
+    """A learned row: a config, ``--set`` overrides over it, a budget, and where its seeds live."""
+
+    label: str
+    config: str
+    overrides: tuple[str, ...]
+    steps: int
+    folder: str  # under baselines/checkpoints
+
+    def run_dir(self, seed: int) -> Path:
+        return CHECKPOINTS / self.folder / f"seed_{seed}"
+
+
+_PPO = "baselines/configs/benchmark/ppo.toml"
+#: The learned rows: the shipped generalist (the combination the ablations chose) at the full budget, and
+#: one row per smoothness option added alone to plain PPO at a shorter budget (how fast each one learns).
+METHODS: dict[str, Method] = {
+    "scratch_general": Method(
+        "scratch_general: PPO + rate actions + CAPS (shipped)",
+        "baselines/configs/benchmark/scratch_general.toml",
+        (),
+        20_000_000,
+        "scratch_general",
+    ),
+    "ppo": Method("PPO (plain)", _PPO, (), 4_000_000, "benchmark/ppo"),
+    "observe_action": Method(
+        "PPO + last command observed", _PPO, ("env.observe_action=true",), 4_000_000, "benchmark/observe_action"
+    ),
+    "rate": Method(
+        "PPO + rate actions (2 full scales/s)",
+        _PPO,
+        ('env.action_mode="rate"', "env.action_rate=2.0"),
+        4_000_000,
+        "benchmark/rate",
+    ),
+    "filter": Method(
+        "PPO + filtered actions (0.2 s lag)",
+        _PPO,
+        ('env.action_mode="filter"', "env.action_tau=0.2"),
+        4_000_000,
+        "benchmark/filter",
+    ),
+    "gsde": Method("PPO + gSDE", _PPO, ("hyperparameters.use_sde=true",), 4_000_000, "benchmark/gsde"),
+    "caps": Method(
+        "PPO + CAPS (0.01 / 0.01)", _PPO, ("caps.temporal=0.01", "caps.spatial=0.01"), 4_000_000, "benchmark/caps"
+    ),
+    "reward_smooth": Method(
+        "PPO + reward smoothness x10 (0.5)",
+        _PPO,
+        ("env.reward_weights.smooth=0.5",),
+        4_000_000,
+        "benchmark/reward_smooth",
+    ),
+}
+
+#: The reference rows at their own 100 Hz force level on each task's vehicles (nominal model = own model).
+CONTROLLERS: dict[str, str] = {
+    "conventional_smc": "Conventional SMC (k1 = 10, beta0 = 10, phi = 3: the chattering map's boundary layer)",
+    "bioinspired_smc": "Bioinspired SMC (the paper's gains: k1 = 10, beta0 = 10, A = 100, B = D = 30)",
+}
+
+
+def controller(name: str, env: Any) -> Any:
+    from agents import BioinspiredSMC, ConventionalSMC
+
+    return ConventionalSMC(env, phi=3.0) if name == "conventional_smc" else BioinspiredSMC(env)
+
+
+# ---------------------------------------------------------------------------------------------------- train
+def train(methods: list[str], seeds: list[int], workers: int, quiet: bool = False) -> int:
+    """Every (method, seed) not yet done, seed by seed (every method's seed 0 first), ``workers`` at a time."""
+
+    def run(job: tuple[str, int]) -> int:
+        m = METHODS[job[0]]
+        extra = ["--seed", str(job[1]), "--steps", str(m.steps)]
+        for o in m.overrides:
+            extra += ["--set", o]
+        return train_run(m.config, m.run_dir(job[1]), extra, f"{job[0]}/seed_{job[1]}", quiet)[0]
+
+    jobs = [(m, s) for s in seeds for m in methods]  # seed-major: every method's first seed comes first
+    return run_queue(jobs, lambda j: METHODS[j[0]].run_dir(j[1]), run, workers, quiet)
+
+
+# ------------------------------------------------------------------------------------------------------ run
+def wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles into (-pi, pi]: roll and yaw are integrated without wrapping."""
+    return np.angle(np.exp(1j * np.asarray(angle)))
+
+
+def episode_row(ep: Any, duration: float) -> dict[str, float]:
+    """The benchmark's metrics of one episode: steady formation RMS [m], force TV [N/s] and attitude RMS
+    (roll and pitch) [rad] over the steady window, control energy over the episode, survival."""
+    from auv_formation_env.metrics import episode_metrics
+
+    if ep.termination_reason is not None:
+        return {"rms": np.inf, "tv": np.inf, "energy": np.inf, "attitude": np.inf, "survived": 0.0}
+    t0 = STEADY_FROM * duration
+    m = episode_metrics(ep, t0=t0)
+    steady = ep.t >= t0 - 1e-9
+    att = wrap(ep.eta[1:][steady][..., 3:5])  # (eta has the initial pose first)
+    energy = float(np.mean((ep.tau**2).sum(axis=(0, 2)) * ep.dt))
+    return {
+        "rms": float(m["formation_pos_rms"]),
+        "tv": float(m["force_tv"]),
+        "energy": energy,
+        "attitude": float(np.sqrt(np.mean((att**2).sum(axis=-1)))),
+        "survived": 1.0,
+    }
+
+
+def _evaluate(job: tuple[str, int | None, str, int]) -> tuple[str, int | None, str, int, dict[str, float]]:
+    """One (row, seed, split, task index) episode: built from names only, so it runs in a worker process."""
+    from agents import load_policy
+    from agents.policy import checkpoint_meta
+    from auv_formation_env import parallel_env, task_split
+    from auv_formation_env.rollout import rollout
+
+    row, seed, split, k = job
+    scenario = task_split(split, SPLIT_SIZES[split])[k]
+    if row in CONTROLLERS:
+        env = parallel_env(scenario)
+        policy = controller(row, env)
+    else:
+        folder = METHODS[row].run_dir(int(seed))  # type: ignore[arg-type]
+        env = parallel_env(scenario, **checkpoint_meta(str(folder))["env_options"])
+        policy = load_policy(str(folder), env)
+    ep = rollout(env, policy, seed=0)
+    return row, seed, split, k, episode_row(ep, scenario.duration)
+
+
+def run(methods: list[str], out: Path, workers: int) -> dict[str, Any]:
+    """Every row on every task of the evaluated splits; ``episodes.json`` and each method's ``selected.json``."""
+    jobs: list[tuple[str, int | None, str, int]] = []
+    for split in REPORTED:
+        for k in range(SPLIT_SIZES[split]):
+            jobs += [(c, None, split, k) for c in CONTROLLERS]
+            for m in methods:
+                jobs += [(m, s, split, k) for s in SEEDS if (METHODS[m].run_dir(s) / "actor.json").is_file()]
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        results = list(pool.map(_evaluate, jobs, chunksize=4))
+    data: dict[str, Any] = {"splits": SPLIT_SIZES, "rows": {}}
+    for row, seed, split, k, metrics in results:
+        entry = data["rows"].setdefault(row, {"seeds": [], "splits": {}})
+        key = "controller" if seed is None else str(seed)
+        if key not in entry["seeds"]:
+            entry["seeds"].append(key)
+        entry["splits"].setdefault(split, {}).setdefault(key, {})[str(k)] = metrics
+    for m in methods:
+        if m in data["rows"]:
+            data["rows"][m]["training"] = training_record(m)
+            write_selected(m)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "episodes.json").write_text(json.dumps(data, indent=1, default=float) + "\n")
+    return data
+
+
+def training_record(method: str) -> dict[str, Any]:
+    """What each seed's run was: budget, wall time, speed, its validation score and when it was selected."""
+    rec = {}
+    for s in SEEDS:
+        meta = read_meta(METHODS[method].run_dir(s))
+        if meta:
+            rec[str(s)] = {
+                k: meta.get(k)
+                for k in ("agent_steps", "wall_s", "agent_steps_per_s", "best_eval_score", "best_eval_agent_steps")
+            }
+    return rec
+
+
+def write_selected(method: str) -> None:
+    """``selected.json``: the seed whose validation score (the training's selection score) is the median."""
+    scores = {
+        s: read_meta(METHODS[method].run_dir(s)).get("best_eval_score", np.inf)
+        for s in SEEDS
+        if (METHODS[method].run_dir(s) / "actor.json").is_file()
+    }
+    if not scores:
+        return
+    order = sorted(scores, key=lambda s: (scores[s], s))
+    median = order[(len(order) - 1) // 2]
+    folder = CHECKPOINTS / METHODS[method].folder
+    (folder / "selected.json").write_text(
+        json.dumps(
+            {
+                "selected": f"seed_{median}",
+                "rule": "median validation score (geometric mean of steady RMS / bioinspired SMC's over the "
+                "validation split) among the seeds; no test task is used",
+                "validation_scores": {f"seed_{s}": scores[s] for s in sorted(scores)},
+            },
+            indent=2,
+        )
+        + "\n"
+    )
+
+
+# --------------------------------------------------------------------------------------------------- report
+def _matrix(entry: dict[str, Any], split: str, metric: str) -> np.ndarray:
+    """[seeds, tasks] of one metric (tasks in index order)."""
+    per_seed = entry["splits"][split]
+    n = SPLIT_SIZES[split]
+    return np.array([[per_seed[s][str(k)][metric] for k in range(n)] for s in entry["seeds"]], dtype=float)
+
+
+def summarise(data: dict[str, Any], reps: int = 2000) -> dict[str, Any]:
+    """Per row and reported split: IQM and 95 % CI of each metric, survival, P(better than each controller)."""
+    from .stats import iqm, two_way_bootstrap
+
+    def stat(v: np.ndarray) -> float:
+        return float(iqm(v.reshape(-1)))
+
+    out: dict[str, Any] = {}
+    for row, entry in data["rows"].items():
+        out[row] = {"seeds": len(entry["seeds"])}
+        for split in REPORTED:
+            rec: dict[str, Any] = {}
+            for metric in ("rms", "tv", "energy", "attitude"):
+                rec[metric] = two_way_bootstrap(_matrix(entry, split, metric), stat, reps)
+            surv = _matrix(entry, split, "survived")
+            rec["survived"] = [int(surv.sum()), int(surv.size)]
+            rms = _matrix(entry, split, "rms")
+            for c in CONTROLLERS:
+                if c == row:
+                    continue
+                ref = _matrix(data["rows"][c], split, "rms")[0]
+
+                rec[f"p_better_{c}"] = _p_boot(rms, ref, reps)
+            out[row][split] = rec
+    return out
+
+
+def _p_boot(rms: np.ndarray, ref: np.ndarray, reps: int, seed: int = 0) -> tuple[float, float, float]:
+    """P(the row's RMS < the controller's on the same task), over (seed, task), with a bootstrap interval
+    that resamples seeds and tasks (the task's controller value moves with its task)."""
+    rng = np.random.default_rng(seed)
+    s, t = rms.shape
+    point = float(np.mean(rms < ref[None]))
+    boot = np.empty(reps)
+    for k in range(reps):
+        rows, cols = rng.integers(0, s, s), rng.integers(0, t, t)
+        boot[k] = np.mean(rms[np.ix_(rows, cols)] < ref[cols][None])
+    return point, float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))
+
+
+def _ci(t: Any, digits: int = 3) -> str:
+    v, lo, hi = t
+    if not np.isfinite(v):
+        return "inf"
+    f = (lambda x: f"{x:.{digits}f}") if abs(v) < 10 else (lambda x: f"{x:,.0f}")
+    hi_s = "inf" if not np.isfinite(hi) else f(hi)
+    return f"{f(v)} ({f(lo)}-{hi_s})"
+
+
+def label(row: str) -> str:
+    return CONTROLLERS.get(row) or METHODS[row].label
+
+
+def markdown(summary: dict[str, Any], data: dict[str, Any]) -> str:
+    lines = []
+    names = {"test": "test split (in range)", "test_extrapolation": "extrapolation split (outside the training ranges)"}
+    for split in REPORTED:
+        n = SPLIT_SIZES[split]
+        lines += [
+            f"**{names[split]}**, {n} tasks, IQM over (seed, task) with 95 % bootstrap CI (seeds and tasks resampled):",
+            "",
+            "| row | seeds | steady RMS [m] | force TV [N/s] | attitude RMS [rad] | control energy [N² s] | survived | P(RMS < conventional) | P(RMS < bioinspired) |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for row in [*CONTROLLERS, *[m for m in METHODS if m in summary]]:
+            if row not in summary:
+                continue
+            r = summary[row][split]
+            pc = _ci(r["p_better_conventional_smc"], 2) if "p_better_conventional_smc" in r else "—"
+            pb = _ci(r["p_better_bioinspired_smc"], 2) if "p_better_bioinspired_smc" in r else "—"
+            seeds = summary[row]["seeds"] if row in METHODS else "—"
+            lines.append(
+                f"| {label(row)} | {seeds} | {_ci(r['rms'])} | {_ci(r['tv'], 1)} | {_ci(r['attitude'])} | "
+                f"{_ci(r['energy'], 0)} | {r['survived'][0]} of {r['survived'][1]} | {pc} | {pb} |"
+            )
+        lines.append("")
+    lines.append("Training of each learned row (per seed: agent-steps, wall time, validation score):")
+    lines.append("")
+    lines.append(
+        "| method | agent-steps | wall [s], median (range) | agent-steps/s, median | validation score, median (range) | selected seed |"
+    )
+    lines.append("|---|---|---|---|---|---|")
+    for m in METHODS:
+        rec = data["rows"].get(m, {}).get("training")
+        if not rec:
+            continue
+        walls = [r["wall_s"] for r in rec.values() if r.get("wall_s")]
+        speeds = [r["agent_steps_per_s"] for r in rec.values() if r.get("agent_steps_per_s")]
+        scores = [r["best_eval_score"] for r in rec.values() if r.get("best_eval_score") is not None]
+        sel = json.loads((CHECKPOINTS / METHODS[m].folder / "selected.json").read_text())["selected"]
+        steps = max(r["agent_steps"] for r in rec.values())
+        lines.append(
+            f"| {m} | {steps / 1e6:.0f} M | {np.median(walls):.0f} ({min(walls):.0f}-{max(walls):.0f}) | "
+            f"{np.median(speeds):,.0f} | {np.median(scores):.2f} ({min(scores):.2f}-{max(scores):.2f}) | {sel} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def pareto_figure(summary: dict[str, Any], path: Path) -> None:
+    """RMS against force TV per row (IQM with CIs), one panel per reported split, log-log."""
+    from auv_formation_env.render import pyplot
+
+    from .reporting import save_figure
+
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(REPORTED), figsize=(12, 5))
+    colors = plt.get_cmap("tab10")
+    for ax, split in zip(axes, REPORTED, strict=True):
+        for k, row in enumerate([*CONTROLLERS, *[m for m in METHODS if m in summary]]):
+            if row not in summary:
+                continue
+            r = summary[row][split]
+            (x, xl, xh), (y, yl, yh) = r["tv"], r["rms"]
+            if not (np.isfinite(x) and np.isfinite(y)):
+                continue
+            xh = xh if np.isfinite(xh) else x * 3
+            yh = yh if np.isfinite(yh) else y * 3
+            marker = "s" if row in CONTROLLERS else ("*" if row == "scratch_general" else "o")
+            ax.errorbar(
+                x, y, xerr=[[x - xl], [xh - x]], yerr=[[y - yl], [yh - y]], fmt=marker, ms=11 if marker == "*" else 7,
+                color=colors(k % 10), capsize=3, label=row,
+            )  # fmt: skip
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("force total variation [N/s] (IQM, steady window)")
+        ax.set_ylabel("steady formation RMS [m] (IQM)")
+        ax.set_title(f"{split}: {SPLIT_SIZES[split]} tasks")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=8, loc="best")
+    fig.suptitle("Accuracy against chattering: lower left is better (squares: controllers at 100 Hz)")
+    save_figure(fig, path)
+
+
+def curves_figure(path: Path) -> None:
+    """Validation score (geometric mean of RMS / bioinspired SMC's) against agent-steps, every seed."""
+    import csv
+
+    from auv_formation_env.render import pyplot
+
+    from .reporting import save_figure
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 5))
+    colors = plt.get_cmap("tab10")
+    for k, (name, m) in enumerate(METHODS.items()):
+        for s in SEEDS:
+            f = m.run_dir(s) / "learning_curve.csv"
+            if not f.is_file():
+                continue
+            with f.open() as fh:
+                rows = [r for r in csv.DictReader(fh) if r["phase"] in ("rl", "final")]
+            x = [int(r["agent_steps"]) / 1e6 for r in rows]
+            y = [float(r["score"]) for r in rows]
+            ax.plot(x, y, color=colors(k % 10), alpha=0.7, lw=1.2, label=name if s == SEEDS[0] else None)
+    ax.set_yscale("log")
+    ax.set_xlabel("agent-steps [M]")
+    ax.set_ylabel("validation score: geo-mean RMS / bioinspired SMC's (inf: a vehicle lost, not drawn)")
+    ax.axhline(1.0, color="k", lw=0.8, ls="--")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Learning curves on the validation split (every seed)")
+    save_figure(fig, path)
+
+
+def report(out: Path, reps: int = 2000) -> dict[str, Any]:
+    data = json.loads((out / "episodes.json").read_text())
+    summary = summarise(data, reps)
+    (out / "leaderboard.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
+    text = markdown(summary, data)
+    (out / "leaderboard.md").write_text(text)
+    pareto_figure(summary, out / "pareto.png")
+    curves_figure(out / "curves.png")
+    from .reporting import write_blocks
+
+    write_blocks("benchmark_table", text)
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m studies.benchmark", description=__doc__)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("train", help="train every (method, seed) that is not done yet")
+    t.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    t.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
+    t.add_argument("--workers", type=int, default=2, help="runs at a time (one core each)")
+    r = sub.add_parser("run", help="roll out every row on the validation and test splits")
+    r.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    r.add_argument("--workers", type=int, default=2)
+    r.add_argument("--out", type=Path, default=RESULTS)
+    p = sub.add_parser("report", help="aggregate episodes.json into the leaderboard and figures")
+    p.add_argument("--out", type=Path, default=RESULTS)
+    p.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
+    args = ap.parse_args(argv)
+    if args.cmd == "train":
+        return train(args.methods, args.seeds, args.workers)
+    if args.cmd == "run":
+        run(args.methods, args.out, args.workers)
+        return 0
+    report(args.out, args.reps)
+    print((args.out / "leaderboard.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
