@@ -227,7 +227,7 @@ def write_selected(method: str) -> None:
     (folder / "selected.json").write_text(
         json.dumps(
             {
-                "selected": f"seed_{median}",
+                "seed_folder": f"seed_{median}",
                 "rule": "median validation score (geometric mean of steady RMS / bioinspired SMC's over the "
                 "validation split) among the seeds; no test task is used",
                 "validation_scores": {f"seed_{s}": scores[s] for s in sorted(scores)},
@@ -335,7 +335,7 @@ def markdown(summary: dict[str, Any], data: dict[str, Any]) -> str:
         walls = [r["wall_s"] for r in rec.values() if r.get("wall_s")]
         speeds = [r["agent_steps_per_s"] for r in rec.values() if r.get("agent_steps_per_s")]
         scores = [r["best_eval_score"] for r in rec.values() if r.get("best_eval_score") is not None]
-        sel = json.loads((CHECKPOINTS / METHODS[m].folder / "selected.json").read_text())["selected"]
+        sel = json.loads((CHECKPOINTS / METHODS[m].folder / "selected.json").read_text())["seed_folder"]
         steps = max(r["agent_steps"] for r in rec.values())
         lines.append(
             f"| {m} | {steps / 1e6:.0f} M | {np.median(walls):.0f} ({min(walls):.0f}-{max(walls):.0f}) | "

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from agents import BioinspiredSMC
+from agents import BioinspiredSMC, ConventionalSMC
 from agents.policy import load_policy
 from auv_formation_env.ladder import rung as get_rung
 from auv_formation_env.metrics import episode_metrics
@@ -93,6 +93,10 @@ def evaluate_rung(name: str) -> dict[str, Any]:
         "bioinspired_rung_level": _episodes(r.scenario, BioinspiredSMC, opts),
         # the paper's controller as published: 100 Hz, force level, same initial poses
         "bioinspired_100hz": _episodes(r.scenario, BioinspiredSMC, r.options | {"dt": 0.01, "substeps": 1}),
+        # the conventional SMC as the benchmark runs it: 100 Hz, force level, phi = 3 (docs/benchmark.md)
+        "conventional_100hz": _episodes(
+            r.scenario, lambda env: ConventionalSMC(env, phi=3.0), r.options | {"dt": 0.01, "substeps": 1}
+        ),
     }
     return {"rung": name, "scenario": r.scenario, "target": r.target, "runs": runs, "reference": reference}
 
@@ -101,7 +105,9 @@ def _fmt(x: float) -> str:
     """A steady RMS for a table: ``lost`` (inf: a vehicle was lost), ``—`` (nan: not measured)."""
     if np.isnan(x):
         return "—"
-    return "lost" if not np.isfinite(x) else (f"{x:.3f}" if x < 10 else f"{x:.1f}")
+    if not np.isfinite(x):
+        return "lost"
+    return f"{x:.1g}" if 0 < x < 0.001 else (f"{x:.3f}" if x < 10 else f"{x:.1f}")
 
 
 def _tv(x: float) -> str:
@@ -113,14 +119,14 @@ def table(results: list[dict[str, Any]]) -> str:
     lines = [
         "| rung | target | seeds | selected: steady RMS [m], median (range) | all held-out survive | "
         "final: steady RMS [m], median (range) | force TV [N/s] (selected, median) | agent-steps | wall [s], median | "
-        "bioinspired at the rung's level | bioinspired, 100 Hz force level |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "bioinspired at the rung's level | bioinspired, 100 Hz force level | conventional (phi = 3), 100 Hz force level |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for res in results:
         runs = res["runs"]
         ref = res["reference"]
         if not runs:
-            lines.append(f"| {res['rung']} | {res['target']:g} | 0 | not trained | | | | | | | |")
+            lines.append(f"| {res['rung']} | {res['target']:g} | 0 | not trained | | | | | | | | |")
             continue
         sel = _summary([x["selected"]["formation_pos_rms"] for x in runs])
         fin = _summary([x["final"]["formation_pos_rms"] for x in runs])
@@ -135,7 +141,8 @@ def table(results: list[dict[str, Any]]) -> str:
             f"| {_tv(tv['median'])} | {steps / 1e6:.0f} M | {wall['median']:.0f} | "
             f"{_fmt(ref['bioinspired_rung_level']['formation_pos_rms'])} "
             f"(TV {_tv(ref['bioinspired_rung_level']['force_tv'])}) | "
-            f"{_fmt(ref['bioinspired_100hz']['formation_pos_rms'])} (TV {_tv(ref['bioinspired_100hz']['force_tv'])}) |"
+            f"{_fmt(ref['bioinspired_100hz']['formation_pos_rms'])} (TV {_tv(ref['bioinspired_100hz']['force_tv'])}) | "
+            f"{_fmt(ref['conventional_100hz']['formation_pos_rms'])} (TV {_tv(ref['conventional_100hz']['force_tv'])}) |"
         )
     return "\n".join(lines)
 
