@@ -77,9 +77,12 @@ class AUVFormationEnv(gym.Env):
     ``gymnasium.make("AUVFormation-v2", scenario="paper", render_mode=None, **options)``
     with the options of the PettingZoo env (``reward_weights``, ``pitch_limit``,
     ``start_time_range``, ``start``, ``action_type``, ``accel_max``, ``observation_type``,
-    ``threads``, scenario fields).
+    ``action_mode``, ``action_rate``, ``action_tau``, ``observe_action``, ``threads``, scenario fields).
 
     ## Version History
+    * v2, package 0.9.0 (default behaviour unchanged): the smoothness options ``action_mode``
+      ("rate": the action changes the command; "filter": a first-order lag), ``observe_action``
+      (each agent's command follows its observation).
     * v2, package 0.8.0 (default behaviour unchanged): vehicles with thrusters
       (``action_type="thrusters"``, infos ``thrust`` and ``tau_achieved``).
     * v2, package 0.7.0 (default behaviour unchanged): ``observation_type``, exact bounds where

@@ -52,6 +52,9 @@ class AUVFormationParallelEnv(ParallelEnv):
       reverse limit; the thrust follows it with the thruster's lag.
 
     With thrusters, the force of the first two levels is allocated to them (docs/model.md §1c).
+    ``action_mode="rate"`` makes the action the change of the command (at most ``action_rate``
+    full scales per second), ``action_mode="filter"`` passes it through a first-order lag of time
+    constant ``action_tau``; in both the command is observed (docs/benchmark.md).
     Values outside [-1, 1] are clipped (``infos[agent]["saturated"]`` says where
     the command was out of range at either level); a wrong shape, a missing or
     unknown agent or a non-finite value raises ``ValueError``.
@@ -85,7 +88,8 @@ class AUVFormationParallelEnv(ParallelEnv):
     raw observation (nothing else is read): the consensus, rate and neighbourhood errors in the
     vehicle's body frame on a symmetric-log scale, the body velocity, sin/cos of the attitude and the
     reference acceleration (table in :mod:`auv_formation_env.observation`). The learned baselines
-    train on these; the reference controllers need ``"raw"``.
+    train on these; the reference controllers need ``"raw"``. With ``observe_action`` (the default
+    in the rate and filter action modes) the agent's own command, in [-1, 1], follows either.
     Under imperfect sensing or communication (``scenario.conditions``: noise,
     delay, packet loss) the own fields are the vehicle's measurement, the
     consensus errors are computed from it and from what it received, and the
@@ -131,13 +135,16 @@ class AUVFormationParallelEnv(ParallelEnv):
     ## Arguments
     ``parallel_env(scenario="paper", render_mode=None, reward_weights=None,
     pitch_limit=1.4, start_time_range=0.0, start=None, action_type="force",
-    accel_max=None, env_version=2, observation_type="raw", threads=1, **scenario_fields)``:
+    accel_max=None, env_version=2, observation_type="raw", action_mode="absolute", action_rate=10.0,
+    action_tau=0.2, observe_action=None, threads=1, **scenario_fields)``:
     ``scenario`` is a preset name (``auv_formation_env.PRESETS``), a
     ``.toml``/``.yaml`` scenario file, a dict or a :class:`Scenario`; extra
     keywords replace scenario fields (``dt``, ``duration``, ``substeps``,
     ``init_pos_noise``, ``conditions`` ...).
 
     ## Version History
+    * v2, package 0.9.0 (no change to the default behaviour): the smoothness options
+      ``action_mode`` ("rate", "filter"), ``action_rate``, ``action_tau``, ``observe_action``.
     * v2, package 0.8.0 (no change to the default behaviour): vehicles with thrusters
       (``action_type="thrusters"``, infos ``thrust`` and ``tau_achieved``), the BlueROV2 presets.
     * v2, package 0.7.0 (no change to the default behaviour): ``observation_type="body"``; the raw

@@ -407,7 +407,7 @@ def unknown_keys(data: dict[str, Any]) -> list[str]:
         v = data.get(key)
         for k, table in enumerate(v if isinstance(v, list) else [v]):
             where = f"{key}[{k}]." if isinstance(v, list) else f"{key}."
-            out += _unknown_in(table, VehicleParams.__dataclass_fields__, where)
+            out += _unknown_in(table, (*VehicleParams.__dataclass_fields__, "preset"), where)
     out += _unknown_in(data.get("disturbance"), SinusoidalDisturbance.__dataclass_fields__, "disturbance.")
     out += _unknown_in(data.get("conditions"), Conditions.__dataclass_fields__, "conditions.")
     return out
@@ -498,8 +498,13 @@ def _disturbance_from(dist: Any) -> SinusoidalDisturbance:
 def _coerce_vehicles(v: Any, n: int, where: str) -> tuple[VehicleParams, ...] | None:
     """A scenario's vehicles as given to the constructor or a keyword override: None (the default), one
     VehicleParams or one table for every vehicle, 'paper', or one per agent (VehicleParams or tables)."""
-    if v is None or (isinstance(v, (list, tuple)) and len(v) == 0):  # (the default: the paper's vehicle)
+    if v is None or (isinstance(v, tuple) and len(v) == 0):  # (the default: the paper's vehicle)
         return None
+    if isinstance(v, list) and len(v) == 0:  # an empty list is a mistake, not a request for the default
+        raise ValueError(
+            f"Scenario: {where} is an empty list; give one vehicle for every agent, one table or preset name for "
+            "all of them, or leave it out for the paper's vehicle"
+        )
     if isinstance(v, VehicleParams):
         return (v,) * n
     if isinstance(v, (str, dict)):

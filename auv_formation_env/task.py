@@ -522,16 +522,25 @@ class FormationTask:
 
         An unknown option raises the ``TypeError`` Python raises for an unknown keyword of ``owner``
         (the front end's name), listing every valid option (``owner_options``: the front end's own)."""
-        known = (*TASK_OPTIONS, *Scenario.__dataclass_fields__)
+        known = (*TASK_OPTIONS, *Scenario.__dataclass_fields__, "max_cycles")
         unknown = [k for k in options if k not in known]
         if unknown:
             raise unexpected_keyword(owner, unknown, (*known, "scenario", *owner_options))
+        # PettingZoo's (and MPE's) episode length in steps: the scenario's duration in decisions
+        max_cycles = options.pop("max_cycles", None)
+        if max_cycles is not None:
+            if "duration" in options:
+                raise ValueError("give max_cycles (steps) or duration (seconds), not both")
+            check_int(max_cycles, "max_cycles (the episode length in steps)", 1, 10**7)
         task_opts = {k: options.pop(k) for k in TASK_OPTIONS if k in options}
         # (an unknown env_version is refused by the constructor)
         version = task_opts.get("env_version", ENV_VERSION)
         task_opts["reward_weights"] = resolve_reward_weights(task_opts.get("reward_weights"), version)
         task_opts["start"] = resolve_start(task_opts.get("start"))
-        return cls(make_scenario(scenario, **options), num_envs=num_envs, autoreset=autoreset, **task_opts)
+        sc = make_scenario(scenario, **options)
+        if max_cycles is not None:
+            sc = sc.replace(duration=max_cycles * sc.dt)
+        return cls(sc, num_envs=num_envs, autoreset=autoreset, **task_opts)
 
     # ------------------------------------------------------------------
     def _force(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

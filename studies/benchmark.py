@@ -60,7 +60,7 @@ _PPO = "baselines/configs/benchmark/ppo.toml"
 #: one row per smoothness option added alone to plain PPO at a shorter budget (how fast each one learns).
 METHODS: dict[str, Method] = {
     "scratch_general": Method(
-        "scratch_general: PPO + rate actions + CAPS (shipped)",
+        "scratch_general: PPO + filtered actions (shipped)",
         "baselines/configs/benchmark/scratch_general.toml",
         (),
         20_000_000,

@@ -227,3 +227,26 @@ def test_env_that_rendered_pickles_and_deep_copies():
         np.testing.assert_array_equal(other.step(a)[0]["auv_2"], o1["auv_2"])
         assert other.render().shape == env.render().shape
     assert env.metadata["render_fps"] == 100  # one frame per control step: videos play in real time
+
+
+def test_max_cycles_is_the_episode_length_in_steps():
+    """PettingZoo's and MPE's ``max_cycles``: accepted by every front end, as the episode length in steps."""
+    from pettingzoo.test import max_cycles_test
+
+    from auv_formation_env import auv_formation_v2
+
+    max_cycles_test(auv_formation_v2)
+    env = parallel_env("paper", max_cycles=7, dt=0.05, substeps=5)
+    env.reset(seed=0)
+    steps = 0
+    while env.agents:
+        env.step({a: np.zeros(6, np.float32) for a in env.agents})
+        steps += 1
+    assert steps == 7
+    g = gym.make("AUVFormation-v2", max_cycles=3)
+    g.reset(seed=0)
+    assert [g.step(g.action_space.sample())[3] for _ in range(3)] == [False, False, True]
+    with pytest.raises(ValueError, match=r"max_cycles \(steps\) or duration"):
+        parallel_env("paper", max_cycles=5, duration=1.0)
+    with pytest.raises(ValueError, match="max_cycles"):
+        parallel_env("paper", max_cycles=0)

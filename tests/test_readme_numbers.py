@@ -29,6 +29,10 @@ DOCUMENTATION_TABLES = (
     "| rung | gym id | what it asks | target (steady RMS, held out) |",
     "| kind | what it varies |",
     "| quantity | value | source |",
+    "| split | what for | drawn from |",
+    "| varied | in range (train, validation, test) | extrapolation |",
+    "| metric | definition |",
+    "| option | where | what it does |",
 )
 
 

@@ -91,3 +91,26 @@ def test_other_graph_sizes():
     obs, _ = env.reset(seed=0)
     assert env.observation_space("auv_0").shape == (43 + 20 * 5,)
     assert len(obs) == 6
+
+
+def test_a_vehicle_table_inside_a_scenario_may_start_from_a_preset():
+    """docs/scenarios.md's form ``vehicles = {preset = "bluerov2_heavy", ...}`` in a scenario dict (it was
+    refused as an unknown key ``vehicles.preset``)."""
+    from auv_formation_env import Scenario
+
+    d = Scenario.paper().to_dict()
+    d["vehicles"] = {"preset": "bluerov2_heavy", "mass": 12.0}
+    sc = Scenario.from_dict(d)
+    assert all(v.mass == 12.0 and v.n_thrusters == 8 for v in sc.vehicles)
+    d["vehicles"] = [{"preset": "bluerov2_heavy"}] * 3 + [{"preset": "bluerov2_heavy", "mass": 14.0}]
+    sc = Scenario.from_dict(d)
+    assert [v.mass for v in sc.vehicles] == [sc.vehicles[0].mass] * 3 + [14.0] and sc.vehicles[0].mass != 14.0
+
+
+def test_an_empty_vehicle_list_is_refused_not_read_as_the_default():
+    import pytest
+
+    from auv_formation_env import make_scenario
+
+    with pytest.raises(ValueError, match="vehicles is an empty list"):
+        make_scenario("paper", vehicles=[])
