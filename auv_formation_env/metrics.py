@@ -14,6 +14,8 @@ position or attitude error, ``u`` the applied force/moment 6-vector):
 * ``tv``      = sum_{t >= t0} ||u_{k+1} - u_k||_1 / (T - t0)     (total variation per second)
 * ``hf``      = spectral energy of u above ``f_cut`` / total (steady window, mean removed)
 * ``reversals`` = sign changes of du per component per second (steady window)
+* ``roll_rms``, ``pitch_rms``, ``attitude_rms`` (both), ``roll_max``, ``pitch_max``: wrapped roll and pitch
+  over the steady window [rad]
 """
 
 from __future__ import annotations
@@ -92,6 +94,28 @@ def episode_metrics(
     for part, sl in (("force", slice(0, 3)), ("moment", slice(3, 6))):
         for k, v in control_metrics(t, ep.tau[..., sl], ep.dt, ep.tau_max, t0, f_cut).items():
             out[f"{part}_{k}"] = v
+    eta = getattr(ep, "eta", None)
+    if eta is not None and len(eta) == len(t) + 1:  # (a rollout's eta starts with the initial pose)
+        out.update(attitude_metrics(t, eta[1:], t0))
     out["return"] = ep.episode_return
     out["t0"] = t0
     return out
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Angles into (-pi, pi]: roll and yaw are integrated without wrapping."""
+    return np.angle(np.exp(1j * np.asarray(angle, dtype=float)))
+
+
+def attitude_metrics(t: np.ndarray, eta: np.ndarray, t0: float) -> dict[str, float]:
+    """Roll and pitch over the steady window (``eta`` [T, N, 6] at ``t``): RMS of each, of both together
+    (``attitude_rms``), and the largest |roll| and |pitch| [rad]. A formation error alone hides a fleet
+    that tracks its slots while pitching 30 degrees."""
+    att = wrap_angle(eta[_window(t, t0)][..., 3:5])  # [T, N, 2]
+    return {
+        "roll_rms": float(np.sqrt(np.mean(att[..., 0] ** 2))),
+        "pitch_rms": float(np.sqrt(np.mean(att[..., 1] ** 2))),
+        "attitude_rms": float(np.sqrt(np.mean((att**2).sum(axis=-1)))),
+        "roll_max": float(np.abs(att[..., 0]).max()),
+        "pitch_max": float(np.abs(att[..., 1]).max()),
+    }

@@ -43,19 +43,29 @@ STEADY_FROM = 0.5
 
 @dataclass(frozen=True)
 class Method:
-    """A learned row: a config, ``--set`` overrides over it, a budget, and where its seeds live."""
+    """A learned row: a config, ``--set`` overrides over it, a budget, and where its seeds live. A row of
+    an earlier release's shipped checkpoints has no config (``steps`` 0: not trained here) and names the
+    env options its checkpoints were trained under (their meta.json predates ``env_options``)."""
 
     label: str
     config: str
     overrides: tuple[str, ...]
     steps: int
     folder: str  # under baselines/checkpoints
+    seeds: tuple[int, ...] = SEEDS
+    options: dict[str, Any] | None = None
 
     def run_dir(self, seed: int) -> Path:
         return CHECKPOINTS / self.folder / f"seed_{seed}"
 
+    @property
+    def trained_here(self) -> bool:
+        return self.steps > 0
+
 
 _PPO = "baselines/configs/benchmark/ppo.toml"
+#: the paper vehicle's default acceleration scale (tau_max / diag(M)), which the cloned generalists act at
+_PAPER_ACCEL = (11.1111, 10.7143, 11.5385, 7.5, 5.0, 4.28571)
 #: The learned rows: the shipped generalist (the combination the ablations chose) at the full budget, and
 #: one row per smoothness option added alone to plain PPO at a shorter budget (how fast each one learns).
 METHODS: dict[str, Method] = {
@@ -95,6 +105,34 @@ METHODS: dict[str, Method] = {
         4_000_000,
         "benchmark/reward_smooth",
     ),
+    # the earlier releases' policies, as shipped (3 seeds each): what they do on tasks they never saw
+    "scratch_paper": Method(
+        "PPO from scratch on the paper rung alone (0.7, ladder)",
+        "",
+        (),
+        0,
+        "scratch/paper",
+        (0, 1, 2),
+        {"dt": 0.05, "substeps": 5, "action_type": "acceleration", "accel_max": [4.0, 4.0, 4.0, 1.0, 1.0, 1.0]},
+    ),
+    "generalist": Method(
+        "Generalist cloned from the bioinspired SMC by DAgger (0.4)",
+        "",
+        (),
+        0,
+        "generalist",
+        (0, 1, 2),
+        {"action_type": "acceleration", "accel_max": list(_PAPER_ACCEL)},
+    ),
+    "generalist_envelope": Method(
+        "Envelope generalist, cloned (0.5)",
+        "",
+        (),
+        0,
+        "generalist_envelope",
+        (0, 1, 2),
+        {"action_type": "acceleration", "accel_max": list(_PAPER_ACCEL)},
+    ),
 }
 
 #: The reference rows at their own 100 Hz force level on each task's vehicles (nominal model = own model).
@@ -121,16 +159,14 @@ def train(methods: list[str], seeds: list[int], workers: int, quiet: bool = Fals
             extra += ["--set", o]
         return train_run(m.config, m.run_dir(job[1]), extra, f"{job[0]}/seed_{job[1]}", quiet)[0]
 
+    bad = [m for m in methods if not METHODS[m].trained_here]
+    if bad:
+        raise SystemExit(f"studies.benchmark train: {bad} are earlier releases' checkpoints, not trained here")
     jobs = [(m, s) for s in seeds for m in methods]  # seed-major: every method's first seed comes first
     return run_queue(jobs, lambda j: METHODS[j[0]].run_dir(j[1]), run, workers, quiet)
 
 
 # ------------------------------------------------------------------------------------------------------ run
-def wrap(angle: np.ndarray) -> np.ndarray:
-    """Angles into (-pi, pi]: roll and yaw are integrated without wrapping."""
-    return np.angle(np.exp(1j * np.asarray(angle)))
-
-
 def episode_row(ep: Any, duration: float) -> dict[str, float]:
     """The benchmark's metrics of one episode: steady formation RMS [m], force TV [N/s] and attitude RMS
     (roll and pitch) [rad] over the steady window, control energy over the episode, survival."""
@@ -138,16 +174,13 @@ def episode_row(ep: Any, duration: float) -> dict[str, float]:
 
     if ep.termination_reason is not None:
         return {"rms": np.inf, "tv": np.inf, "energy": np.inf, "attitude": np.inf, "survived": 0.0}
-    t0 = STEADY_FROM * duration
-    m = episode_metrics(ep, t0=t0)
-    steady = ep.t >= t0 - 1e-9
-    att = wrap(ep.eta[1:][steady][..., 3:5])  # (eta has the initial pose first)
+    m = episode_metrics(ep, t0=STEADY_FROM * duration)
     energy = float(np.mean((ep.tau**2).sum(axis=(0, 2)) * ep.dt))
     return {
         "rms": float(m["formation_pos_rms"]),
         "tv": float(m["force_tv"]),
         "energy": energy,
-        "attitude": float(np.sqrt(np.mean((att**2).sum(axis=-1)))),
+        "attitude": float(m["attitude_rms"]),
         "survived": 1.0,
     }
 
@@ -165,8 +198,9 @@ def _evaluate(job: tuple[str, int | None, str, int]) -> tuple[str, int | None, s
         env = parallel_env(scenario)
         policy = controller(row, env)
     else:
-        folder = METHODS[row].run_dir(int(seed))  # type: ignore[arg-type]
-        env = parallel_env(scenario, **checkpoint_meta(str(folder))["env_options"])
+        m = METHODS[row]
+        folder = m.run_dir(int(seed))  # type: ignore[arg-type]
+        env = parallel_env(scenario, **(m.options or checkpoint_meta(str(folder))["env_options"]))
         policy = load_policy(str(folder), env)
     ep = rollout(env, policy, seed=0)
     return row, seed, split, k, episode_row(ep, scenario.duration)
@@ -179,7 +213,8 @@ def run(methods: list[str], out: Path, workers: int) -> dict[str, Any]:
         for k in range(SPLIT_SIZES[split]):
             jobs += [(c, None, split, k) for c in CONTROLLERS]
             for m in methods:
-                jobs += [(m, s, split, k) for s in SEEDS if (METHODS[m].run_dir(s) / "actor.json").is_file()]
+                seeds = METHODS[m].seeds
+                jobs += [(m, s, split, k) for s in seeds if (METHODS[m].run_dir(s) / "actor.json").is_file()]
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     with ProcessPoolExecutor(max_workers=workers) as pool:
         results = list(pool.map(_evaluate, jobs, chunksize=4))
@@ -193,7 +228,8 @@ def run(methods: list[str], out: Path, workers: int) -> dict[str, Any]:
     for m in methods:
         if m in data["rows"]:
             data["rows"][m]["training"] = training_record(m)
-            write_selected(m)
+            if METHODS[m].trained_here:  # (the earlier releases' rows keep their own selection)
+                write_selected(m)
     out.mkdir(parents=True, exist_ok=True)
     (out / "episodes.json").write_text(json.dumps(data, indent=1, default=float) + "\n")
     return data
@@ -202,7 +238,7 @@ def run(methods: list[str], out: Path, workers: int) -> dict[str, Any]:
 def training_record(method: str) -> dict[str, Any]:
     """What each seed's run was: budget, wall time, speed, its validation score and when it was selected."""
     rec = {}
-    for s in SEEDS:
+    for s in METHODS[method].seeds:
         meta = read_meta(METHODS[method].run_dir(s))
         if meta:
             rec[str(s)] = {
@@ -330,7 +366,7 @@ def markdown(summary: dict[str, Any], data: dict[str, Any]) -> str:
     lines.append("|---|---|---|---|---|---|")
     for m in METHODS:
         rec = data["rows"].get(m, {}).get("training")
-        if not rec:
+        if not rec or not METHODS[m].trained_here:
             continue
         walls = [r["wall_s"] for r in rec.values() if r.get("wall_s")]
         speeds = [r["agent_steps_per_s"] for r in rec.values() if r.get("agent_steps_per_s")]
@@ -428,7 +464,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studies.benchmark", description=__doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("train", help="train every (method, seed) that is not done yet")
-    t.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    trainable = [m for m, v in METHODS.items() if v.trained_here]
+    t.add_argument("--methods", nargs="+", default=trainable, choices=trainable)
     t.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
     t.add_argument("--workers", type=int, default=2, help="runs at a time (one core each)")
     r = sub.add_parser("run", help="roll out every row on the validation and test splits")

@@ -27,9 +27,18 @@ def test_episode_row_of_a_controller_and_of_a_lost_fleet():
     }  # fmt: skip
 
 
-def test_wrap_brings_unwrapped_angles_back():
-    np.testing.assert_allclose(benchmark.wrap(np.array([0.1, 2 * np.pi + 0.1, -4 * np.pi - 0.2, 54.7])),
+def test_attitude_metrics_wrap_unwrapped_angles():
+    from auv_formation_env.metrics import attitude_metrics, wrap_angle
+
+    np.testing.assert_allclose(wrap_angle(np.array([0.1, 2 * np.pi + 0.1, -4 * np.pi - 0.2, 54.7])),
                                [0.1, 0.1, -0.2, 54.7 - 18 * np.pi], atol=1e-12)  # fmt: skip
+    t = np.arange(10) * 0.1
+    eta = np.zeros((10, 2, 6))
+    eta[:, 0, 3] = 2 * np.pi + 0.3  # a roll that went once round: 0.3 rad
+    eta[:, 1, 4] = -0.4
+    m = attitude_metrics(t, eta, t0=0.5)
+    assert m["roll_max"] == pytest.approx(0.3) and m["pitch_max"] == pytest.approx(0.4)
+    assert m["roll_rms"] == pytest.approx(np.sqrt(0.09 / 2)) and m["attitude_rms"] == pytest.approx(0.5 / np.sqrt(2))
 
 
 def test_two_way_bootstrap_brackets_the_iqm_and_shrinks_with_data():
