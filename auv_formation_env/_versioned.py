@@ -16,7 +16,7 @@ from .scenario import ScenarioLike
 class CheckedAECWrapper(wrappers.BaseWrapper):
     """The AEC env's boundary: each action checked as the ParallelEnv checks it (real, finite, shape (6,),
     named by agent) before PettingZoo's buffer holds it, ``None`` for an agent that is done (PettingZoo's
-    rule, said in words), ``step()`` before ``reset()`` and bad seeds named. Out-of-range values are
+    rule, said in words), ``step()``, ``last()`` and ``observe()`` before ``reset()`` and bad seeds named. Out-of-range values are
     clipped by the env, which reports them (``infos[agent]["saturated"]``)."""
 
     def __init__(self, env: Any) -> None:
@@ -32,6 +32,16 @@ class CheckedAECWrapper(wrappers.BaseWrapper):
         if not self._started:
             raise RuntimeError("render() called before reset(): there is no state to draw yet; call reset() first")
         return super().render()
+
+    def last(self, observe: bool = True) -> Any:
+        if not self._started:
+            raise RuntimeError("last() called before reset(): no agent has acted or observed yet; call reset() first")
+        return super().last(observe)
+
+    def observe(self, agent: str) -> Any:
+        if not self._started:
+            raise RuntimeError("observe() called before reset(): there is no observation yet; call reset() first")
+        return super().observe(agent)
 
     def step(self, action: Any) -> None:
         if not self._started:

@@ -13,6 +13,7 @@ import auv_formation_env  # noqa: E402
 
 project = "auv-formation-env"
 author = "the auv-formation-env developers"
+copyright = "2026, the auv-formation-env developers (MIT licence)"
 release = auv_formation_env.__version__
 extensions = ["myst_parser", "envpages", "apipages"]
 source_suffix = {".md": "markdown"}

@@ -37,14 +37,26 @@ def test_the_site_builds_without_a_warning(tmp_path):
     pytest.importorskip("sphinx")
     pytest.importorskip("furo")
     pytest.importorskip("myst_parser")
+    # as a `.[docs]`-only install builds it: stable-baselines3 and torch cannot be imported
+    blocked = (
+        "import sys\n"
+        "class _Block:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name.split('.')[0] in ('stable_baselines3', 'torch'):\n"
+        "            raise ModuleNotFoundError(f'No module named {name!r} (blocked by the test)', name=name)\n"
+        "sys.meta_path.insert(0, _Block())\n"
+        "from sphinx.cmd.build import main\n"
+        "raise SystemExit(main(sys.argv[1:]))\n"
+    )
     out = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "-q", "-b", "html", str(ROOT / "docs"), str(tmp_path / "html")],
+        [sys.executable, "-c", blocked, "-W", "-q", "-b", "html", str(ROOT / "docs"), str(tmp_path / "html")],
         capture_output=True,
         text=True,
     )
     assert out.returncode == 0, out.stderr[-3000:]
     for page in ("envs/AUVFormation-v2", "model", "scenarios", "controllers", "baselines", "marl", "robustness",
-                 "speed", "reliability", "api/agents", "api/auv_formation_env.task"):  # fmt: skip
+                 "speed", "reliability", "benchmark", "api/agents", "api/auv_formation_env.task",
+                 "api/auv_formation_env.sb3_vec_env"):  # fmt: skip
         assert (tmp_path / "html" / f"{page}.html").exists(), page
 
 

@@ -250,3 +250,16 @@ def test_max_cycles_is_the_episode_length_in_steps():
         parallel_env("paper", max_cycles=5, duration=1.0)
     with pytest.raises(ValueError, match="max_cycles"):
         parallel_env("paper", max_cycles=0)
+
+
+def test_aec_last_and_observe_before_reset_are_named():
+    from auv_formation_env import auv_formation_v2
+
+    env = auv_formation_v2.env()
+    with pytest.raises(RuntimeError, match=r"last\(\) called before reset\(\)"):
+        env.last()
+    with pytest.raises(RuntimeError, match=r"observe\(\) called before reset\(\)"):
+        env.observe("auv_0")
+    env.reset(seed=0)
+    obs, *_ = env.last()
+    assert obs.shape == env.observation_space("auv_0").shape

@@ -1,6 +1,8 @@
 """The env's smoothness options: rate actions (the action changes a bounded command), the agent's own last
 command in its observation; every front end, bad input named, controllers refusing what they cannot drive."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -176,3 +178,13 @@ def test_filter_mode_is_the_exact_first_order_lag():
         parallel_env("paper", action_mode="filter", action_tau=0.0)
     with pytest.raises(ValueError, match="observe_action=False with action_mode='filter'"):
         parallel_env("paper", action_mode="filter", observe_action=False)
+
+
+@pytest.mark.parametrize("mode", ["rate", "filter"])
+def test_sb3_checker_passes_with_the_smoothness_options(mode):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make("AUVFormation-v2", observation_type="body", action_mode=mode, duration=0.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # (SB3 warns on a space it cannot handle)
+        sb3_check_env(env.unwrapped)

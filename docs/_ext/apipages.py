@@ -8,7 +8,9 @@ the reference is the docstrings and builds without a warning. Build outputs (git
 
 from __future__ import annotations
 
+import ast
 import importlib
+import importlib.util
 import inspect
 import re
 from pathlib import Path
@@ -43,8 +45,53 @@ def _signature(obj: Any) -> str:
         return "(...)"
 
 
+class _SourceObject:
+    """A class or function read from the source (its module needs an optional package, e.g. the SB3 VecEnv
+    needs stable-baselines3, which a ``.[docs]``-only install lacks): name, docstring, signature, methods."""
+
+    def __init__(self, node: ast.AST, is_class: bool) -> None:
+        self.node, self.is_class = node, is_class
+        self.__doc__ = ast.get_docstring(node)  # type: ignore[arg-type]
+
+    def signature(self) -> str:
+        fn = self.node
+        if self.is_class:
+            fn = next((n for n in self.node.body if isinstance(n, ast.FunctionDef) and n.name == "__init__"), None)  # type: ignore[attr-defined]
+            if fn is None:
+                return "(...)"
+        args = ast.unparse(fn.args)  # type: ignore[attr-defined]
+        if self.is_class:
+            args = re.sub(r"^self,?\s*", "", args)
+        ret = f" -> {ast.unparse(fn.returns)}" if getattr(fn, "returns", None) is not None and not self.is_class else ""  # type: ignore[attr-defined]
+        return f"({args}){ret}"
+
+    def methods(self) -> list[tuple[str, Any]]:
+        return [(n.name, _SourceObject(n, False)) for n in self.node.body if isinstance(n, ast.FunctionDef)]  # type: ignore[attr-defined]
+
+
+class _SourceModule:
+    """What :func:`page` reads of a module, parsed from its file instead of imported."""
+
+    def __init__(self, module: str) -> None:
+        spec = importlib.util.find_spec(module)
+        if spec is None or spec.origin is None:
+            raise ModuleNotFoundError(module)
+        tree = ast.parse(Path(spec.origin).read_text())
+        self.__doc__ = ast.get_docstring(tree)
+        self.objects = {
+            n.name: _SourceObject(n, isinstance(n, ast.ClassDef))
+            for n in tree.body
+            if isinstance(n, (ast.ClassDef, ast.FunctionDef))
+        }
+
+
 def page(module: str, names: tuple[str, ...] | None) -> str:
-    mod = importlib.import_module(module)
+    try:
+        mod: Any = importlib.import_module(module)
+    except ModuleNotFoundError as exc:  # an optional package the module needs is not installed: read the source
+        if exc.name and exc.name.split(".")[0] == module.split(".")[0]:
+            raise
+        return _source_page(module, names)
     names = tuple(names or getattr(mod, "__all__", ()))
     out = [f"# `{module}`", "", _demote(to_markdown(mod.__doc__ or ""), 1), ""]
     for name in names:
@@ -61,6 +108,26 @@ def page(module: str, names: tuple[str, ...] | None) -> str:
                 if meth.startswith("_") or not inspect.isfunction(fn) or not fn.__doc__:
                     continue
                 out += [f"### `{name}.{meth}`", "", "```python", f"{meth}{_signature(fn)}", "```", ""]
+                out += [_demote(to_markdown(fn.__doc__), 2), ""]
+    return "\n".join(out)
+
+
+def _source_page(module: str, names: tuple[str, ...] | None) -> str:
+    """The page of a module read from its source (:class:`_SourceModule`), the same layout as :func:`page`."""
+    mod = _SourceModule(module)
+    out = [f"# `{module}`", "", _demote(to_markdown(mod.__doc__ or ""), 1), ""]
+    for name in names or ():
+        obj = mod.objects.get(name)
+        if obj is None:
+            raise AttributeError(f"{module}.{name} is listed in the API reference but does not exist")
+        kind = "class" if obj.is_class else "function"
+        out += [f"## `{name}` ({kind})", "", "```python", f"{name}{obj.signature()}", "```", ""]
+        out += [_demote(to_markdown(obj.__doc__ or "(no docstring)"), 1), ""]
+        if obj.is_class:
+            for meth, fn in sorted(obj.methods()):
+                if meth.startswith("_") or not fn.__doc__:
+                    continue
+                out += [f"### `{name}.{meth}`", "", "```python", f"{meth}{fn.signature()}", "```", ""]
                 out += [_demote(to_markdown(fn.__doc__), 2), ""]
     return "\n".join(out)
 
