@@ -49,7 +49,12 @@ from .metadata import _git_commit, _meta, _task  # noqa: F401  (the training API
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m baselines.train", description=__doc__)
     ap.add_argument("--config", type=Path, required=True)
-    ap.add_argument("--out", type=Path, default=None, help="checkpoint folder (default baselines/checkpoints/<name>)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="checkpoint folder (default runs/<name>: a run never writes over a shipped checkpoint unless told to)",
+    )
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--steps", type=int, default=None, help="override total agent-steps")
     ap.add_argument("--resume", type=Path, default=None, help="continue from a saved model .zip")
@@ -67,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     name = cfg.get("name", args.config.stem)
     seed = args.seed if args.seed is not None else cfg.get("seed", 0)
     steps = args.steps or cfg["total_steps"]
-    out = args.out or Path(__file__).parent / "checkpoints" / name
+    out = args.out or Path("runs") / name
     out.mkdir(parents=True, exist_ok=True)
     command = "python -m baselines.train " + " ".join(sys.argv[1:] if argv is None else argv)
     th.manual_seed(seed)
