@@ -114,6 +114,45 @@ class NumpyActor:
         return int(self.layers[-1][0].shape[0])
 
 
+class _StrictJSON(ValueError):
+    """What a checkpoint's JSON may not hold although Python's parser takes it: NaN, duplicate keys.
+    (Infinity stays readable: Python's own writer gives it for a score that never became finite, as a
+    run's ``best_eval_score`` before its first surviving evaluation.)"""
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    keys = [k for k, _ in pairs]
+    if len(set(keys)) != len(keys):
+        dup = sorted({k for k in keys if keys.count(k) > 1})
+        raise _StrictJSON(f"not valid JSON: duplicate key(s) {short(dup)} (which one counts would be a guess)")
+    return dict(pairs)
+
+
+def _nan_path(value: Any, where: str = "") -> str | None:
+    """The path of the first NaN in ``value`` (``key.sub[2]``), or None."""
+    if isinstance(value, float) and value != value:
+        return where or "the value"
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
+    for k, v in items:
+        found = _nan_path(v, f"{where}[{k}]" if isinstance(k, int) else (f"{where}.{k}" if where else str(k)))
+        if found:
+            return found
+    return None
+
+
+def _text_ok(value: Any) -> None:
+    """Every string of ``value`` (keys too) encodes as UTF-8: no lone surrogates."""
+    if isinstance(value, str):
+        value.encode("utf-8")
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            _text_ok(k)
+            _text_ok(v)
+    elif isinstance(value, list):
+        for v in value:
+            _text_ok(v)
+
+
 def read_json_object(path: Path) -> dict[str, Any]:
     """A checkpoint's JSON file (actor.json, meta.json, selected.json) as a dict; every problem a
     CheckpointError naming it (a regular file of at most 1 MiB; integers past Python's 4300 digits and
@@ -122,9 +161,18 @@ def read_json_object(path: Path) -> dict[str, Any]:
         path, MAX_JSON_BYTES, "missing (a pickle-free checkpoint has actor.json beside actor.safetensors)"
     )
     try:
-        data = json.loads(raw.decode("utf-8"))
+        data = json.loads(raw.decode("utf-8"), object_pairs_hook=_unique_keys)
+    except _StrictJSON as exc:
+        raise _fail(path, str(exc)) from None
     except (UnicodeDecodeError, ValueError, RecursionError) as exc:  # (JSONDecodeError is a ValueError)
         raise _fail(path, f"not valid JSON ({short(str(exc), 120)})") from None
+    nan = _nan_path(data)
+    if nan:
+        raise _fail(path, f"{nan} is NaN, not a number a checkpoint may hold")
+    try:
+        _text_ok(data)  # a lone surrogate (a "\ud800" escape) is no text
+    except UnicodeEncodeError as exc:
+        raise _fail(path, f"holds a string that is not valid Unicode text ({short(str(exc), 80)})") from None
     if not isinstance(data, dict):
         raise _fail(path, f"expected a JSON object, got {type(data).__name__}")
     return data
@@ -170,7 +218,7 @@ def read_actor(folder: Path) -> tuple[NumpyActor, dict[str, Any]]:
 
     jpath, wpath = folder / ACTOR_JSON, folder / ACTOR_WEIGHTS
     desc = read_json_object(jpath)
-    if desc.get("format") != ACTOR_FORMAT:
+    if isinstance(desc.get("format"), bool) or desc.get("format") != ACTOR_FORMAT:  # (True == 1 in Python)
         raise _fail(jpath, f"format {short(desc.get('format'))}; this package reads format {ACTOR_FORMAT}")
     if desc.get("algo") not in ("ppo", "sac", "dagger"):
         raise _fail(jpath, f"unknown algorithm {short(desc.get('algo'))}; known are 'ppo', 'sac', 'dagger'")

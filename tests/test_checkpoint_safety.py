@@ -113,7 +113,7 @@ def _edit_json(folder, **changes):
         ({"algo": "dqn"}, "unknown algorithm 'dqn'"),
         ({"activation": "gelu"}, "activation 'gelu'"),
         ({"residual_scale": "0.1"}, "residual_scale must be a finite number"),
-        ({"residual_scale": float("nan")}, "residual_scale must be a finite number"),
+        ({"residual_scale": float("nan")}, "residual_scale is NaN"),
         ({"layers": ["layer1", "layer2"]}, "do not take 33 inputs"),
         ({"layers": ["layer0", "layer1"]}, "act_dim 6, the weights give 256"),
         ({"layers": ["layer0", "layer9"]}, "no tensors layer9"),
@@ -188,3 +188,38 @@ def test_trusted_zip_checks(tmp_path):
     (folder / "meta.json").write_text(json.dumps({"algo": "ppo", "residual_scale": "big"}))
     with pytest.raises(CheckpointError, match="residual_scale 'big'"):
         load_policy(str(folder), parallel_env(), trusted=True)
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ('{"a": {"b": [0, NaN]}}', r"a\.b\[1\] is NaN"),
+        ('{"a": 1, "a": 2}', r"duplicate key\(s\) \['a'\]"),
+        ('{"a": "\\ud800"}', "not valid Unicode text"),
+        ('{"\\udfff": 1}', "not valid Unicode text"),
+    ],
+)
+def test_checkpoint_json_refuses_what_strict_json_would(tmp_path, text, match):
+    from agents.actor import CheckpointError, read_json_object
+
+    (tmp_path / "meta.json").write_text(text)
+    with pytest.raises(CheckpointError, match=match):
+        read_json_object(tmp_path / "meta.json")
+    (tmp_path / "meta.json").write_text('{"best_eval_score": Infinity, "x": [1, {"y": "z"}]}')
+    assert read_json_object(tmp_path / "meta.json")["best_eval_score"] == float("inf")
+
+
+def test_actor_json_format_true_is_not_format_1(tmp_path):
+    import json
+    import shutil
+
+    from agents.actor import CheckpointError, read_actor
+    from agents.policy import CHECKPOINTS
+
+    shutil.copytree(
+        CHECKPOINTS / "scratch" / "paper" / "seed_0", tmp_path / "c", ignore=shutil.ignore_patterns("*.zip")
+    )
+    desc = json.loads((tmp_path / "c" / "actor.json").read_text())
+    (tmp_path / "c" / "actor.json").write_text(json.dumps(desc | {"format": True}))
+    with pytest.raises(CheckpointError, match="format True"):
+        read_actor(tmp_path / "c")
