@@ -250,6 +250,14 @@ class Lawnmower(Trajectory):
         for name in ("leg_length", "spacing", "speed"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"trajectory 'lawnmower': {name} must be > 0, got {short(getattr(self, name))}")
+        # a leg and a turn must each take a positive, finite time (a 5e-324 m leg at 1e9 m/s takes none)
+        for name, length in (("leg_length", self.leg_length), ("spacing", 0.5 * np.pi * self.spacing)):
+            duration = length / self.speed
+            if not (np.isfinite(duration) and duration > 0 and np.isfinite(self.speed / length)):
+                raise ValueError(
+                    f"trajectory 'lawnmower': {name} {short(getattr(self, name))} at speed {short(self.speed)} "
+                    "gives a leg or turn of no time or of unbounded time; use lengths and a speed of ordinary size"
+                )
 
     _code: ClassVar[int] = _LAWNMOWER
 
@@ -284,12 +292,18 @@ class WaypointPath(Trajectory):
         if self.times is None:
             if not self.speed > 0:
                 raise ValueError(f"trajectory 'waypoints': speed must be > 0, got {short(self.speed)}")
-            tk = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))]) / self.speed
+            with np.errstate(over="ignore", invalid="ignore"):
+                tk = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))]) / self.speed
+            if not np.all(np.isfinite(tk)):
+                raise ValueError(
+                    f"trajectory 'waypoints': at speed {short(self.speed)} the path's times overflow (give a speed "
+                    "of ordinary size)"
+                )
             if np.any(np.diff(tk) <= 0):
                 raise ValueError("trajectory 'waypoints': consecutive waypoints must differ")
         else:
             tk = np.asarray(self.times, dtype=float)
-            if tk.shape != (w.shape[0],) or np.any(np.diff(tk) <= 0):
+            if tk.shape != (w.shape[0],) or not np.all(np.isfinite(tk)) or np.any(np.diff(tk) <= 0):
                 raise ValueError("trajectory 'waypoints': times must be increasing, one per waypoint")
             object.__setattr__(self, "times", tuple(float(x) for x in tk))
         object.__setattr__(self, "_spline", CubicSpline(tk, w, bc_type="clamped"))

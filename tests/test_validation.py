@@ -155,3 +155,22 @@ def test_step_before_reset_says_no_episode_has_started():
     env = parallel_env()
     with pytest.raises(RuntimeError, match="before reset\\(\\): no episode has started"):
         env.step({a: np.zeros(6, np.float32) for a in env.possible_agents})
+
+
+@pytest.mark.parametrize(
+    ("trajectory", "match"),
+    [
+        ({"kind": "lawnmower", "leg_length": 5e-324, "spacing": 5e-324, "speed": 1e9}, "leg or turn of no time"),
+        ({"kind": "lawnmower", "leg_length": 60.0, "spacing": 1e-320, "speed": 1e8}, "leg or turn"),
+        ({"kind": "waypoints", "waypoints": [[0, 0, 0], [10, 0, 0], [20, 5, 0]], "speed": 1e-320}, "times overflow"),
+        ({"kind": "waypoints", "waypoints": [[0, 0, 0], [10, 0, 0]], "times": [0.0, float("inf")]}, "times must be"),
+    ],
+)
+def test_degenerate_references_are_named_not_divided_by_zero(trajectory, match):
+    """Fuzz findings: a ZeroDivisionError from the trajectory kernel, SciPy's 'x must contain only finite values'."""
+    from auv_formation_env import Scenario
+
+    d = Scenario.paper().to_dict()
+    d["trajectory"] = trajectory
+    with pytest.raises(ValueError, match=match):
+        Scenario.from_dict(d)
