@@ -140,22 +140,32 @@ def check_description_size(data: Any, where: str = "Scenario") -> None:
     as YAML aliases expand) and refuse it past :data:`LIMITS` ``description_nodes`` or
     ``description_depth``, before anything converts it: iterative and stopping at the limit, so a
     billion-laughs file costs microseconds."""
-    stack, seen = [(data, 0)], 0
+    stack: list[tuple[Any, int, str]] = [(data, 0, "")]
+    seen = 0
     nodes, depth_limit = limit("description_nodes"), limit("description_depth")
     while stack:
-        x, depth = stack.pop()
+        x, depth, path = stack.pop()
         seen += 1
+        field = f" (in {path})" if path else ""
         if seen > nodes:
             raise ValueError(
-                f"{where}: more than {nodes:g} values (the limit; YAML aliases count as often as they are used)"
+                f"{where}: more than {nodes:g} values{field} (the limit; YAML aliases count as often as they are used)"
             )
         if depth > depth_limit:
-            raise ValueError(f"{where}: nested deeper than {depth_limit:g} levels (the limit)")
+            raise ValueError(f"{where}: nested deeper than {depth_limit:g} levels{field} (the limit)")
+        # the field a value belongs to: its first two keys, enough to find it in a file
         if isinstance(x, dict):
-            stack.extend((v, depth + 1) for v in x.values())
-            stack.extend((k, depth + 1) for k in x if isinstance(k, (list, tuple, dict)))
+            stack.extend((v, depth + 1, _subpath(path, k)) for k, v in x.items())
+            stack.extend((k, depth + 1, path) for k in x if isinstance(k, (list, tuple, dict)))
         elif isinstance(x, (list, tuple)):
-            stack.extend((v, depth + 1) for v in x)
+            stack.extend((v, depth + 1, path) for v in x)
+
+
+def _subpath(path: str, key: Any) -> str:
+    if path.count(".") >= 1:
+        return path
+    name = short(key, 40) if not isinstance(key, str) else key[:40]
+    return f"{path}.{name}" if path else name
 
 
 def limit(name: str) -> float:

@@ -16,8 +16,18 @@ COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:b
 
 
 def pyplot(headless: bool = True) -> Any:
-    """matplotlib.pyplot, on the Agg backend unless a window is wanted (imported only when something is drawn)."""
-    import matplotlib
+    """matplotlib.pyplot, on the Agg backend unless a window is wanted (imported only when something is drawn;
+    without matplotlib, an error that says which extra installs it)."""
+    try:
+        import matplotlib
+    except ModuleNotFoundError as exc:
+        if exc.name != "matplotlib":
+            raise
+        raise ModuleNotFoundError(
+            "drawing needs matplotlib, which this install lacks: pip install 'auv-formation-env[plot]' "
+            "(or pip install matplotlib)",
+            name="matplotlib",
+        ) from None
 
     if headless:
         matplotlib.use("Agg", force=False)

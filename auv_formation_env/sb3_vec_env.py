@@ -40,13 +40,28 @@ class InProcessVecEnv(VecEnv):
         pass
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        return [getattr(self, attr_name)] * len(self._indices(indices))
+        return [self._attr(attr_name, "get_attr")] * len(self._indices(indices))
 
     def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
         setattr(self, attr_name, value)
 
     def env_method(self, method_name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
-        return [getattr(self, method_name)(*args, **kwargs)] * len(self._indices(indices))
+        method = self._attr(method_name, "env_method")
+        if not callable(method):
+            raise TypeError(f"{type(self).__name__}.env_method: {method_name!r} is an attribute, not a method")
+        return [method(*args, **kwargs)] * len(self._indices(indices))
+
+    def _attr(self, name: str, caller: str) -> Any:
+        """An attribute of the sub-environments (all of them: they are views of one batched task). Missing:
+        SB3's AttributeError (``hasattr`` and SB3's wrappers rely on the type), with the name and the caller."""
+        if not isinstance(name, str):
+            raise TypeError(f"{type(self).__name__}.{caller}: the attribute name must be a str, got {short(name)}")
+        try:
+            return getattr(self, name)
+        except AttributeError:
+            raise AttributeError(
+                f"{type(self).__name__}.{caller}: the sub-environments have no attribute {name!r}"
+            ) from None
 
     def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
         return [False] * len(self._indices(indices))

@@ -298,6 +298,10 @@ class Scenario:
         except RecursionError:
             raise ValueError(f"scenario file {name}: nested too deeply to parse") from None
         except (tomllib.TOMLDecodeError, ValueError) as exc:
+            if "integer string conversion" in str(exc):  # Python's own limit, in its own words: say what it is
+                raise ValueError(
+                    f"scenario file {name}: an integer of more than 4300 digits (no field takes a number that large)"
+                ) from None
             raise ValueError(f"scenario file {name} cannot be parsed: {short(str(exc), 300)}") from None
         try:
             sc = cls.from_dict(data)

@@ -174,3 +174,62 @@ def test_degenerate_references_are_named_not_divided_by_zero(trajectory, match):
     d["trajectory"] = trajectory
     with pytest.raises(ValueError, match=match):
         Scenario.from_dict(d)
+
+
+def test_size_and_depth_limits_name_the_field():
+    from auv_formation_env import Scenario
+
+    d = Scenario.paper().to_dict()
+    nest: dict = {"a": 1}
+    for _ in range(40):
+        nest = {"a": nest}
+    d["conditions"] = nest
+    with pytest.raises(ValueError, match=r"nested deeper than 32 levels \(in conditions\.a\)"):
+        Scenario.from_dict(d)
+    d = Scenario.paper().to_dict()
+    d["initial_eta"] = [[0.0] * 6] * 3 + [[0] * 100_001]
+    with pytest.raises(ValueError, match=r"more than 100000 values \(in initial_eta\)"):
+        Scenario.from_dict(d)
+
+
+@pytest.mark.parametrize("suffix", [".toml", ".yaml"])
+def test_a_huge_integer_in_a_file_is_named_in_our_words(tmp_path, suffix):
+    from auv_formation_env import Scenario
+
+    path = tmp_path / f"s{suffix}"
+    path.write_text(("duration = " if suffix == ".toml" else "duration: ") + "9" * 5000 + "\n")
+    with pytest.raises(ValueError, match="an integer of more than 4300 digits") as info:
+        Scenario.from_file(path)
+    assert "set_int_max_str_digits" not in str(info.value)
+
+
+def test_vecenv_get_attr_and_env_method_name_a_missing_attribute():
+    from auv_formation_env.sb3_vec_env import FormationVecEnv
+
+    venv = FormationVecEnv(num_fleets=1)
+    assert venv.get_attr("num_fleets") == [1] * venv.num_envs
+    with pytest.raises(AttributeError, match="FormationVecEnv.get_attr: the sub-environments have no attribute 'nope'"):
+        venv.get_attr("nope")
+    with pytest.raises(AttributeError, match="FormationVecEnv.env_method: .* no attribute 'nope'"):
+        venv.env_method("nope")
+    with pytest.raises(TypeError, match="is an attribute, not a method"):
+        venv.env_method("num_fleets")
+
+
+def test_drawing_without_matplotlib_says_which_extra_installs_it(monkeypatch):
+    import builtins
+
+    from auv_formation_env import parallel_env
+
+    real = builtins.__import__
+
+    def no_matplotlib(name, *args, **kwargs):
+        if name.split(".")[0] == "matplotlib":
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_matplotlib)
+    env = parallel_env("paper", render_mode="rgb_array")
+    env.reset(seed=0)
+    with pytest.raises(ModuleNotFoundError, match=r"auv-formation-env\[plot\]"):
+        env.render()
