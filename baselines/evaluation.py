@@ -197,6 +197,11 @@ def save_best(model: Any, cfg: dict[str, Any], out: Path, zip_name: str | None =
 
 def observes_command(cfg: dict[str, Any]) -> bool:
     """Whether the config's env hands each agent its last command (``observe_action``; rate mode's default)."""
+    from auv_formation_env.task import check_smoothness
+
     opts = env_options(cfg)
-    observe = opts.get("observe_action")
-    return bool(opts.get("action_mode") == "rate" if observe is None else observe)
+    mode, _, _, observe = check_smoothness(
+        opts.get("action_mode", "absolute"), opts.get("action_rate", 10.0), opts.get("action_tau", 0.2),
+        opts.get("observe_action"),
+    )  # fmt: skip
+    return observe

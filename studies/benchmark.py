@@ -206,32 +206,70 @@ def _evaluate(job: tuple[str, int | None, str, int]) -> tuple[str, int | None, s
     return row, seed, split, k, episode_row(ep, scenario.duration)
 
 
-def run(methods: list[str], out: Path, workers: int) -> dict[str, Any]:
-    """Every row on every task of the evaluated splits; ``episodes.json`` and each method's ``selected.json``."""
+def fingerprint(row: str, seed: int | None) -> str:
+    """What an episode's result depends on besides the task: a checkpoint's weights (their hash), or the
+    controller's name and gains. ``run`` re-evaluates a row whose fingerprint changed (a seed retrained)."""
+    import hashlib
+
+    if row in CONTROLLERS:
+        return CONTROLLERS[row]
+    weights = METHODS[row].run_dir(int(seed)) / "actor.safetensors"  # type: ignore[arg-type]
+    return hashlib.sha256(weights.read_bytes()).hexdigest()[:16]
+
+
+def _ready(row: str, seed: int) -> bool:
+    """A learned seed's checkpoint exists, and a run trained here has finished (a running one's best so far
+    is not its result)."""
+    m = METHODS[row]
+    folder = m.run_dir(seed)
+    if not (folder / "actor.json").is_file():
+        return False
+    return not m.trained_here or read_meta(folder).get("status") == "done"
+
+
+def run(methods: list[str], out: Path, workers: int, fresh: bool = False) -> dict[str, Any]:
+    """Every row on every task of the reported splits, into ``episodes.json`` (kept between calls: only what
+    is missing or whose checkpoint changed is rolled out, unless ``fresh``), and each trained method's
+    ``selected.json``."""
+    path = out / "episodes.json"
+    data: dict[str, Any] = {"splits": SPLIT_SIZES, "rows": {}}
+    if path.is_file() and not fresh:
+        data = json.loads(path.read_text())
+        if data.get("splits") != SPLIT_SIZES:  # other task counts: nothing carries over
+            data = {"splits": SPLIT_SIZES, "rows": {}}
+    units = [(c, None) for c in CONTROLLERS]
+    units += [(m, s) for m in methods for s in METHODS[m].seeds if _ready(m, s)]
     jobs: list[tuple[str, int | None, str, int]] = []
-    for split in REPORTED:
-        for k in range(SPLIT_SIZES[split]):
-            jobs += [(c, None, split, k) for c in CONTROLLERS]
-            for m in methods:
-                seeds = METHODS[m].seeds
-                jobs += [(m, s, split, k) for s in seeds if (METHODS[m].run_dir(s) / "actor.json").is_file()]
+    for row, seed in units:
+        key = "controller" if seed is None else str(seed)
+        entry = data["rows"].setdefault(row, {"seeds": [], "splits": {}, "fingerprints": {}})
+        fp = fingerprint(row, seed)
+        have = all(str(k) in entry["splits"].get(split, {}).get(key, {})
+                   for split in REPORTED for k in range(SPLIT_SIZES[split]))  # fmt: skip
+        if have and entry["fingerprints"].get(key) == fp:
+            continue
+        entry["fingerprints"][key] = fp
+        for split in REPORTED:
+            entry["splits"].setdefault(split, {})[key] = {}
+            jobs += [(row, seed, split, k) for k in range(SPLIT_SIZES[split])]
+    print(f"{len(jobs)} episodes to roll out", flush=True)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     with ProcessPoolExecutor(max_workers=workers) as pool:
         results = list(pool.map(_evaluate, jobs, chunksize=4))
-    data: dict[str, Any] = {"splits": SPLIT_SIZES, "rows": {}}
     for row, seed, split, k, metrics in results:
-        entry = data["rows"].setdefault(row, {"seeds": [], "splits": {}})
+        entry = data["rows"][row]
         key = "controller" if seed is None else str(seed)
         if key not in entry["seeds"]:
             entry["seeds"].append(key)
-        entry["splits"].setdefault(split, {}).setdefault(key, {})[str(k)] = metrics
-    for m in methods:
-        if m in data["rows"]:
-            data["rows"][m]["training"] = training_record(m)
-            if METHODS[m].trained_here:  # (the earlier releases' rows keep their own selection)
-                write_selected(m)
+        entry["splits"][split][key][str(k)] = metrics
+    for row, entry in data["rows"].items():
+        entry["seeds"] = sorted(entry["seeds"], key=lambda k: (k != "controller", k))
+        if row in METHODS:
+            entry["training"] = training_record(row)
+            if METHODS[row].trained_here:  # (the earlier releases' rows keep their own selection)
+                write_selected(row)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "episodes.json").write_text(json.dumps(data, indent=1, default=float) + "\n")
+    path.write_text(json.dumps(data, indent=1, default=float) + "\n")
     return data
 
 
@@ -472,6 +510,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     r.add_argument("--workers", type=int, default=2)
     r.add_argument("--out", type=Path, default=RESULTS)
+    r.add_argument("--fresh", action="store_true", help="roll everything out again (default: only what changed)")
     p = sub.add_parser("report", help="aggregate episodes.json into the leaderboard and figures")
     p.add_argument("--out", type=Path, default=RESULTS)
     p.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
@@ -479,7 +518,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.cmd == "train":
         return train(args.methods, args.seeds, args.workers)
     if args.cmd == "run":
-        run(args.methods, args.out, args.workers)
+        run(args.methods, args.out, args.workers, args.fresh)
         return 0
     report(args.out, args.reps)
     print((args.out / "leaderboard.md").read_text())

@@ -188,3 +188,11 @@ def test_sb3_checker_passes_with_the_smoothness_options(mode):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # (SB3 warns on a space it cannot handle)
         sb3_check_env(env.unwrapped)
+
+
+@pytest.mark.parametrize(("env", "observed"), [({"action_mode": "filter"}, True), ({"action_mode": "rate"}, True),
+                                                ({}, False), ({"observe_action": True}, True)])  # fmt: skip
+def test_an_exported_actor_knows_whether_it_reads_the_command(env, observed):
+    from baselines.evaluation import observes_command
+
+    assert observes_command({"env": env}) is observed
