@@ -373,7 +373,13 @@ def label(row: str) -> str:
     return CONTROLLERS.get(row) or METHODS[row].label
 
 
-def markdown(summary: dict[str, Any], data: dict[str, Any]) -> str:
+#: the README's rows: both controllers, the shipped generalist, plain PPO at the ablations' budget, the
+#: earlier releases' single-task PPO and cloned generalist (docs/benchmark.md has every row)
+HEADLINE = ("conventional_smc", "bioinspired_smc", "scratch_general", "ppo", "scratch_paper", "generalist")
+
+
+def markdown(summary: dict[str, Any], data: dict[str, Any], rows: tuple[str, ...] | None = None) -> str:
+    """The leaderboard: one table per reported split, then (all rows only) the training record."""
     lines = []
     names = {"test": "test split (in range)", "test_extrapolation": "extrapolation split (outside the training ranges)"}
     for split in REPORTED:
@@ -385,7 +391,7 @@ def markdown(summary: dict[str, Any], data: dict[str, Any]) -> str:
             "|---|---|---|---|---|---|---|---|---|",
         ]
         for row in [*CONTROLLERS, *[m for m in METHODS if m in summary]]:
-            if row not in summary:
+            if row not in summary or (rows is not None and row not in rows):
                 continue
             r = summary[row][split]
             pc = _ci(r["p_better_conventional_smc"], 2) if "p_better_conventional_smc" in r else "—"
@@ -396,6 +402,8 @@ def markdown(summary: dict[str, Any], data: dict[str, Any]) -> str:
                 f"{_ci(r['energy'], 0)} | {r['survived'][0]} of {r['survived'][1]} | {pc} | {pb} |"
             )
         lines.append("")
+    if rows is not None:
+        return "\n".join(lines)
     lines.append("Training of each learned row (per seed: agent-steps, wall time, validation score):")
     lines.append("")
     lines.append(
@@ -489,12 +497,13 @@ def report(out: Path, reps: int = 2000) -> dict[str, Any]:
     summary = summarise(data, reps)
     (out / "leaderboard.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
     text = markdown(summary, data)
-    (out / "leaderboard.md").write_text(text)
+    (out / "leaderboard.md").write_text(text + "\n" + markdown(summary, data, HEADLINE))  # (both blocks' source)
     pareto_figure(summary, out / "pareto.png")
     curves_figure(out / "curves.png")
     from .reporting import write_blocks
 
     write_blocks("benchmark_table", text)
+    write_blocks("benchmark_headline", markdown(summary, data, HEADLINE))
     return summary
 
 

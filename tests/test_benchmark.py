@@ -120,3 +120,21 @@ def test_a_controller_row_end_to_end_on_one_task():
     row, seed, split, k, metrics = benchmark._evaluate(("bioinspired_smc", None, "test", 2))
     assert (row, seed, split, k) == ("bioinspired_smc", None, "test", 2)
     assert metrics["survived"] == 1.0 and np.isfinite(metrics["rms"])
+
+
+def test_run_rolls_out_only_finished_runs_and_knows_a_retrained_seed(tmp_path, monkeypatch):
+    monkeypatch.setattr(benchmark, "CHECKPOINTS", tmp_path)
+    monkeypatch.setitem(benchmark.METHODS, "x", benchmark.Method("x", "c.toml", (), 1, "x"))
+    folder = tmp_path / "x" / "seed_0"
+    folder.mkdir(parents=True)
+    assert not benchmark._ready("x", 0)  # no checkpoint yet
+    (folder / "actor.json").write_text("{}")
+    (folder / "actor.safetensors").write_bytes(b"weights-1")
+    (folder / "meta.json").write_text(json.dumps({"status": "running"}))
+    assert not benchmark._ready("x", 0)  # a running run's best so far is not its result
+    (folder / "meta.json").write_text(json.dumps({"status": "done"}))
+    assert benchmark._ready("x", 0)
+    first = benchmark.fingerprint("x", 0)
+    (folder / "actor.safetensors").write_bytes(b"weights-2")
+    assert benchmark.fingerprint("x", 0) != first
+    assert benchmark.fingerprint("bioinspired_smc", None) == benchmark.CONTROLLERS["bioinspired_smc"]
