@@ -433,10 +433,11 @@ def pareto_figure(summary: dict[str, Any], path: Path) -> None:
     from .reporting import save_figure
 
     plt = pyplot()
-    fig, axes = plt.subplots(1, len(REPORTED), figsize=(12, 5))
-    colors = plt.get_cmap("tab10")
+    fig, axes = plt.subplots(1, len(REPORTED), figsize=(13, 5.5))
+    colors = plt.get_cmap("tab20")
+    rows = [*CONTROLLERS, *[m for m in METHODS if m in summary]]
     for ax, split in zip(axes, REPORTED, strict=True):
-        for k, row in enumerate([*CONTROLLERS, *[m for m in METHODS if m in summary]]):
+        for k, row in enumerate(rows):
             if row not in summary:
                 continue
             r = summary[row][split]
@@ -445,10 +446,17 @@ def pareto_figure(summary: dict[str, Any], path: Path) -> None:
                 continue
             xh = xh if np.isfinite(xh) else x * 3
             yh = yh if np.isfinite(yh) else y * 3
-            marker = "s" if row in CONTROLLERS else ("*" if row == "scratch_general" else "o")
+            # squares: the controllers; the star: the shipped generalist; triangles: earlier releases' policies
+            if row in CONTROLLERS:
+                marker = "s"
+            elif row == "scratch_general":
+                marker = "*"
+            else:
+                marker = "o" if METHODS[row].trained_here else "^"
             ax.errorbar(
-                x, y, xerr=[[x - xl], [xh - x]], yerr=[[y - yl], [yh - y]], fmt=marker, ms=11 if marker == "*" else 7,
-                color=colors(k % 10), capsize=3, label=row,
+                x, y, xerr=[[x - xl], [xh - x]], yerr=[[y - yl], [yh - y]], fmt=marker, ms=13 if marker == "*" else 7,
+                color=colors((2 * k) % 20 if k < 10 else (2 * k + 1) % 20), capsize=3, label=row,
+                zorder=3 if marker == "*" else 2,
             )  # fmt: skip
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -456,8 +464,12 @@ def pareto_figure(summary: dict[str, Any], path: Path) -> None:
         ax.set_ylabel("steady formation RMS [m] (IQM)")
         ax.set_title(f"{split}: {SPLIT_SIZES[split]} tasks")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=8, loc="best")
-    fig.suptitle("Accuracy against chattering: lower left is better (squares: controllers at 100 Hz)")
+    axes[0].legend(fontsize=8, loc="upper left", ncol=2)
+    fig.suptitle(
+        "Accuracy against chattering, lower left is better (squares: the controllers at 100 Hz; star: scratch_general; "
+        "triangles: earlier releases)",
+        fontsize=10,
+    )
     save_figure(fig, path)
 
 
@@ -472,8 +484,9 @@ def curves_figure(path: Path) -> None:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 5))
     colors = plt.get_cmap("tab10")
-    for k, (name, m) in enumerate(METHODS.items()):
-        for s in SEEDS:
+    trained = [(name, m) for name, m in METHODS.items() if m.trained_here]  # (the others' curves score another task)
+    for k, (name, m) in enumerate(trained):
+        for s in m.seeds:
             f = m.run_dir(s) / "learning_curve.csv"
             if not f.is_file():
                 continue
@@ -484,11 +497,11 @@ def curves_figure(path: Path) -> None:
             ax.plot(x, y, color=colors(k % 10), alpha=0.7, lw=1.2, label=name if s == SEEDS[0] else None)
     ax.set_yscale("log")
     ax.set_xlabel("agent-steps [M]")
-    ax.set_ylabel("validation score: geo-mean RMS / bioinspired SMC's (inf: a vehicle lost, not drawn)")
+    ax.set_ylabel("validation score (geometric mean of RMS / bioinspired SMC's)")
     ax.axhline(1.0, color="k", lw=0.8, ls="--")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title("Learning curves on the validation split (every seed)")
+    ax.set_title("Learning curves on the validation split, every seed (a lost vehicle: no point)")
     save_figure(fig, path)
 
 

@@ -138,3 +138,26 @@ def test_run_rolls_out_only_finished_runs_and_knows_a_retrained_seed(tmp_path, m
     (folder / "actor.safetensors").write_bytes(b"weights-2")
     assert benchmark.fingerprint("x", 0) != first
     assert benchmark.fingerprint("bioinspired_smc", None) == benchmark.CONTROLLERS["bioinspired_smc"]
+
+
+EPISODES = benchmark.RESULTS / "episodes.json"
+
+
+@pytest.mark.parametrize("row", ["bioinspired_smc", "conventional_smc", "scratch_general"])
+def test_the_committed_leaderboard_reproduces(row):
+    """Golden: one test task's episode of each headline row, rolled out again, gives the number that
+    docs/results/benchmark/episodes.json holds (the shipped seed for the learned row). Locks the
+    checkpoint, the tasks and the controllers together."""
+    if not EPISODES.is_file():
+        pytest.fail("docs/results/benchmark/episodes.json is missing (python -m studies.benchmark run)")
+    data = json.loads(EPISODES.read_text())
+    if row in benchmark.CONTROLLERS:
+        seed, key = None, "controller"
+    else:
+        sel = json.loads((benchmark.CHECKPOINTS / benchmark.METHODS[row].folder / "selected.json").read_text())
+        key = sel["seed_folder"].removeprefix("seed_")
+        seed = int(key)
+    want = data["rows"][row]["splits"]["test"][key]["5"]
+    got = benchmark._evaluate((row, seed, "test", 5))[-1]
+    for metric in ("rms", "tv", "attitude", "survived"):
+        assert got[metric] == pytest.approx(want[metric], rel=1e-9, abs=1e-12), metric

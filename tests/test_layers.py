@@ -125,8 +125,8 @@ names = shipped_checkpoints()
 assert "memory" in names and "scratch/paper" in names, names
 for name in names:
     meta = checkpoint_meta(name)
-    opts = {"action_type": meta.get("action_type") or "force"}
-    if meta.get("accel_max_required"):
+    opts = dict(meta.get("env_options") or {"action_type": meta.get("action_type") or "force"})
+    if meta.get("accel_max_required") and not meta.get("env_options"):
         opts["accel_max"] = meta["accel_max_required"]
     if name == "memory":
         opts["conditions"] = {"delay_steps": 5}
