@@ -262,15 +262,7 @@ def _check_env_options(name: Any, required: Any, task: Any) -> None:
         return
     if not isinstance(required, dict):
         raise CheckpointError(f"policy {short(name)}: meta.json env_options must be a table, got {short(required)}")
-    have = {
-        "dt": float(task.scenario.dt),
-        "action_type": task.action_type,
-        "accel_max": [float(x) for x in task.accel_max],
-        "action_mode": getattr(task, "action_mode", "absolute"),
-        "action_rate": float(getattr(task, "action_rate", 10.0)),
-        "action_tau": float(getattr(task, "action_tau", 0.2)),
-        "observe_action": bool(getattr(task, "observe_action", False)),
-    }
+    have = task.interface_options()
     for key in _INTERFACE:
         if key not in required:
             continue

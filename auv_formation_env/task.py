@@ -898,6 +898,21 @@ class FormationTask:
         res.thrust, res.tau_achieved = sim.thrust, sim.tau_achieved  # (fresh each step: no copy)
         return res
 
+    def interface_options(self) -> dict[str, Any]:
+        """The env options that define what a policy's actions and observations mean here: decision period
+        and physics substeps, action level and scale, the smoothness options. A checkpoint records them
+        (``meta.json`` ``env_options``) and ``load_policy`` compares them with its env's."""
+        return {
+            "dt": float(self.scenario.dt),
+            "substeps": int(self.scenario.substeps),
+            "action_type": self.action_type,
+            "accel_max": [float(x) for x in self.accel_max],
+            "action_mode": self.action_mode,
+            "action_rate": float(self.action_rate),
+            "action_tau": float(self.action_tau),
+            "observe_action": bool(self.observe_action),
+        }
+
     def states(self, ids: np.ndarray | None = None) -> np.ndarray:
         """Global state of every env (or of the envs ``ids``) [B, state_dim]: per agent [eta (6), nu (6)],
         then t and the reference (pose, vel, acc), then, for vehicles with thrusters, every thruster's

@@ -39,7 +39,7 @@ def _meta(cfg: dict[str, Any], task: Any, model: Any, cb: EvalCallback, **fields
         "feature_version": FEATURE_VERSION,
         # every env option the policy's actions and observations mean something under: load_policy refuses an
         # env that differs in any, and parallel_env(scenario, **env_options) builds one that does not
-        "env_options": policy_env_options(task),
+        "env_options": task.interface_options(),
         "env_version": task.env_version,
         "reward_weights": dataclasses.asdict(task.reward_weights),
         "start": dataclasses.asdict(task.start),
@@ -57,21 +57,6 @@ def _meta(cfg: dict[str, Any], task: Any, model: Any, cb: EvalCallback, **fields
         "final_eval_steps_survived": cb.last.get("steps_survived"),
         "commit": _git_commit(),
         **fields,
-    }
-
-
-def policy_env_options(task: Any) -> dict[str, Any]:
-    """The env options that define a policy's interface on ``task``: decision period and physics substeps,
-    action level and scale, the smoothness options (action mode and rate, the observed command)."""
-    return {
-        "dt": float(task.scenario.dt),
-        "substeps": int(task.scenario.substeps),
-        "action_type": task.action_type,
-        "accel_max": [float(x) for x in task.accel_max],
-        "action_mode": task.action_mode,
-        "action_rate": float(task.action_rate),
-        "action_tau": float(task.action_tau),
-        "observe_action": bool(task.observe_action),
     }
 
 

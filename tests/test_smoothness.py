@@ -143,13 +143,12 @@ def test_a_checkpoint_records_and_requires_its_interface(tmp_path):
 
     from agents import load_policy
     from baselines.evaluation import save_best
-    from baselines.metadata import policy_env_options
 
     cfg = {"name": "t", "env": dict(RATE)}
     venv = FormationVecEnv(num_fleets=1, scenario="paper", observation_type="body", **RATE)
     model = PPO("MlpPolicy", venv, n_steps=8, batch_size=32, seed=0, device="cpu")
     save_best(model, cfg, tmp_path, zip_name=None)
-    meta = {"name": "t", "action_type": "acceleration", "env_options": policy_env_options(venv.task)}
+    meta = {"name": "t", "action_type": "acceleration", "env_options": venv.task.interface_options()}
     (tmp_path / "meta.json").write_text(json.dumps(meta))
     assert meta["env_options"]["action_mode"] == "rate" and meta["env_options"]["observe_action"] is True
     assert json.loads((tmp_path / "actor.json").read_text())["command_inputs"] == 6
