@@ -20,6 +20,8 @@ splits; nothing is ever tuned on a test split.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from .sampling import ScenarioDistribution
 from .scenario import Scenario
 
@@ -40,10 +42,10 @@ IN_RANGE = ScenarioDistribution(
 )
 
 #: The extrapolation test: every varied range outside :data:`IN_RANGE`'s (the paper's curve, which has
-#: no speed of its own, is left out).
-EXTRAPOLATION = ScenarioDistribution(
+#: no speed of its own, is left out); the second pin's probability and the duration are the same.
+EXTRAPOLATION = replace(
+    IN_RANGE,
     n_agents=(9, 12),
-    second_pin=0.3,
     spacing=(10.0, 14.0),
     trajectories=("line", "helix", "circle", "lawnmower", "waypoints"),
     speed=(2.0, 3.0),
@@ -51,7 +53,6 @@ EXTRAPOLATION = ScenarioDistribution(
     climb=(0.3, 0.5),
     init_pos_noise=(3.0, 5.0),
     init_att_noise=(0.1, 0.2),
-    duration=40.0,
     mass_scale=(1.25, 1.5),
     inertia_scale=(1.25, 1.5),
 )

@@ -64,6 +64,13 @@ class Method:
 
 
 _PPO = "baselines/configs/benchmark/ppo.toml"
+
+
+def _earlier(label: str, folder: str, options: dict[str, Any]) -> Method:
+    """A row of an earlier release's shipped checkpoints (3 seeds, not trained here) at its interface."""
+    return Method(label, "", (), 0, folder, (0, 1, 2), options)
+
+
 #: the paper vehicle's default acceleration scale (tau_max / diag(M)), which the cloned generalists act at
 _PAPER_ACCEL = (11.1111, 10.7143, 11.5385, 7.5, 5.0, 4.28571)
 #: The learned rows: the shipped generalist (the combination the ablations chose) at the full budget, and
@@ -106,31 +113,19 @@ METHODS: dict[str, Method] = {
         "benchmark/reward_smooth",
     ),
     # the earlier releases' policies, as shipped (3 seeds each): what they do on tasks they never saw
-    "scratch_paper": Method(
+    "scratch_paper": _earlier(
         "PPO from scratch on the paper rung alone (0.7, ladder)",
-        "",
-        (),
-        0,
         "scratch/paper",
-        (0, 1, 2),
         {"dt": 0.05, "substeps": 5, "action_type": "acceleration", "accel_max": [4.0, 4.0, 4.0, 1.0, 1.0, 1.0]},
     ),
-    "generalist": Method(
+    "generalist": _earlier(
         "Generalist cloned from the bioinspired SMC by DAgger (0.4)",
-        "",
-        (),
-        0,
         "generalist",
-        (0, 1, 2),
         {"action_type": "acceleration", "accel_max": list(_PAPER_ACCEL)},
     ),
-    "generalist_envelope": Method(
+    "generalist_envelope": _earlier(
         "Envelope generalist, cloned (0.5)",
-        "",
-        (),
-        0,
         "generalist_envelope",
-        (0, 1, 2),
         {"action_type": "acceleration", "accel_max": list(_PAPER_ACCEL)},
     ),
 }
@@ -350,14 +345,9 @@ def summarise(data: dict[str, Any], reps: int = 2000) -> dict[str, Any]:
 def _p_boot(rms: np.ndarray, ref: np.ndarray, reps: int, seed: int = 0) -> tuple[float, float, float]:
     """P(the row's RMS < the controller's on the same task), over (seed, task), with a bootstrap interval
     that resamples seeds and tasks (the task's controller value moves with its task)."""
-    rng = np.random.default_rng(seed)
-    s, t = rms.shape
-    point = float(np.mean(rms < ref[None]))
-    boot = np.empty(reps)
-    for k in range(reps):
-        rows, cols = rng.integers(0, s, s), rng.integers(0, t, t)
-        boot[k] = np.mean(rms[np.ix_(rows, cols)] < ref[cols][None])
-    return point, float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))
+    from .stats import two_way_bootstrap
+
+    return two_way_bootstrap(rms, lambda m, cols: float(np.mean(m < ref[cols][None])), reps, seed, with_tasks=True)
 
 
 def _ci(t: Any, digits: int = 3) -> str:

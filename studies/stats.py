@@ -38,22 +38,28 @@ def probability_of_improvement(a: np.ndarray, b: np.ndarray, reps: int, seed: in
 
 
 def two_way_bootstrap(
-    values: np.ndarray, statistic: object, reps: int = 2000, seed: int = 0
+    values: np.ndarray, statistic: object, reps: int = 2000, seed: int = 0, with_tasks: bool = False
 ) -> tuple[float, float, float]:
     """``statistic`` of a [seeds, tasks] matrix and its 95 % percentile interval when both the training
     seeds and the tasks are resampled (with replacement, independently): a benchmark's result varies with
-    the tasks drawn as much as with the seeds. A deterministic controller is one row (its tasks resampled)."""
+    the tasks drawn as much as with the seeds. A deterministic controller is one row (its tasks resampled).
+    ``with_tasks``: ``statistic(matrix, tasks)`` also gets the resample's task indices (a per-task reference
+    moves with its task)."""
     v = np.asarray(values, dtype=float)
     if v.ndim != 2 or v.size == 0:
         raise ValueError(f"two_way_bootstrap: expected a [seeds, tasks] matrix, got shape {v.shape}")
     rng = np.random.default_rng(seed)
     s, t = v.shape
-    point = float(statistic(v))  # type: ignore[operator]
+
+    def stat(m: np.ndarray, cols: np.ndarray) -> float:
+        return statistic(m, cols) if with_tasks else statistic(m)  # type: ignore[operator]
+
+    point = float(stat(v, np.arange(t)))
     out = np.empty(reps)
     for k in range(reps):
         rows = rng.integers(0, s, s)
         cols = rng.integers(0, t, t)
-        out[k] = statistic(v[np.ix_(rows, cols)])  # type: ignore[operator]
+        out[k] = stat(v[np.ix_(rows, cols)], cols)
     finite = out[np.isfinite(out)]
     if len(finite) < reps:  # some resamples are infinite (lost vehicles beyond the trimmed quarter)
         hi = float("inf")
