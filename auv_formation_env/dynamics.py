@@ -223,7 +223,7 @@ def _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f, params, has_cur
     _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx, has_g)
 
 
-@_inline
+@_jit
 def _rk4(
     eta: np.ndarray,
     nu: np.ndarray,
@@ -266,19 +266,20 @@ def _rk4(
     the thrust at its own time (``decay`` holds exp(-h / 2T) and exp(-h / T)) and the lag is stable for
     any T, however short against h. ``achieved`` = alloc @ thrust at the end of the step.
     """
+    numba.literally(restoring)
+    numba.literally(thrusters)
     nb_, na = eta.shape[0], eta.shape[1]
     alloc, decay, thrust_in, command, achieved, thrust = thr
     m_thr = alloc.shape[2]
     h = dt / substeps
     x = np.empty(12)
     xs = np.empty(12)
-    k1 = np.empty(12)
-    k2 = np.empty(12)
-    k3 = np.empty(12)
-    k4 = np.empty(12)
-    f0 = np.empty(6)
-    fh = np.empty(6)
-    f1 = np.empty(6)
+    kk = np.empty((4, 12))
+    k1 = kk[0]
+    ff = np.empty((3, 6))  # the force at the substep's start, middle and end
+    f0 = ff[0]
+    fh = ff[1]
+    f1 = ff[2]
     d0 = np.empty(6)
     dh = np.empty(6)
     d1 = np.empty(6)
@@ -346,17 +347,20 @@ def _rk4(
                 cth0, sth0 = math.cos(x[4]), math.sin(x[4])
                 cps0, sps0 = math.cos(x[5]), math.sin(x[5])
                 _stage(x, cph0, sph0, cth0, sth0, cps0, sps0, f0, p, has_cur, cu0, cu1, cu2, xr, k1, has_g)
+                # the three later stages share one inlined copy of the stage (four copies were most of the
+                # kernel's compile time); each starts from x plus a multiple of the stage before it
+                for j in range(3):
+                    c = h if j == 2 else 0.5 * h
+                    prev = kk[j]
+                    for k in range(12):
+                        xs[k] = x[k] + c * prev[k]
+                    fj = ff[1 + j // 2]
+                    nxt = kk[j + 1]
+                    _shifted_stage(
+                        xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fj, p, has_cur, cu0, cu1, cu2, xr, nxt, has_g
+                    )
                 for k in range(12):
-                    xs[k] = x[k] + 0.5 * h * k1[k]
-                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fh, p, has_cur, cu0, cu1, cu2, xr, k2, has_g)
-                for k in range(12):
-                    xs[k] = x[k] + 0.5 * h * k2[k]
-                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fh, p, has_cur, cu0, cu1, cu2, xr, k3, has_g)
-                for k in range(12):
-                    xs[k] = x[k] + h * k3[k]
-                _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f1, p, has_cur, cu0, cu1, cu2, xr, k4, has_g)
-                for k in range(12):
-                    xs[k] = h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
+                    xs[k] = h / 6.0 * (kk[0, k] + 2.0 * kk[1, k] + 2.0 * kk[2, k] + kk[3, k])
                 for k in range(12):
                     x[k] += xs[k]
             # pose rates at the new state, by the same addition theorem (xs holds the last increment)

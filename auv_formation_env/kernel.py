@@ -294,6 +294,11 @@ def _decade_chains(scales: tuple[float, ...]) -> tuple[tuple[float, int], ...]:
 _POS_CHAINS = _decade_chains(TRACK_POS_SCALES)
 _ATT_CHAINS = _decade_chains(TRACK_ATT_SCALES)
 _VEL_CHAINS = _decade_chains(TRACK_VEL_SCALES)
+#: the tracking kernels in the reward's order (position, attitude, velocity, consensus): weight slot,
+#: chains and number of scales
+_TRACK_WEIGHTS = (W_TRACK_POS, W_TRACK_ATT, W_TRACK_VEL, W_TRACK_CONS)
+_TRACK_CHAINS = (_POS_CHAINS, _ATT_CHAINS, _VEL_CHAINS, _POS_CHAINS)
+_TRACK_COUNTS = (len(TRACK_POS_SCALES), len(TRACK_ATT_SCALES), len(TRACK_VEL_SCALES), len(TRACK_POS_SCALES))
 
 
 @_inline
@@ -360,16 +365,14 @@ def _agent_reward(b, i, errors, eta_dot, ref_vel, action, prev_action, weights, 
         ev_track = 0.0
         for k in range(3):
             ev_track += (eta_dot[b, i, k] - ref_vel[b, k] + formation_error[b, i, k] / TRACK_VEL_TAU) ** 2
-        # summed in a fixed order; a kernel whose weight is 0 is skipped (it would add exactly 0.0)
+        # summed in a fixed order (position, attitude, velocity, consensus); a kernel whose weight is 0 is
+        # skipped (it would add exactly 0.0). One loop, so one inlined copy of the kernel mean.
         track = 0.0
-        if weights[W_TRACK_POS] > 0:
-            track += weights[W_TRACK_POS] * _kernel_mean(np.sqrt(fp), _POS_CHAINS, len(TRACK_POS_SCALES))
-        if weights[W_TRACK_ATT] > 0:
-            track += weights[W_TRACK_ATT] * _kernel_mean(np.sqrt(fa), _ATT_CHAINS, len(TRACK_ATT_SCALES))
-        if weights[W_TRACK_VEL] > 0:
-            track += weights[W_TRACK_VEL] * _kernel_mean(np.sqrt(ev_track), _VEL_CHAINS, len(TRACK_VEL_SCALES))
-        if weights[W_TRACK_CONS] > 0:
-            track += weights[W_TRACK_CONS] * _kernel_mean(np.sqrt(ep), _POS_CHAINS, len(TRACK_POS_SCALES))
+        for q in range(4):
+            w = weights[_TRACK_WEIGHTS[q]]
+            if w > 0:
+                sq = fp if q == 0 else (fa if q == 1 else (ev_track if q == 2 else ep))
+                track += w * _kernel_mean(np.sqrt(sq), _TRACK_CHAINS[q], _TRACK_COUNTS[q])
         r += track + weights[W_ALIVE]
     if not np.isfinite(r):
         r = 0.0  # the episode ends (non-finite or exploded): only the termination penalty counts

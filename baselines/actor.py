@@ -47,7 +47,8 @@ def sb3_actor_tensors(model: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]
         )
     linears = [m for m in net if isinstance(m, th.nn.Linear)] + [head]
     acts = {type(m).__name__ for m in net if not isinstance(m, th.nn.Linear)}
-    activation = {"Tanh": "tanh", "ReLU": "relu"}.get(next(iter(acts), "Tanh"))
+    # FastTanh: the training-time nn.Tanh (baselines.learning.fast_activations)
+    activation = {"Tanh": "tanh", "FastTanh": "tanh", "ReLU": "relu"}.get(next(iter(acts), "Tanh"))
     if activation is None or len(acts) > 1:
         raise ValueError(f"actor activation {sorted(acts)} is not one of {sorted(ACTIVATIONS)}")
     tensors: dict[str, np.ndarray] = {}

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import torch
 from stable_baselines3 import PPO, SAC
 
 from . import marl
@@ -13,6 +14,47 @@ from .cloning import behaviour_cloning
 from .evaluation import EvalCallback
 
 ALGOS = {"ppo": PPO, "sac": SAC}
+
+
+class _SigmoidTanhFn(torch.autograd.Function):
+    """tanh(x) as 2 sigmoid(2x) - 1, with tanh's own backward ``g (1 - y^2)``."""
+
+    @staticmethod
+    def forward(ctx: Any, x: torch.Tensor) -> torch.Tensor:
+        y = torch.sigmoid(x * 2.0).mul_(2.0).sub_(1.0)
+        ctx.save_for_backward(y)
+        return y
+
+    @staticmethod
+    def backward(ctx: Any, grad: torch.Tensor) -> torch.Tensor:
+        (y,) = ctx.saved_tensors
+        return grad * (1.0 - y * y)
+
+
+class FastTanh(torch.nn.Module):
+    """``nn.Tanh`` computed through the sigmoid: the same function to 2e-7 (float32 rounding), about
+    four times faster on torch's CPU build, whose tanh is the slowest elementwise op of a PPO update
+    (``python benchmarks/train_speed.py --ops``). It has no parameters, so swapping it in changes
+    no state dict: see :func:`fast_activations`."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return _SigmoidTanhFn.apply(x)
+
+
+def fast_activations(module: torch.nn.Module) -> int:
+    """Replace every ``nn.Tanh`` inside ``module`` by :class:`FastTanh`, in place; the number replaced.
+
+    Training only: SB3 saves a policy as its ``policy_kwargs`` and state dict, so a saved checkpoint
+    still names ``nn.Tanh`` and loads in plain SB3, and its actions differ from the training-time
+    network's by float32 rounding alone."""
+    n = 0
+    for name, child in list(module.named_children()):
+        if type(child) is torch.nn.Tanh:
+            setattr(module, name, FastTanh())
+            n += 1
+        else:
+            n += fast_activations(child)
+    return n
 
 
 def actor_parameters(model: Any) -> list[Any]:
@@ -35,7 +77,9 @@ def _make_model(
             raise ValueError(f"[caps]: unknown key(s) {unknown}; known are ['sigma', 'spatial', 'temporal']")
         cls = CapsPPO
     if resume:
-        return cls.load(str(resume), env=venv, device="cpu", tensorboard_log=str(out / "tb")), {}
+        model = cls.load(str(resume), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
+        fast_activations(model.policy)
+        return model, {}
     hp = dict(cfg.get("hyperparameters", {}))
     pk = hp.pop("policy_kwargs", {})
     policy: Any = "MlpPolicy"
@@ -46,6 +90,7 @@ def _make_model(
     model = cls(
         policy, venv, seed=seed, device="cpu", tensorboard_log=str(out / "tb"), policy_kwargs=pk, verbose=0, **hp
     )
+    fast_activations(model.policy)
     info: dict[str, Any] = {}
     if "init_actor" in cfg:  # start from a shipped actor (its weights; the critic starts fresh)
         marl.load_actor_weights(model, Path(__file__).parent.parent / cfg["init_actor"])

@@ -14,6 +14,11 @@ machine: the figure is one core's.
 
 The time splits as ``--threads``'s does, with the evaluations in "rest".
 
+``--floor [RUNG]`` bounds what any learner of the recipe can reach on this core: the rung's own
+network, rollout and minibatches, timed as bare arithmetic with no learner around it (the VecEnv's
+steps alone; the actor's and critic's forward passes on each step's rows; each minibatch's forward,
+PPO loss, backward, gradient clipping and Adam step on a rollout's worth of data), summed per rollout.
+
 ``--ops`` prints one torch thread's throughput of the MLP's elementwise operations on a PPO minibatch:
 the activation (tanh) is most of the update's elementwise time.
 
@@ -172,6 +177,71 @@ def recipe(rung: str, steps: int) -> dict[str, float]:
     return {"rate": n / r["wall"], "steps": n, **r}
 
 
+def _median_time(fn, repeats: int = 5) -> float:  # noqa: ANN001
+    """Median wall time of ``fn()`` over ``repeats`` calls, after one untimed call."""
+    fn()
+    runs = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        runs.append(time.perf_counter() - t)
+    return float(np.median(runs))
+
+
+def floor(rung: str) -> dict[str, float]:
+    """Seconds per rollout of the recipe's bare arithmetic (see the module docstring) and the rate it bounds."""
+    import tempfile
+    from pathlib import Path
+
+    import tomllib
+
+    from baselines.config import make_vec_env
+    from baselines.learning import _make_model
+
+    cfg = tomllib.loads((Path(__file__).parent.parent / "baselines/configs/scratch" / f"{rung}.toml").read_text())
+    torch.set_num_threads(cfg.get("torch_threads", 1))
+    hp = cfg["hyperparameters"]
+    venv = make_vec_env(cfg, 0)
+    with tempfile.TemporaryDirectory() as tmp:
+        model, _ = _make_model(cfg, VecMonitor(venv), 0, Path(tmp), None)
+    pol, n_steps, n = model.policy, hp["n_steps"], venv.num_envs
+    obs = venv.reset()
+    acts = np.random.default_rng(0).uniform(-1, 1, (8, n, venv.action_space.shape[0])).astype(np.float32)
+
+    def env() -> None:
+        for k in range(n_steps):
+            venv.step(acts[k % 8])
+
+    rows = torch.as_tensor(obs)
+
+    def forward() -> None:
+        with torch.no_grad():
+            for _ in range(n_steps):
+                pi, vf = pol.mlp_extractor(rows)
+                pol.action_net(pi), pol.value_net(vf)
+
+    size, batch = n_steps * n, hp["batch_size"]
+    x = torch.randn(batch, rows.shape[1])
+    a = torch.as_tensor(acts[0][np.arange(batch) % n])
+    adv, old_lp, ret = torch.randn(batch), torch.randn(batch), torch.randn(batch)
+    clip = hp.get("clip_range", 0.2)
+
+    def update() -> None:
+        for _ in range(hp.get("n_epochs", 10) * (size // batch)):
+            values, log_prob, _ = pol.evaluate_actions(x, a)
+            ratio = torch.exp(log_prob - old_lp)
+            loss = -torch.min(adv * ratio, adv * torch.clamp(ratio, 1 - clip, 1 + clip)).mean()
+            loss = loss + 0.5 * ((ret - values.flatten()) ** 2).mean()
+            pol.optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(pol.parameters(), hp.get("max_grad_norm", 0.5))
+            pol.optimizer.step()
+
+    r = {"env": _median_time(env), "forward": _median_time(forward), "update": _median_time(update), "size": size}
+    r["rate"] = size / (r["env"] + r["forward"] + r["update"])
+    return r
+
+
 def torch_ops() -> None:
     """One torch thread's throughput of the MLP's elementwise operations on a PPO minibatch (8192 x 64)."""
     torch.set_num_threads(1)
@@ -200,7 +270,15 @@ def main() -> None:
     ap.add_argument("--threads", action="store_true", help="PPO at 1 and 2 threads, with the time split")
     ap.add_argument("--recipe", nargs="*", metavar="RUNG", help="time the from-scratch recipe of these rungs")
     ap.add_argument("--ops", action="store_true", help="torch's elementwise throughput on a PPO minibatch")
+    ap.add_argument("--floor", nargs="?", const="paper", metavar="RUNG", help="the recipe's bare arithmetic")
     args = ap.parse_args()
+    if args.floor:
+        r = floor(args.floor)
+        print(f"the {args.floor} recipe's bare arithmetic, one rollout of {r['size']:,} agent-steps, one thread")
+        for k, label in (("env", "VecEnv steps"), ("forward", "rollout forward passes"), ("update", "PPO update")):
+            print(f"  {label:28s} {r[k]:7.3f} s")
+        print(f"  -> at most {r['rate']:,.0f} agent-steps/s for a torch learner of this recipe on this core")
+        return
     if args.ops:
         torch_ops()
         return
