@@ -17,18 +17,20 @@ ALGOS = {"ppo": PPO, "sac": SAC}
 
 
 class _SigmoidTanhFn(torch.autograd.Function):
-    """tanh(x) as 2 sigmoid(2x) - 1, with tanh's own backward ``g (1 - y^2)``."""
+    """tanh(x) as 2 sigmoid(2x) - 1, with tanh's own backward kernel ``g (1 - y^2)``. In place after one
+    allocation: on this machine a second fresh minibatch-sized buffer per call cost more than the
+    arithmetic (the memory comes back from the OS page by page)."""
 
     @staticmethod
     def forward(ctx: Any, x: torch.Tensor) -> torch.Tensor:
-        y = torch.sigmoid(x * 2.0).mul_(2.0).sub_(1.0)
+        y = x.mul(2.0).sigmoid_().mul_(2.0).sub_(1.0)
         ctx.save_for_backward(y)
         return y
 
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> torch.Tensor:
         (y,) = ctx.saved_tensors
-        return grad * (1.0 - y * y)
+        return torch.ops.aten.tanh_backward(grad, y)
 
 
 class FastTanh(torch.nn.Module):

@@ -14,10 +14,12 @@ machine: the figure is one core's.
 
 The time splits as ``--threads``'s does, with the evaluations in "rest".
 
-``--floor [RUNG]`` bounds what any learner of the recipe can reach on this core: the rung's own
+``--floor [RUNG]`` bounds what a torch learner of the recipe can reach on this core: the rung's own
 network, rollout and minibatches, timed as bare arithmetic with no learner around it (the VecEnv's
 steps alone; the actor's and critic's forward passes on each step's rows; each minibatch's forward,
 PPO loss, backward, gradient clipping and Adam step on a rollout's worth of data), summed per rollout.
+The update is also timed with SB3's own ``nn.Tanh`` in place of training's ``FastTanh``, the two
+interleaved in one process.
 
 ``--ops`` prints one torch thread's throughput of the MLP's elementwise operations on a PPO minibatch:
 the activation (tanh) is most of the update's elementwise time.
@@ -31,6 +33,7 @@ alike) and splits the wall time: the env's ``step_wait``, PPO's update (``train`
 from __future__ import annotations
 
 import argparse
+import copy
 import time
 from typing import Any
 
@@ -196,7 +199,7 @@ def floor(rung: str) -> dict[str, float]:
     import tomllib
 
     from baselines.config import make_vec_env
-    from baselines.learning import _make_model
+    from baselines.learning import FastTanh, _make_model
 
     cfg = tomllib.loads((Path(__file__).parent.parent / "baselines/configs/scratch" / f"{rung}.toml").read_text())
     torch.set_num_threads(cfg.get("torch_threads", 1))
@@ -226,7 +229,7 @@ def floor(rung: str) -> dict[str, float]:
     adv, old_lp, ret = torch.randn(batch), torch.randn(batch), torch.randn(batch)
     clip = hp.get("clip_range", 0.2)
 
-    def update() -> None:
+    def update(pol) -> None:  # noqa: ANN001
         for _ in range(hp.get("n_epochs", 10) * (size // batch)):
             values, log_prob, _ = pol.evaluate_actions(x, a)
             ratio = torch.exp(log_prob - old_lp)
@@ -237,7 +240,18 @@ def floor(rung: str) -> dict[str, float]:
             torch.nn.utils.clip_grad_norm_(pol.parameters(), hp.get("max_grad_norm", 0.5))
             pol.optimizer.step()
 
-    r = {"env": _median_time(env), "forward": _median_time(forward), "update": _median_time(update), "size": size}
+    # the update with SB3's own nn.Tanh too, interleaved with the training's FastTanh in one process
+    plain = copy.deepcopy(pol)
+    for m in list(plain.modules()):
+        for name, child in list(m.named_children()):
+            if isinstance(child, FastTanh):
+                setattr(m, name, torch.nn.Tanh())
+    rounds: dict[str, list[float]] = {"update": [], "update_tanh": []}
+    for _ in range(5):
+        for key, p in (("update", pol), ("update_tanh", plain)):
+            rounds[key].append(_median_time(lambda p=p: update(p), repeats=1))
+    r = {"env": _median_time(env), "forward": _median_time(forward), "size": size}
+    r |= {k: float(np.median(v)) for k, v in rounds.items()}
     r["rate"] = size / (r["env"] + r["forward"] + r["update"])
     return r
 
@@ -246,8 +260,11 @@ def torch_ops() -> None:
     """One torch thread's throughput of the MLP's elementwise operations on a PPO minibatch (8192 x 64)."""
     torch.set_num_threads(1)
     x = torch.randn(8192, 64)
+    from baselines.learning import FastTanh
+
     ops = {
-        "tanh (the MLP's activation)": torch.tanh, "sigmoid": torch.sigmoid, "exp": torch.exp, "relu": torch.relu, "x * 2": lambda t: t * 2.0,
+        "tanh (the MLP's activation)": torch.tanh, "tanh as 2 sigmoid(2x) - 1 (FastTanh)": FastTanh(),
+        "sigmoid": torch.sigmoid, "exp": torch.exp, "relu": torch.relu, "x * 2": lambda t: t * 2.0,
     }  # fmt: skip
     print(f"{'torch op on 8192 x 64 float32, one thread':42s} {'us':>8s} {'G values/s':>11s}")
     for name, op in ops.items():
@@ -275,7 +292,11 @@ def main() -> None:
     if args.floor:
         r = floor(args.floor)
         print(f"the {args.floor} recipe's bare arithmetic, one rollout of {r['size']:,} agent-steps, one thread")
-        for k, label in (("env", "VecEnv steps"), ("forward", "rollout forward passes"), ("update", "PPO update")):
+        rows = (
+            ("env", "VecEnv steps"), ("forward", "rollout forward passes"), ("update", "PPO update (FastTanh)"),
+            ("update_tanh", "  the same with nn.Tanh"),
+        )  # fmt: skip
+        for k, label in rows:
             print(f"  {label:28s} {r[k]:7.3f} s")
         print(f"  -> at most {r['rate']:,.0f} agent-steps/s for a torch learner of this recipe on this core")
         return
