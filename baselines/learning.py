@@ -34,9 +34,9 @@ class _SigmoidTanhFn(torch.autograd.Function):
 
 
 class FastTanh(torch.nn.Module):
-    """``nn.Tanh`` computed through the sigmoid: the same function to 2e-7 (float32 rounding), about
-    four times faster on torch's CPU build, whose tanh is the slowest elementwise op of a PPO update
-    (``python benchmarks/train_speed.py --ops``). It has no parameters, so swapping it in changes
+    """``nn.Tanh`` computed through the sigmoid: the same function within 2.5e-7 (float32 rounding),
+    about 2.4 times faster on torch's CPU build, whose tanh is the slowest elementwise op of a PPO
+    update (``python benchmarks/train_speed.py --ops``). It has no parameters, so swapping it in changes
     no state dict: see :func:`fast_activations`."""
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:

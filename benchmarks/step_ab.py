@@ -75,11 +75,12 @@ def main() -> None:
     same: dict[str, bool] = {}
     acts: dict[str, np.ndarray] = {}
     for name in trees["old"]:
+        task, amp = trees["old"][name]
+        acts[name] = np.random.default_rng(0).uniform(-amp, amp, (4, task.num_envs, task.n_agents, 6))
         digests = []
         for tag in trees:
-            task, amp = trees[tag][name]
+            task = trees[tag][name][0]
             task.reset(seeds=list(range(task.num_envs)))
-            acts[name] = np.random.default_rng(0).uniform(-amp, amp, (4, task.num_envs, task.n_agents, 6))
             h = hashlib.sha256()
             for k in range(30):
                 r = task.step(acts[name][k % 4])

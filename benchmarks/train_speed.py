@@ -246,10 +246,15 @@ def floor(rung: str) -> dict[str, float]:
         for name, child in list(m.named_children()):
             if isinstance(child, FastTanh):
                 setattr(m, name, torch.nn.Tanh())
-    rounds: dict[str, list[float]] = {"update": [], "update_tanh": []}
+    variants = {"update": pol, "update_tanh": plain}
+    for p in variants.values():
+        update(p)  # (untimed: the first update's allocations)
+    rounds: dict[str, list[float]] = {k: [] for k in variants}
     for _ in range(5):
-        for key, p in (("update", pol), ("update_tanh", plain)):
-            rounds[key].append(_median_time(lambda p=p: update(p), repeats=1))
+        for key, p in variants.items():
+            t = time.perf_counter()
+            update(p)
+            rounds[key].append(time.perf_counter() - t)
     r = {"env": _median_time(env), "forward": _median_time(forward), "size": size}
     r |= {k: float(np.median(v)) for k, v in rounds.items()}
     r["rate"] = size / (r["env"] + r["forward"] + r["update"])
@@ -268,15 +273,12 @@ def torch_ops() -> None:
     }  # fmt: skip
     print(f"{'torch op on 8192 x 64 float32, one thread':42s} {'us':>8s} {'G values/s':>11s}")
     for name, op in ops.items():
-        for _ in range(10):
-            op(x)
-        runs = []
-        for _ in range(5):
-            t = time.perf_counter()
+
+        def fifty(op=op) -> None:  # noqa: ANN001  (no result kept: fresh buffers cost more than the ops here)
             for _ in range(50):
                 op(x)
-            runs.append((time.perf_counter() - t) / 50)
-        dt = float(np.median(runs))
+
+        dt = _median_time(fifty) / 50
         print(f"{name:42s} {dt * 1e6:8.0f} {x.numel() / dt / 1e9:11.2f}")
 
 
