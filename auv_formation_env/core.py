@@ -83,6 +83,11 @@ class FormationSim:
         num_envs: batch size B.
         threads: numba threads the fleets are split over (1: one core; results are
             bit-identical for any count, each fleet's arithmetic being the same).
+
+    ``current`` [B, 3] is each fleet's Earth-frame current. A scenario without one (no
+    ``conditions.current`` and no ``current_variation``) steps with kernels that read none, and its
+    ``current`` is read-only, so that a write cannot be silently ignored; give the scenario a current
+    to set one per fleet.
     """
 
     def __init__(self, scenario: Scenario, num_envs: int = 1, threads: int = 1) -> None:
@@ -96,6 +101,10 @@ class FormationSim:
         self.eta_dot = np.zeros((B, N, 6))  # J(eta) nu, kept consistent with (eta, nu)
         # Earth-frame ocean current, held over each step (the mean; ConditionState adds any variation)
         self.current = np.tile(np.asarray(scenario.conditions.current, dtype=float), (B, 1))
+        cond = scenario.conditions
+        self._still_water = not (any(cond.current) or cond.current_variation > 0)
+        if self._still_water:  # (its kernels read no current: a write would be ignored, so it is refused)
+            self.current.flags.writeable = False
         self.t = np.zeros(B)
         packed = np.stack([v.packed() for v in scenario.vehicles])
         # homogeneous over the batch: a stride-0 view, no copy (per-env plants use set_params)
@@ -116,6 +125,12 @@ class FormationSim:
             else (rk4_step_restoring if self.restoring else rk4_step, kernel.step_ideal)
         )
         compile_notice((*step, kernel.evaluate))
+
+    @property
+    def kernel_current(self) -> np.ndarray | None:
+        """The current as the RK4 kernels take it: None in still water (no mean current, no variation),
+        which selects kernels without the current's code (compiled apart, in about half the time)."""
+        return None if self._still_water else self.current
 
     #: the allocation's regularisation, relative to the mean squared column of the allocation matrix:
     #: small enough that a feasible tau is met to ~1e-9 of its size, large enough to make the box problem
@@ -192,7 +207,7 @@ class FormationSim:
         if command is not self.thrust_cmd:
             self.thrust_cmd[...] = command
         thr = self.thruster_arrays()
-        args = (self.eta, self.nu, self.eta_dot, self.t, thr, self.params, self.dist, self.d_extra, self.current)
+        args = (self.eta, self.nu, self.eta_dot, self.t, thr, self.params, self.dist, self.d_extra, self.kernel_current)
         run_kernel(rk4_step_thrusters, rk4_step_thrusters_threaded, (*args, self.dt, self.substeps), self.num_envs,
                    self.threads)  # fmt: skip
         self.thrust, self.tau_achieved = thr[5], thr[4]
@@ -219,7 +234,7 @@ class FormationSim:
         if self.n_thrusters:
             self.step_thrust(self.allocate(tau))
             return
-        args = (self.eta, self.nu, self.eta_dot, self.t, tau, self.params, self.dist, self.d_extra, self.current)
+        args = (self.eta, self.nu, self.eta_dot, self.t, tau, self.params, self.dist, self.d_extra, self.kernel_current)
         if self.threads > 1 and self.num_envs > 1:
             args_t = (*args, self.dt, self.substeps, self.restoring)
             run_kernel(rk4_step, rk4_step_threaded, args_t, self.num_envs, self.threads)

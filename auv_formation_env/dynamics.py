@@ -168,41 +168,48 @@ def _disturbance(dist: np.ndarray, t: float, out: np.ndarray) -> None:
 
 @_inline
 def _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx, has_g):  # noqa: ANN001, ANN202
-    """One RK4 stage: dx = d/dt [eta, v] at xs, given the cos/sin of its three angles. With restoring
-    forces (``has_g``, a constant of each compiled specialisation), g(eta) at the stage's own angles is
-    subtracted from ``f``."""
+    """One RK4 stage: dx = d/dt [eta, v] at xs, given the cos/sin of its three angles, in a current
+    (cu0, cu1, cu2) where ``has_cur``. With restoring forces (``has_g``, a constant of each compiled
+    specialisation), g(eta) at the stage's own angles is subtracted from ``f``."""
     _kinematics_cs(xs[6:], cph, sph, cth, sth, cps, sps, dx)
     g = _restoring(params, cph, sph, cth, sth) if has_g else _NO_G
-    # (one inlined copy of the dynamics: a second, one per branch, doubled the kernel's compile time)
-    _stage_dynamics(xs, cph, sph, cth, sth, cps, sps, f, g, params, has_cur, cu0, cu1, cu2, xr, dx)
+    if has_cur:
+        _current_dynamics(xs, cph, sph, cth, sth, cps, sps, f, g, params, cu0, cu1, cu2, xr, dx)
+    else:
+        _dynamics(xs, f, g, params, dx)
 
 
 @_inline
-def _stage_dynamics(xs, cph, sph, cth, sth, cps, sps, f, g, params, has_cur, cu0, cu1, cu2, xr, dx):  # noqa: ANN001, ANN202
-    """dx[6:] of a stage, with the ocean current where there is one.
+def _stage_still(xs, cph, sph, cth, sth, cps, sps, f, params, dx, has_g):  # noqa: ANN001, ANN202
+    """:func:`_stage` in still water: the kernels without a current inline this, one copy of the
+    dynamics per call site instead of two (the current's copy was a third of their compile time)."""
+    _kinematics_cs(xs[6:], cph, sph, cth, sth, cps, sps, dx)
+    g = _restoring(params, cph, sph, cth, sth) if has_g else _NO_G
+    _dynamics(xs, f, g, params, dx)
 
-    With a current (cu0, cu1, cu2) [Earth frame, m/s], Fossen (2011, §10.3) for an
-    irrotational current: with v_r = v - v_c, ``M v_r_dot + C(v_r) v_r + D(v_r) v_r
-    = f`` and ``v_dot = v_r_dot + v_c_dot``, where a current fixed in the Earth
-    frame gives ``v_c_dot = -w x v_c`` in the body frame (``xr`` is scratch).
+
+@_inline
+def _current_dynamics(xs, cph, sph, cth, sth, cps, sps, f, g, params, cu0, cu1, cu2, xr, dx):  # noqa: ANN001, ANN202
+    """dx[6:] of a stage in the ocean current (cu0, cu1, cu2) [Earth frame, m/s].
+
+    Fossen (2011, §10.3) for an irrotational current: with v_r = v - v_c, ``M v_r_dot + C(v_r) v_r +
+    D(v_r) v_r = f`` and ``v_dot = v_r_dot + v_c_dot``, where a current fixed in the Earth frame gives
+    ``v_c_dot = -w x v_c`` in the body frame (``xr`` is scratch).
     """
-    if has_cur:
-        # v_c (body) = R^T v_c (Earth), R = Rzyx
-        vb0 = cps * cth * cu0 + sps * cth * cu1 - sth * cu2
-        vb1 = (-sps * cph + cps * sth * sph) * cu0 + (cps * cph + sph * sth * sps) * cu1 + cth * sph * cu2
-        vb2 = (sps * sph + cps * cph * sth) * cu0 + (-cps * sph + sth * sps * cph) * cu1 + cth * cph * cu2
-        for k in range(12):
-            xr[k] = xs[k]
-        xr[6] -= vb0
-        xr[7] -= vb1
-        xr[8] -= vb2
-        _dynamics(xr, f, g, params, dx)
-        p, q, r = xs[9], xs[10], xs[11]
-        dx[6] -= q * vb2 - r * vb1
-        dx[7] -= r * vb0 - p * vb2
-        dx[8] -= p * vb1 - q * vb0
-    else:
-        _dynamics(xs, f, g, params, dx)
+    # v_c (body) = R^T v_c (Earth), R = Rzyx
+    vb0 = cps * cth * cu0 + sps * cth * cu1 - sth * cu2
+    vb1 = (-sps * cph + cps * sth * sph) * cu0 + (cps * cph + sph * sth * sps) * cu1 + cth * sph * cu2
+    vb2 = (sps * sph + cps * cph * sth) * cu0 + (-cps * sph + sth * sps * cph) * cu1 + cth * cph * cu2
+    for k in range(12):
+        xr[k] = xs[k]
+    xr[6] -= vb0
+    xr[7] -= vb1
+    xr[8] -= vb2
+    _dynamics(xr, f, g, params, dx)
+    p, q, r = xs[9], xs[10], xs[11]
+    dx[6] -= q * vb2 - r * vb1
+    dx[7] -= r * vb0 - p * vb2
+    dx[8] -= p * vb1 - q * vb0
 
 
 @_inline
@@ -223,6 +230,15 @@ def _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f, params, has_cur
     _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx, has_g)
 
 
+@_inline
+def _shifted_stage_still(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f, params, dx, has_g):  # noqa: ANN001, ANN202
+    """:func:`_shifted_stage` in still water (:func:`_stage_still`)."""
+    cph, sph, cth, sth, cps, sps = _shifted_trig(
+        cph0, sph0, cth0, sth0, cps0, sps0, xs[3] - x[3], xs[4] - x[4], xs[5] - x[5]
+    )
+    _stage_still(xs, cph, sph, cth, sth, cps, sps, f, params, dx, has_g)
+
+
 @_jit
 def _rk4(
     eta: np.ndarray,
@@ -233,20 +249,19 @@ def _rk4(
     params: np.ndarray,
     dist: np.ndarray,
     d_extra: np.ndarray,
-    current: np.ndarray,
+    current: np.ndarray | None,
     dt: float,
     substeps: int,
     restoring: bool,
-    thrusters: bool,
-    thr: tuple,
+    thr: tuple | None,
 ) -> None:
-    """The RK4 step of :func:`rk4_step` (``restoring``, ``thrusters``: constants of each compiled kernel).
+    """The RK4 step of :func:`rk4_step` (``restoring``: a constant of each compiled kernel).
 
     Advance every vehicle of every environment by ``dt`` in place (classic RK4).
 
     Shapes: ``eta, nu, eta_dot, tau, d_extra: [B, N, 6]``; ``t: [B]``;
-    ``params: [B, N, P]``; ``dist: [N, 4, 6]``; ``current: [B, 3]`` (Earth frame).
-    ``tau``, ``d_extra`` and ``current`` are held over the step (zero-order
+    ``params: [B, N, P]``; ``dist: [N, 4, 6]``; ``current: [B, 3]`` (Earth frame), or None in still
+    water. ``tau``, ``d_extra`` and ``current`` are held over the step (zero-order
     hold, as a sampled controller would apply them); the sinusoidal disturbance
     is evaluated at each RK4 stage time. On return ``eta_dot`` = J(eta) nu at the
     new state (the consensus errors need it; computed here from the trig the
@@ -257,20 +272,23 @@ def _rk4(
     (the paper's vehicle, bit for bit and as fast); with, every vehicle subtracts g at every stage
     (exact zeros for a neutral one in such a fleet: the same bits as without the term).
 
-    ``thrusters`` (:func:`rk4_step_thrusters`): the force is not ``tau`` but the thrust of each vehicle's
-    thrusters, ``thr = (alloc [N, 6, M], decay [N, M, 2], thrust_in [B, N, M], command [B, N, M],
-    achieved [B, N, 6], thrust [B, N, M])``: the thrust at the start of the step is read from
-    ``thrust_in`` and the thrust at its end written to ``thrust`` (the same array, or a fresh one the
-    caller hands out without a copy). Each thrust follows its command (held over the substep) with the first-order
-    lag ``T f_dot = u - f``, solved exactly: ``f(s) = u + (f0 - u) exp(-s / T)``, so each RK4 stage sees
-    the thrust at its own time (``decay`` holds exp(-h / 2T) and exp(-h / T)) and the lag is stable for
-    any T, however short against h. ``achieved`` = alloc @ thrust at the end of the step.
+    ``thr`` (:func:`rk4_step_thrusters`; None without thrusters): the force is not ``tau`` but the
+    thrust of each vehicle's thrusters, ``thr = (alloc [N, 6, M], decay [N, M, 2], thrust_in [B, N, M],
+    command [B, N, M], achieved [B, N, 6], thrust [B, N, M])``: the thrust at the start of the step is
+    read from ``thrust_in`` and the thrust at its end written to ``thrust`` (the same array, or a fresh
+    one the caller hands out without a copy). Each thrust follows its command (held over the substep)
+    with the first-order lag ``T f_dot = u - f``, solved exactly: ``f(s) = u + (f0 - u) exp(-s / T)``,
+    so each RK4 stage sees the thrust at its own time (``decay`` holds exp(-h / 2T) and exp(-h / T))
+    and the lag is stable for any T, however short against h. ``achieved`` = alloc @ thrust at the end
+    of the step.
+
+    ``current`` and ``thr`` select their code by type: numba prunes an ``is None`` branch on an
+    argument before it inlines the stages, so a still-water kernel holds no copy of the current's
+    dynamics and a kernel without thrusters no thrust code (a literal flag prunes nothing: its
+    branches are inlined and typed all the same). docs/speed.md, "Cold start", has the figures.
     """
     numba.literally(restoring)
-    numba.literally(thrusters)
     nb_, na = eta.shape[0], eta.shape[1]
-    alloc, decay, thrust_in, command, achieved, thrust = thr
-    m_thr = alloc.shape[2]
     h = dt / substeps
     x = np.empty(12)
     xs = np.empty(12)
@@ -292,8 +310,9 @@ def _rk4(
                 if dist[i, r, k] != dist[0, r, k]:
                     shared_dist = False
     for b in range(nb_):
-        cu0, cu1, cu2 = current[b, 0], current[b, 1], current[b, 2]
-        has_cur = cu0 != 0.0 or cu1 != 0.0 or cu2 != 0.0
+        if current is not None:
+            cu0, cu1, cu2 = current[b, 0], current[b, 1], current[b, 2]
+            has_cur = cu0 != 0.0 or cu1 != 0.0 or cu2 != 0.0
         for i in range(na):
             for k in range(params.shape[2]):  # contiguous copy (params may be a stride-0 view)
                 p[k] = params[b, i, k]
@@ -303,9 +322,9 @@ def _rk4(
             for k in range(6):
                 x[k] = eta[b, i, k]
                 x[6 + k] = nu[b, i, k]
-            if thrusters:
-                for j in range(m_thr):
-                    thrust[b, i, j] = thrust_in[b, i, j]
+            if thr is not None:
+                for j in range(thr[2].shape[2]):
+                    thr[5][b, i, j] = thr[2][b, i, j]
             tb = t[b]
             for s in range(substeps):
                 ts = tb + s * h
@@ -314,25 +333,9 @@ def _rk4(
                     _disturbance(dist[i], ts, d0)
                     _disturbance(dist[i], ts + 0.5 * h, dh)
                     _disturbance(dist[i], ts + h, d1)
-                if thrusters:  # the thrust at the stage times 0, h/2, h (exact first-order response)
+                if thr is not None:  # the thrust at the stage times 0, h/2, h (exact first-order response)
+                    _stage_thrust(thr, b, i, f0, fh, f1)
                     for k in range(6):
-                        f0[k] = 0.0
-                        fh[k] = 0.0
-                        f1[k] = 0.0
-                    for j in range(m_thr):
-                        u = command[b, i, j]
-                        th0 = thrust[b, i, j]
-                        e = th0 - u
-                        thh = u + e * decay[i, j, 0]
-                        th1 = u + e * decay[i, j, 1]
-                        for k in range(6):
-                            a = alloc[i, k, j]
-                            f0[k] += a * th0
-                            fh[k] += a * thh
-                            f1[k] += a * th1
-                        thrust[b, i, j] = th1
-                    for k in range(6):  # (the thrust's force at the substep's end: the step's, after the last)
-                        achieved[b, i, k] = f1[k]
                         f0[k] += d0[k] + d_extra[b, i, k]
                         fh[k] += dh[k] + d_extra[b, i, k]
                         f1[k] += d1[k] + d_extra[b, i, k]
@@ -346,7 +349,10 @@ def _rk4(
                 cph0, sph0 = math.cos(x[3]), math.sin(x[3])
                 cth0, sth0 = math.cos(x[4]), math.sin(x[4])
                 cps0, sps0 = math.cos(x[5]), math.sin(x[5])
-                _stage(x, cph0, sph0, cth0, sth0, cps0, sps0, f0, p, has_cur, cu0, cu1, cu2, xr, k1, has_g)
+                if current is None:
+                    _stage_still(x, cph0, sph0, cth0, sth0, cps0, sps0, f0, p, k1, has_g)
+                else:
+                    _stage(x, cph0, sph0, cth0, sth0, cps0, sps0, f0, p, has_cur, cu0, cu1, cu2, xr, k1, has_g)
                 # the three later stages share one inlined copy of the stage (four copies were most of the
                 # kernel's compile time); each starts from x plus a multiple of the stage before it
                 for j in range(3):
@@ -356,9 +362,12 @@ def _rk4(
                         xs[k] = x[k] + c * prev[k]
                     fj = ff[1 + j // 2]
                     nxt = kk[j + 1]
-                    _shifted_stage(
-                        xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fj, p, has_cur, cu0, cu1, cu2, xr, nxt, has_g
-                    )
+                    if current is None:
+                        _shifted_stage_still(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fj, p, nxt, has_g)
+                    else:
+                        _shifted_stage(
+                            xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fj, p, has_cur, cu0, cu1, cu2, xr, nxt, has_g
+                        )
                 for k in range(12):
                     xs[k] = h / 6.0 * (kk[0, k] + 2.0 * kk[1, k] + 2.0 * kk[2, k] + kk[3, k])
                 for k in range(12):
@@ -372,23 +381,43 @@ def _rk4(
 
 
 @_inline
-def _no_thrusters():  # noqa: ANN202
-    """The thruster arrays of a kernel without thrusters (never read: the branch is compiled out)."""
-    t = np.empty((1, 1, 1))
-    return (np.empty((1, 6, 1)), np.empty((1, 1, 2)), t, t, np.empty((1, 1, 6)), t)
+def _stage_thrust(thr, b, i, f0, fh, f1):  # noqa: ANN001, ANN202
+    """The thrusters' force at a substep's start, middle and end (f0, fh, f1 [6]) of vehicle i of fleet
+    b, each thrust following its command with the exact first-order lag; advances ``thrust`` to the
+    substep's end and writes the force there to ``achieved`` (the step's, after its last substep)."""
+    alloc, decay, _, command, achieved, thrust = thr
+    for k in range(6):
+        f0[k] = 0.0
+        fh[k] = 0.0
+        f1[k] = 0.0
+    for j in range(alloc.shape[2]):
+        u = command[b, i, j]
+        th0 = thrust[b, i, j]
+        e = th0 - u
+        thh = u + e * decay[i, j, 0]
+        th1 = u + e * decay[i, j, 1]
+        for k in range(6):
+            a = alloc[i, k, j]
+            f0[k] += a * th0
+            fh[k] += a * thh
+            f1[k] += a * th1
+        thrust[b, i, j] = th1
+    for k in range(6):
+        achieved[b, i, k] = f1[k]
 
 
 @_jit
 def rk4_step(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps):  # noqa: ANN001, ANN201
     """Advance every vehicle of every environment by ``dt`` in place (classic RK4), without restoring
-    forces; see :func:`_rk4` (shapes, the zero-order hold, the pose rates it leaves in ``eta_dot``)."""
-    _rk4(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps, False, False, _no_thrusters())
+    forces; see :func:`_rk4` (shapes, the zero-order hold, the pose rates it leaves in ``eta_dot``).
+    ``current``: [B, 3], or None in still water (a kernel without the current's code, compiled apart)."""
+    _rk4(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps, False, None)
 
 
 @_jit
 def rk4_step_restoring(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps):  # noqa: ANN001, ANN201
     """:func:`rk4_step` for fleets in which a vehicle has restoring forces g(eta) (W != B or CG != CB)."""
-    _rk4(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps, True, False, _no_thrusters())
+    _rk4(eta, nu, eta_dot, t, tau, params, dist, d_extra, current, dt, substeps, True, None)
 
 
 @_jit
@@ -396,7 +425,7 @@ def rk4_step_thrusters(eta, nu, eta_dot, t, thr, params, dist, d_extra, current,
     """:func:`rk4_step` for fleets driven by thrusters (with restoring forces, which such a vehicle has):
     the force is the lagged thrust of ``thr = (alloc, decay, thrust_in, command, achieved, thrust)``, see
     :func:`_rk4`."""
-    _rk4(eta, nu, eta_dot, t, thr[4], params, dist, d_extra, current, dt, substeps, True, True, thr)
+    _rk4(eta, nu, eta_dot, t, thr[4], params, dist, d_extra, current, dt, substeps, True, thr)
 
 
 # --------------------------------------------------------------------------
@@ -739,16 +768,25 @@ def rk4_step_threaded(
     nb_ = eta.shape[0]
     for c in numba.prange(chunks):
         lo, hi = c * nb_ // chunks, (c + 1) * nb_ // chunks
+        cur = _rows(current, lo, hi)
         if restoring:
             rk4_step_restoring(
                 eta[lo:hi], nu[lo:hi], eta_dot[lo:hi], t[lo:hi], tau[lo:hi], params[lo:hi], dist, d_extra[lo:hi],
-                current[lo:hi], dt, substeps,
+                cur, dt, substeps,
             )  # fmt: skip
         else:
             rk4_step(
                 eta[lo:hi], nu[lo:hi], eta_dot[lo:hi], t[lo:hi], tau[lo:hi], params[lo:hi], dist, d_extra[lo:hi],
-                current[lo:hi], dt, substeps,
+                cur, dt, substeps,
             )  # fmt: skip
+
+
+@numba.extending.register_jitable
+def _rows(a, lo, hi):  # noqa: ANN001, ANN202
+    """Rows lo:hi of ``a``, or None where ``a`` is None (the still-water current)."""
+    if a is None:
+        return None
+    return a[lo:hi]
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)
@@ -761,5 +799,5 @@ def rk4_step_thrusters_threaded(eta, nu, eta_dot, t, thr, params, dist, d_extra,
         part = (alloc, decay, thrust_in[lo:hi], command[lo:hi], achieved[lo:hi], thrust[lo:hi])
         rk4_step_thrusters(
             eta[lo:hi], nu[lo:hi], eta_dot[lo:hi], t[lo:hi], part,
-            params[lo:hi], dist, d_extra[lo:hi], current[lo:hi], dt, substeps,
+            params[lo:hi], dist, d_extra[lo:hi], _rows(current, lo, hi), dt, substeps,
         )  # fmt: skip

@@ -24,7 +24,7 @@ import numpy as np
 
 from ._fields import short
 from .consensus import consensus_errors
-from .dynamics import _deriv, allocate, rk4_step, rk4_step_thrusters
+from .dynamics import _deriv, _rows, allocate, rk4_step, rk4_step_thrusters
 from .trajectory import _reference_kernel
 
 _inline = numba.njit(cache=True, nogil=True, inline="always")
@@ -453,33 +453,44 @@ def evaluate_threaded(state, actions, refs, graph, weights, limits, env_mask, er
 
 
 @_inline
-def _commanded_force(level, action, drive):  # noqa: ANN001, ANN202
-    """The force and acceleration levels of a fused step: clip the action, turn it into tau [B, N, 6]
-    (level 0: c tau_max; level 1: the nominal inverse dynamics at the measured state, clipped at tau_max)
-    and mark where it saturated (``drive`` as in :func:`step_ideal`)."""
-    clipped, tau, saturated, prev_action, meas_eta, meas_nu, tau_max, accel_max, nominal_mass, nominal_packed = drive
-    B, N = action.shape[0], action.shape[1]
+def _force_command(action, drive):  # noqa: ANN001, ANN202
+    """The force level of a fused step: clip the action, tau = c tau_max [B, N, 6], and mark where it
+    saturated (``drive`` as in :func:`step_ideal`)."""
+    clipped, tau, saturated, tau_max = drive[0], drive[1], drive[2], drive[6]
+    for b in range(action.shape[0]):
+        for i in range(action.shape[1]):
+            for k in range(6):
+                c = min(max(action[b, i, k], -1.0), 1.0)
+                clipped[b, i, k] = c
+                tau[b, i, k] = c * tau_max
+                saturated[b, i, k] = abs(c) >= 1.0
+
+
+@_inline
+def _accel_command(action, drive, nominal):  # noqa: ANN001, ANN202
+    """The acceleration level of a fused step: clip the action and turn it into tau [B, N, 6] by the
+    nominal inverse dynamics at the measured state, clipped at tau_max (as ``_force``), marking where
+    it saturated. ``nominal = (mass [N, 6], packed [N, P])``, the controllers' model."""
+    clipped, tau, saturated, meas_eta, meas_nu, tau_max, accel_max = (
+        drive[0], drive[1], drive[2], drive[4], drive[5], drive[6], drive[7]
+    )  # fmt: skip
+    nominal_mass, nominal_packed = nominal
     x = np.empty(12)
     zero = np.zeros(6)
     dx = np.empty(12)
-    for b in range(B):
-        for i in range(N):
-            if level == 1:  # the nominal model's free acceleration at the measured state (as _force)
-                for k in range(6):
-                    x[k] = meas_eta[b, i, k]
-                    x[6 + k] = meas_nu[b, i, k]
-                _deriv(x, zero, nominal_packed[i], dx)
+    for b in range(action.shape[0]):
+        for i in range(action.shape[1]):
+            for k in range(6):  # the nominal model's free acceleration at the measured state
+                x[k] = meas_eta[b, i, k]
+                x[6 + k] = meas_nu[b, i, k]
+            _deriv(x, zero, nominal_packed[i], dx)
             for k in range(6):
                 a = action[b, i, k]
                 c = min(max(a, -1.0), 1.0)
                 clipped[b, i, k] = c
-                if level == 0:
-                    tau[b, i, k] = c * tau_max
-                    saturated[b, i, k] = abs(c) >= 1.0
-                else:
-                    f = nominal_mass[i, k] * (c * accel_max[k] - dx[6 + k])
-                    saturated[b, i, k] = abs(f) > tau_max or abs(a) > 1.0
-                    tau[b, i, k] = min(max(f, -tau_max), tau_max)
+                f = nominal_mass[i, k] * (c * accel_max[k] - dx[6 + k])
+                saturated[b, i, k] = abs(f) > tau_max or abs(a) > 1.0
+                tau[b, i, k] = min(max(f, -tau_max), tau_max)
 
 
 @_inline
@@ -509,15 +520,18 @@ def _observe_after_step(level, effort, drive, sim, dt, reference, graph, weights
 
 
 @numba.njit(cache=True, nogil=True)
-def step_ideal(level, action, drive, sim, plant, reference, graph, weights, limits, env_mask, errors, out):  # noqa: ANN001, ANN202
+def step_ideal(level, action, drive, nominal, sim, plant, reference, graph, weights, limits, env_mask, errors, out):  # noqa: ANN001, ANN202, E501
     """One control step of every env in one compiled call, under ideal conditions (nothing happens
     between the action and the physics, and every agent observes the true state): the task's
     ``_step`` composed of the same kernels in the same order, so bit-identical to it, without the
     Python between them (for one env, that glue cost more than the arithmetic).
 
     * ``level``: 0 force, 1 acceleration; ``action`` [B, N, 6] finite (checked by the caller);
-    * ``drive = (clipped, tau, saturated, prev_action, meas_eta, meas_nu, tau_max, accel_max,
-      nominal_mass [N, 6], nominal_packed [N, P])``: the first three written;
+    * ``drive = (clipped, tau, saturated, prev_action, meas_eta, meas_nu, tau_max, accel_max)``: the
+      first three written;
+    * ``nominal``: None at the force level, ``(mass [N, 6], packed [N, P])`` of the controllers' model
+      at the acceleration level. Its type selects the level's code: numba prunes the ``is None``
+      branch before inlining, so the force level's kernel holds no copy of the nominal dynamics;
     * ``sim = (eta, nu, eta_dot, t)``, advanced; ``plant = (params, dist, d_extra, current, dt, substeps)``;
     * ``reference = (code, packed, refs [3, B, 6])``, refs written at the new time;
     * the rest as :func:`evaluate`, which this calls (``errors`` and ``out`` written).
@@ -527,14 +541,17 @@ def step_ideal(level, action, drive, sim, plant, reference, graph, weights, limi
     """
     eta, nu, eta_dot, t = sim
     params, dist, d_extra, current, dt, substeps = plant
-    _commanded_force(level, action, drive)
+    if nominal is None:
+        _force_command(action, drive)
+    else:
+        _accel_command(action, drive, nominal)
     rk4_step(eta, nu, eta_dot, t, drive[1], params, dist, d_extra, current, dt, substeps)
     _observe_after_step(level, drive[0], drive, sim, dt, reference, graph, weights, limits, env_mask, errors, out)
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)
 def step_ideal_threaded(
-    level, action, drive, sim, plant, reference, graph, weights, limits, env_mask, errors, out, chunks
+    level, action, drive, nominal, sim, plant, reference, graph, weights, limits, env_mask, errors, out, chunks
 ):  # noqa: ANN001, ANN202, E501
     """:func:`step_ideal` on ``chunks`` contiguous ranges of fleets, run on numba's threads: each range
     is one call of the serial fused step on views (fleet b's work reads and writes only fleet b's rows),
@@ -546,9 +563,10 @@ def step_ideal_threaded(
             level,
             action[lo:hi],
             (drive[0][lo:hi], drive[1][lo:hi], drive[2][lo:hi], drive[3][lo:hi], drive[4][lo:hi], drive[5][lo:hi],
-             drive[6], drive[7], drive[8], drive[9]),
+             drive[6], drive[7]),
+            nominal,
             (sim[0][lo:hi], sim[1][lo:hi], sim[2][lo:hi], sim[3][lo:hi]),
-            (plant[0][lo:hi], plant[1], plant[2][lo:hi], plant[3][lo:hi], plant[4], plant[5]),
+            (plant[0][lo:hi], plant[1], plant[2][lo:hi], _rows(plant[3], lo, hi), plant[4], plant[5]),
             (reference[0], reference[1], reference[2][:, lo:hi]),
             graph,
             weights,
@@ -584,12 +602,13 @@ def thrusters_level(action, alloc, lo, hi, tau_max, clipped, saturated, command,
 
 @numba.njit(cache=True, nogil=True)
 def step_ideal_thrusters(
-    level, action, drive, sim, plant, thr, reference, graph, weights, limits, env_mask, errors, out
+    level, action, drive, nominal, sim, plant, thr, reference, graph, weights, limits, env_mask, errors, out
 ):  # noqa: ANN001, ANN202
     """:func:`step_ideal` for vehicles with thrusters (and restoring forces), ``level`` 2 the thrusters
     level: ``action`` [B, N, M] is a command per thruster (a of its forward or reverse limit), the
     commanded tau = alloc @ command and the reward's effort clip(tau / tau_max); at levels 0 and 1 tau is
-    allocated and a DOF the thrusters cannot give counts as saturated. ``thr = (alloc, weighted, pinv,
+    allocated and a DOF the thrusters cannot give counts as saturated (``nominal`` as in :func:`step_ideal`:
+    None except at the acceleration level). ``thr = (alloc, weighted, pinv,
     hess, lo, hi, decay, thrust_in, command, achieved, unmet, effort, thrust)`` (the simulator's arrays;
     command, achieved, unmet, effort and thrust written). The same kernels in the same order as the task's general path, so the same bits."""
     eta, nu, eta_dot, t = sim
@@ -600,7 +619,10 @@ def step_ideal_thrusters(
     if level == 2:
         thrusters_level(action, alloc, lo, hi, tau_max, clipped, saturated, command, tau, effort)
     else:
-        _commanded_force(level, action, drive)
+        if nominal is None:
+            _force_command(action, drive)
+        else:
+            _accel_command(action, drive, nominal)
         allocate(tau, alloc, weighted, pinv, hess, lo, hi, command, unmet)
         for b in range(B):
             for i in range(N):

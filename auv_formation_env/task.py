@@ -554,6 +554,8 @@ class FormationTask:
         nominal = scenario.nominal
         self._nominal_mass = np.stack([v.mass_diag for v in nominal])  # [N, 6]
         self._nominal_packed = np.stack([v.packed() for v in nominal])  # [N, P]
+        # the fused steps' nominal model: only the acceleration level uses it (None selects the others' code)
+        self._fused_nominal = (self._nominal_mass, self._nominal_packed) if self.action_type == "acceleration" else None
 
     @classmethod
     def build(
@@ -819,10 +821,10 @@ class FormationTask:
         args = (
             0 if self.action_type == "force" else 1,
             a,
-            (clipped, tau, saturated, self.prev_action, self._meas_eta, self._meas_nu, self.tau_max, self.accel_max,
-             self._nominal_mass, self._nominal_packed),
+            (clipped, tau, saturated, self.prev_action, self._meas_eta, self._meas_nu, self.tau_max, self.accel_max),
+            self._fused_nominal,
             (sim.eta, sim.nu, sim.eta_dot, sim.t),
-            (sim.params, sim.dist, sim.d_extra, sim.current, sim.dt, sim.substeps),
+            (sim.params, sim.dist, sim.d_extra, sim.kernel_current, sim.dt, sim.substeps),
             (traj._code, traj._params(), refs),
             self._graph, self._weights, self._limits, self._all,
             (errors[0], errors[1], errors[2]),
@@ -931,10 +933,10 @@ class FormationTask:
         step_ideal_thrusters(
             level,
             a,
-            (clipped, tau, saturated, self.prev_action, self._meas_eta, self._meas_nu, self.tau_max, self.accel_max,
-             self._nominal_mass, self._nominal_packed),
+            (clipped, tau, saturated, self.prev_action, self._meas_eta, self._meas_nu, self.tau_max, self.accel_max),
+            self._fused_nominal,
             (sim.eta, sim.nu, sim.eta_dot, sim.t),
-            (sim.params, sim.dist, sim.d_extra, sim.current, sim.dt, sim.substeps),
+            (sim.params, sim.dist, sim.d_extra, sim.kernel_current, sim.dt, sim.substeps),
             (sim.alloc, sim.alloc_weighted, sim.alloc_pinv, sim.alloc_hess, sim.thrust_lo, sim.thrust_hi,
              sim.thrust_decay, thr[2], sim.thrust_cmd, thr[4], sim.unmet, effort, thr[5]),
             (traj._code, traj._params(), refs),

@@ -63,6 +63,15 @@ print(json.dumps(took))
 """
 
 
+def _env(cache: str, tree: str | None) -> dict[str, str]:
+    """A fresh process's environment: its own numba cache and, with ``tree``, that checkout's packages
+    (the processes run in the cache's folder, so that the working directory's copy does not win)."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache, "AUV_FORMATION_QUIET": "1"}
+    if tree:
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, (tree, env.get("PYTHONPATH"))))
+    return env
+
+
 def compile_times(cache: str) -> dict[str, float]:
     """Seconds numba spent compiling each kernel of the first ``gym.make`` + reset + step (empty cache)."""
     env = {**os.environ, "NUMBA_CACHE_DIR": cache, "AUV_FORMATION_QUIET": "1"}
@@ -70,26 +79,57 @@ def compile_times(cache: str) -> dict[str, float]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def first_use(cache: str) -> dict[str, float]:
-    env = {**os.environ, "NUMBA_CACHE_DIR": cache, "AUV_FORMATION_QUIET": "1"}
+def first_use(cache: str, tree: str | None = None) -> dict[str, float]:
     t = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", FIRST_USE], env=env, capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", FIRST_USE], env=_env(cache, tree), cwd=os.path.dirname(cache), capture_output=True,
+        text=True, check=True,
+    )  # fmt: skip
     wall = time.perf_counter() - t
     return {**json.loads(out.stdout.strip().splitlines()[-1]), "process": wall}
 
 
-def main_job(cache: str, out: str) -> float:
-    env = {**os.environ, "NUMBA_CACHE_DIR": cache, "AUV_FORMATION_QUIET": "1"}
+def main_job(cache: str, out: str, tree: str | None = None) -> float:
     t = time.perf_counter()
-    subprocess.run(["auv-formation", "--out", out, "--quiet"], env=env, capture_output=True, check=True)
+    cmd = [sys.executable, "-c", "import sys; from studies.cli import main; sys.exit(main())", "--out", out, "--quiet"]
+    subprocess.run(cmd, env=_env(cache, tree), cwd=os.path.dirname(cache), capture_output=True, check=True)
     return time.perf_counter() - t
+
+
+def against(old: str, pairs: int, with_job: bool) -> None:
+    """Cold first uses (and main jobs) of the checkout ``old`` and of this tree, alternating in pairs."""
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the start")
+    print(f"cold (empty cache), alternating {pairs} times: {old} (old) and this tree (new)")
+    print(f"{'gym.make + 1,000 steps':24s} {'import':>7s} {'make+reset':>11s} {'1st step':>9s} {'process':>8s}")
+    rows: dict[str, list[float]] = {"old": [], "new": []}
+    jobs: dict[str, list[float]] = {"old": [], "new": []}
+    for _ in range(pairs):
+        for tag, tree in (("old", old), ("new", None)):
+            with tempfile.TemporaryDirectory() as tmp:
+                r = first_use(os.path.join(tmp, "numba"), tree)
+                rows[tag].append(r["process"])
+                print(
+                    f"{tag:24s} {r['import']:6.1f}s {r['make_reset']:10.1f}s {r['first_step']:8.1f}s {r['process']:7.1f}s"
+                )
+                if with_job:
+                    jobs[tag].append(main_job(os.path.join(tmp, "job"), os.path.join(tmp, "results"), tree))
+    print("first use, process: old " + ", ".join(f"{x:.1f}" for x in rows["old"]) + " s; new "
+          + ", ".join(f"{x:.1f}" for x in rows["new"]) + " s")  # fmt: skip
+    if with_job:
+        print("main job, cold:     old " + ", ".join(f"{x:.1f}" for x in jobs["old"]) + " s; new "
+              + ", ".join(f"{x:.1f}" for x in jobs["new"]) + " s")  # fmt: skip
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--main-job", action="store_true", help="also time `auv-formation` cold and warm")
     ap.add_argument("--kernels", action="store_true", help="instead: numba's compile time per kernel, cold")
+    ap.add_argument("--against", metavar="OLD", help="instead: alternate cold starts with the checkout OLD")
+    ap.add_argument("--pairs", type=int, default=2, help="with --against: how many old/new pairs")
     args = ap.parse_args()
+    if args.against:
+        against(os.path.abspath(args.against), args.pairs, args.main_job)
+        return
     if args.kernels:
         with tempfile.TemporaryDirectory() as tmp:
             took = compile_times(os.path.join(tmp, "numba"))

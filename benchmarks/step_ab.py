@@ -7,8 +7,9 @@ separate processes here swing by a third within minutes; interleaved in one proc
 itself agrees within 3 %, the second copy of each round a little faster). For each case, the median ms per step of each tree, their ratio,
 and whether the two trees' observations and rewards over 30 steps of random actions are the same bits.
 
-Cases: the batched paper task at B = 1024 and 4096 (env versions 1 and 2), the fused step, and the
-BlueROV2 fleet with thrusters at B = 4096 (``bench.py``'s). Each copy compiles its kernels on first
+Cases: one env of the paper task (the fused step, 200 steps a round), the batched paper task at B =
+1024 and 4096 (env versions 1 and 2), at the acceleration level and in a current, and the BlueROV2
+fleet with thrusters at B = 4096 (``bench.py``'s). Each copy compiles its kernels on first
 use (a minute or two each, cached in the scratch folder between runs with the same ``--scratch``).
 """
 
@@ -44,18 +45,23 @@ def _copy(src: Path, dest: Path) -> None:
 
 
 def _cases(pkg: str) -> dict[str, tuple]:
-    """name -> (task, the random actions' amplitude) for one copy of the package."""
+    """name -> (task, the random actions' amplitude, steps timed per round) for one copy of the package."""
     mod = importlib.import_module(pkg)
     task_mod = importlib.import_module(f"{pkg}.task")
-    out = {}
+    build = task_mod.FormationTask.build
+    out = {"paper v3, B = 1 (one env)": (build("paper", 1, autoreset=True, env_version=3), 0.2, 200)}
     for version in (1, 2):
         for B in (1024, 4096):
-            out[f"paper v{version}, B = {B}"] = (
-                task_mod.FormationTask.build("paper", B, autoreset=True, env_version=version),
-                0.2,
-            )
+            out[f"paper v{version}, B = {B}"] = (build("paper", B, autoreset=True, env_version=version), 0.2, 1)
+    out["paper acceleration, B = 1024"] = (
+        build("paper", 1024, autoreset=True, env_version=3, action_type="acceleration"),
+        0.2,
+        1,
+    )
+    cur = mod.Scenario.paper().replace(conditions=mod.Conditions(current=(0.2, -0.1, 0.0)))
+    out["paper in a current, B = 1024"] = (task_mod.FormationTask(cur, num_envs=1024, autoreset=True), 0.2, 1)
     rov = mod.make_scenario("paper", vehicles="bluerov2_heavy", tau_max=130.0, disturbance="none")
-    out["BlueROV2 thrusters, B = 4096"] = (task_mod.FormationTask(rov, num_envs=4096, autoreset=True), 0.05)
+    out["BlueROV2 thrusters, B = 4096"] = (task_mod.FormationTask(rov, num_envs=4096, autoreset=True), 0.05, 1)
     return out
 
 
@@ -75,7 +81,7 @@ def main() -> None:
     same: dict[str, bool] = {}
     acts: dict[str, np.ndarray] = {}
     for name in trees["old"]:
-        task, amp = trees["old"][name]
+        task, amp, _ = trees["old"][name]
         acts[name] = np.random.default_rng(0).uniform(-amp, amp, (4, task.num_envs, task.n_agents, 6))
         digests = []
         for tag in trees:
@@ -92,15 +98,17 @@ def main() -> None:
     for k in range(args.rounds):
         for name in trees["old"]:
             for tag in trees:
-                task = trees[tag][name][0]
+                task, _, steps = trees[tag][name]
+                a = acts[name][k % 4]
                 t = time.perf_counter()
-                task.step(acts[name][k % 4])
-                runs[(tag, name)].append(time.perf_counter() - t)
+                for _ in range(steps):
+                    task.step(a)
+                runs[(tag, name)].append((time.perf_counter() - t) / steps)
     print(f"one process, {args.rounds} interleaved rounds; median ms per step")
     print(f"{'case':32s} {'old':>8s} {'new':>8s} {'new/old':>8s}  same bits")
     for name in trees["old"]:
         o, n = (1e3 * statistics.median(runs[(tag, name)]) for tag in ("old", "new"))
-        print(f"{name:32s} {o:8.2f} {n:8.2f} {n / o:8.3f}  {same[name]}")
+        print(f"{name:32s} {o:8.3f} {n:8.3f} {n / o:8.3f}  {same[name]}")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from auv_formation_env import FormationSim, Scenario, SinusoidalDisturbance, VehicleParams
+from auv_formation_env import Conditions, FormationSim, Scenario, SinusoidalDisturbance, VehicleParams
 from auv_formation_env.dynamics import (
     coriolis_matrix,
     coriolis_vector,
@@ -157,11 +157,11 @@ def test_shifted_trig_matches_libm(rng):
 
 def test_pose_rates_kept_with_state(rng):
     """sim.eta_dot = J(eta) nu after set_state and after every step (the consensus errors read it)."""
-    sc = Scenario.paper()
+    sc = Scenario.paper().replace(conditions=Conditions(current=(0.3, -0.2, 0.05)))
     sim = FormationSim(sc, num_envs=2)
     sim.set_state(0, random_poses(rng, 4), rng.normal(size=(4, 6)))
     sim.set_state(1, random_poses(rng, 4) * 0.2, rng.normal(size=(4, 6)))
-    sim.current[1] = [0.3, -0.2, 0.05]
+    sim.current[0] = 0.0  # one fleet in still water, one in the current
 
     def check() -> None:
         expect = np.einsum("bnij,bnj->bni", jacobian(sim.eta), sim.nu)
@@ -175,10 +175,9 @@ def test_pose_rates_kept_with_state(rng):
 
 def test_vehicle_drifts_with_the_current(rng):
     """Thrusters off, damping on: the water carries the vehicle, Earth velocity -> v_c."""
-    sc = Scenario.paper().replace(disturbance=SinusoidalDisturbance.none())
-    sim = FormationSim(sc)
     vc = np.array([0.4, -0.3, 0.1])
-    sim.current[0] = vc
+    sc = Scenario.paper().replace(disturbance=SinusoidalDisturbance.none(), conditions=Conditions(current=tuple(vc)))
+    sim = FormationSim(sc)
     sim.set_state(0, random_poses(rng, 4) * 0.3, np.zeros((4, 6)))
     for _ in range(6000):
         sim.step(np.zeros((1, 4, 6)))
@@ -190,15 +189,46 @@ def test_vehicle_drifts_with_the_current(rng):
 
 def test_moving_with_the_current_is_an_equilibrium(rng):
     """v = R^T v_c, w = 0, no forces: v_r = 0 so nothing acts, the vehicle keeps its Earth velocity."""
-    sc = Scenario.paper().replace(disturbance=SinusoidalDisturbance.none())
-    sim = FormationSim(sc)
     vc = np.array([0.5, 0.2, -0.1])
+    sc = Scenario.paper().replace(disturbance=SinusoidalDisturbance.none(), conditions=Conditions(current=tuple(vc)))
+    sim = FormationSim(sc)
     eta = random_poses(rng, 4) * 0.3
     nu = np.zeros((4, 6))
     nu[:, :3] = np.einsum("nji,j->ni", rotation_matrix(eta[:, 3:]), vc)
-    sim.current[0] = vc
     sim.set_state(0, eta, nu)
     for _ in range(500):
         sim.step(np.zeros((1, 4, 6)))
     np.testing.assert_allclose(sim.nu[0], nu, atol=1e-12)
     np.testing.assert_allclose(sim.eta[0, :, :3], eta[:, :3] + 5.0 * vc, atol=1e-9)
+
+
+@pytest.mark.parametrize("vehicle", ["paper", "bluerov2_heavy"])
+def test_the_still_water_kernels_are_the_current_kernels_at_zero_current_bit_for_bit(rng, vehicle):
+    """A scenario without a current steps with kernels compiled without the current's code (``current``
+    None); their arithmetic is the current kernels' for a fleet whose current is zero, bit for bit, for
+    the paper's vehicle and for a BlueROV2 fleet driven by its thrusters."""
+    rov = (VehicleParams.preset("bluerov2_heavy"),) * 4
+    base = Scenario.paper() if vehicle == "paper" else Scenario.paper().replace(vehicles=rov)
+    current = base.replace(conditions=Conditions(current=(0.3, -0.2, 0.1)))
+    still, moving = FormationSim(base, num_envs=3), FormationSim(current, num_envs=3)
+    assert still.kernel_current is None and moving.kernel_current is moving.current
+    moving.current[:2] = 0.0  # fleets 0, 1 in still water; fleet 2 in the current
+    for sim in (still, moving):
+        r = np.random.default_rng(5)
+        for b in range(3):
+            sim.set_state(b, random_poses(r, 4) * 0.2, r.normal(size=(4, 6)) * 0.2)
+    for _ in range(20):
+        tau = rng.uniform(-30, 30, (3, 4, 6))
+        still.step(tau)
+        moving.step(tau)
+    for name in ("eta", "nu", "eta_dot"):
+        a, b = getattr(still, name), getattr(moving, name)
+        assert np.array_equal(a[:2], b[:2]), name
+        assert not np.allclose(a[2], b[2]), name  # (the current does act on the third)
+
+
+def test_a_still_water_simulator_refuses_a_current_it_would_ignore():
+    sim = FormationSim(Scenario.paper())
+    with pytest.raises(ValueError, match="read-only"):
+        sim.current[0] = [0.1, 0.0, 0.0]
+    FormationSim(Scenario.paper().replace(conditions=Conditions(current_variation=0.1))).current[0] = 0.2
