@@ -61,7 +61,7 @@ def _uncached(kernels: tuple[Any, ...]) -> bool:
 
 def compile_notice(kernels: tuple[Any, ...]) -> None:
     """One line on stderr, once per process, when a kernel a new simulator needs compiles on first use: a
-    library user's first ``gym.make`` and steps otherwise sit in numba's compiler for 20 s to minutes with
+    library user's first ``gym.make`` and steps otherwise sit in numba's compiler for 15 s to minutes with
     no word. ``AUV_FORMATION_QUIET=1`` silences it."""
     global _NOTICE_GIVEN
     if _NOTICE_GIVEN or os.environ.get("AUV_FORMATION_QUIET") or not _uncached(kernels):
@@ -69,7 +69,7 @@ def compile_notice(kernels: tuple[Any, ...]) -> None:
     _NOTICE_GIVEN = True
     print(
         "auv_formation_env: compiling the simulation kernels for this configuration (first use on this machine, "
-        "20 s to a few minutes; cached afterwards) ...",
+        "15 s to a few minutes; cached afterwards) ...",
         file=sys.stderr,
         flush=True,
     )
@@ -125,6 +125,12 @@ class FormationSim:
             else (rk4_step_restoring if self.restoring else rk4_step, kernel.step_ideal)
         )
         compile_notice((*step, kernel.evaluate))
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickled or copied: numpy does not carry an array's read-only flag, so set it again."""
+        self.__dict__.update(state)
+        if self._still_water:
+            self.current.flags.writeable = False
 
     @property
     def kernel_current(self) -> np.ndarray | None:

@@ -19,7 +19,9 @@ network, rollout and minibatches, timed as bare arithmetic with no learner aroun
 steps alone; the actor's and critic's forward passes on each step's rows; each minibatch's forward,
 PPO loss, backward, gradient clipping and Adam step on a rollout's worth of data), summed per rollout.
 The update is also timed with SB3's own ``nn.Tanh`` in place of training's ``FastTanh``, the two
-interleaved in one process.
+interleaved in one process. Last, the update's matrix products in GFLOP (from the network's layer
+shapes) against the rate they run at here, the rate they would need for 100 k agent-steps/s, and
+what this core gives one large matrix product (about its practical peak).
 
 ``--ops`` prints one torch thread's throughput of the MLP's elementwise operations on a PPO minibatch:
 the activation (tanh) is most of the update's elementwise time.
@@ -258,6 +260,16 @@ def floor(rung: str) -> dict[str, float]:
     r = {"env": _median_time(env), "forward": _median_time(forward), "size": size}
     r |= {k: float(np.median(v)) for k, v in rounds.items()}
     r["rate"] = size / (r["env"] + r["forward"] + r["update"])
+    # the update's matrix products: per sample and linear layer, in x out multiply-adds forward and about
+    # twice that backward (the gradients of the weights and of the layer's input), 2 flops each
+    macs = sum(m.in_features * m.out_features for m in pol.modules() if isinstance(m, torch.nn.Linear))
+    r["gflop_update"] = 6 * macs * hp.get("n_epochs", 10) * (size // batch) * batch / 1e9
+    # what the update alone would have to sustain for 100 k agent-steps/s with this env and forward pass
+    left = size / 100_000 - r["env"] - r["forward"]
+    r["gflops_needed"] = r["gflop_update"] / left if left > 0 else float("inf")
+    # against what this core gives one large matrix product, about its practical peak
+    big = torch.randn(2048, 2048)
+    r["gflops_peak"] = 2 * 2048**3 / 1e9 / _median_time(lambda: torch.mm(big, big))
     return r
 
 
@@ -301,6 +313,12 @@ def main() -> None:
         for k, label in rows:
             print(f"  {label:28s} {r[k]:7.3f} s")
         print(f"  -> at most {r['rate']:,.0f} agent-steps/s for a torch learner of this recipe on this core")
+        print(
+            f"  the update's matrix products: {r['gflop_update']:.1f} GFLOP per rollout, "
+            f"{r['gflop_update'] / r['update']:.0f} GFLOP/s here; 100 k agent-steps/s needs "
+            f"{r['gflops_needed']:.0f} GFLOP/s in the update alone"
+        )
+        print(f"  one 2048 x 2048 matrix product on this core: {r['gflops_peak']:.0f} GFLOP/s")
         return
     if args.ops:
         torch_ops()

@@ -1,5 +1,8 @@
 """Physics properties of the 6-DOF model (docs/model.md §1)."""
 
+import copy
+import pickle
+
 import numpy as np
 import pytest
 
@@ -229,6 +232,7 @@ def test_the_still_water_kernels_are_the_current_kernels_at_zero_current_bit_for
 
 def test_a_still_water_simulator_refuses_a_current_it_would_ignore():
     sim = FormationSim(Scenario.paper())
-    with pytest.raises(ValueError, match="read-only"):
-        sim.current[0] = [0.1, 0.0, 0.0]
+    for s in (sim, pickle.loads(pickle.dumps(sim)), copy.deepcopy(sim)):  # (numpy drops the flag when it copies)
+        with pytest.raises(ValueError, match="read-only"):
+            s.current[0] = [0.1, 0.0, 0.0]
     FormationSim(Scenario.paper().replace(conditions=Conditions(current_variation=0.1))).current[0] = 0.2
