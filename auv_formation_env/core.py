@@ -135,7 +135,7 @@ class FormationSim:
     @property
     def kernel_current(self) -> np.ndarray | None:
         """The current as the RK4 kernels take it: None in still water (no mean current, no variation),
-        which selects kernels without the current's code (compiled apart, in about half the time)."""
+        which selects kernels without the current's code (compiled apart, in about 40 % less time)."""
         return None if self._still_water else self.current
 
     #: the allocation's regularisation, relative to the mean squared column of the allocation matrix:

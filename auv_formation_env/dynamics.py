@@ -182,7 +182,7 @@ def _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, 
 @_inline
 def _stage_still(xs, cph, sph, cth, sth, cps, sps, f, params, dx, has_g):  # noqa: ANN001, ANN202
     """:func:`_stage` in still water: the kernels without a current inline this, one copy of the
-    dynamics per call site instead of two (the current's copy was a third of their compile time)."""
+    dynamics per call site instead of two (the current's copy was about 40 % of the RK4 kernel's compile time)."""
     _kinematics_cs(xs[6:], cph, sph, cth, sth, cps, sps, dx)
     g = _restoring(params, cph, sph, cth, sth) if has_g else _NO_G
     _dynamics(xs, f, g, params, dx)
