@@ -221,24 +221,6 @@ def _shifted_trig(cph0, sph0, cth0, sth0, cps0, sps0, d0, d1, d2):  # noqa: ANN0
     return cph, sph, cth, sth, cps, sps
 
 
-@_inline
-def _shifted_stage(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f, params, has_cur, cu0, cu1, cu2, xr, dx, has_g):  # noqa: ANN001, ANN202
-    """:func:`_stage` at xs, whose angles are x's (cos/sin cph0..sps0) shifted by a small step."""
-    cph, sph, cth, sth, cps, sps = _shifted_trig(
-        cph0, sph0, cth0, sth0, cps0, sps0, xs[3] - x[3], xs[4] - x[4], xs[5] - x[5]
-    )
-    _stage(xs, cph, sph, cth, sth, cps, sps, f, params, has_cur, cu0, cu1, cu2, xr, dx, has_g)
-
-
-@_inline
-def _shifted_stage_still(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, f, params, dx, has_g):  # noqa: ANN001, ANN202
-    """:func:`_shifted_stage` in still water (:func:`_stage_still`)."""
-    cph, sph, cth, sth, cps, sps = _shifted_trig(
-        cph0, sph0, cth0, sth0, cps0, sps0, xs[3] - x[3], xs[4] - x[4], xs[5] - x[5]
-    )
-    _stage_still(xs, cph, sph, cth, sth, cps, sps, f, params, dx, has_g)
-
-
 @_jit
 def _rk4(
     eta: np.ndarray,
@@ -322,9 +304,10 @@ def _rk4(
             for k in range(6):
                 x[k] = eta[b, i, k]
                 x[6 + k] = nu[b, i, k]
-            if thr is not None:
-                for j in range(thr[2].shape[2]):
-                    thr[5][b, i, j] = thr[2][b, i, j]
+            if thr is not None:  # the thrust at the step's start (thrust_in) into the thrust it advances
+                thrust_in, thrust = thr[2], thr[5]
+                for j in range(thrust.shape[2]):
+                    thrust[b, i, j] = thrust_in[b, i, j]
             tb = t[b]
             for s in range(substeps):
                 ts = tb + s * h
@@ -362,12 +345,14 @@ def _rk4(
                         xs[k] = x[k] + c * prev[k]
                     fj = ff[1 + j // 2]
                     nxt = kk[j + 1]
+                    # the stage's angles are x's shifted by a small step
+                    cph, sph, cth, sth, cps, sps = _shifted_trig(
+                        cph0, sph0, cth0, sth0, cps0, sps0, xs[3] - x[3], xs[4] - x[4], xs[5] - x[5]
+                    )
                     if current is None:
-                        _shifted_stage_still(xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fj, p, nxt, has_g)
+                        _stage_still(xs, cph, sph, cth, sth, cps, sps, fj, p, nxt, has_g)
                     else:
-                        _shifted_stage(
-                            xs, x, cph0, sph0, cth0, sth0, cps0, sps0, fj, p, has_cur, cu0, cu1, cu2, xr, nxt, has_g
-                        )
+                        _stage(xs, cph, sph, cth, sth, cps, sps, fj, p, has_cur, cu0, cu1, cu2, xr, nxt, has_g)
                 for k in range(12):
                     xs[k] = h / 6.0 * (kk[0, k] + 2.0 * kk[1, k] + 2.0 * kk[2, k] + kk[3, k])
                 for k in range(12):
