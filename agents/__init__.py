@@ -13,7 +13,7 @@ Training them (torch, stable-baselines3) is :mod:`baselines`'s; the studies are 
 
 from .actor import CheckpointError
 from .policy import LearnedPolicy, load_policy
-from .registry import action_level, make_policy
+from .registry import action_level, make_policy, policy_env
 from .smc import BioinspiredSMC, ConventionalSMC, ZeroPolicy, shunting_update
 
 __all__ = [
@@ -24,6 +24,7 @@ __all__ = [
     "ZeroPolicy",
     "action_level",
     "load_policy",
+    "policy_env",
     "make_policy",
     "shunting_update",
 ]

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from auv_formation_env._fields import read_at_most, short, stat_regular_file
-from auv_formation_env.observation import BODY_DIM as FEATURE_DIM
+from auv_formation_env.envs.observation import BODY_DIM as FEATURE_DIM
 
 ACTOR_FORMAT = 1
 ACTOR_JSON = "actor.json"

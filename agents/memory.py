@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from auv_formation_env.kernel import split_observation
-from auv_formation_env.observation import body_features
+from auv_formation_env.envs.kernel import split_observation
+from auv_formation_env.envs.observation import body_features
 
 from .actor import NumpyActor
 

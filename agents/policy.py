@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 
 from auv_formation_env._fields import short
-from auv_formation_env.observation import BODY_VERSION as FEATURE_VERSION
-from auv_formation_env.observation import body_features
-from auv_formation_env.task import INTERFACE_OPTIONS
+from auv_formation_env.envs.observation import BODY_VERSION as FEATURE_VERSION
+from auv_formation_env.envs.observation import body_features
+from auv_formation_env.envs.options import INTERFACE_OPTIONS
 
 from .actor import ACTOR_JSON, CheckpointError, NumpyActor, read_actor, read_json_object
 
@@ -225,16 +225,15 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
                     f"checkpoint {short(str(folder))}: meta.json says {key} = {short(meta[key])}, "
                     f"{ACTOR_JSON} says {short(desc.get(key))}"
                 )
-    required = meta.get("accel_max_required")
     task = getattr(getattr(env, "unwrapped", env), "task", None)
-    if desc.get("action_type", "force") != "acceleration":
-        required = None  # (the acceleration scale means nothing at the force or thrusters level)
-    if required is not None and task is not None and not np.allclose(task.accel_max, required):
+    _check_env_options(name, meta, task)
+    commands = desc.get("command_inputs", 0)
+    if task is not None and bool(commands) != bool(task.observe_action):
         raise ValueError(
-            f"policy {short(name)} was trained with accel_max = {required}; this env has accel_max = "
-            f"{task.accel_max.tolist()} (build it with accel_max={required}, e.g. the rung's env)"
+            f"policy {short(name)} {'observes' if commands else 'does not observe'} its last command "
+            f"(actor.json command_inputs = {short(commands)}); this env has observe_action = "
+            f"{bool(task.observe_action)}: build its env with agents.policy_env({short(name)}, scenario)"
         )
-    _check_env_options(name, meta.get("env_options"), task)
     act_dim = desc.get("act_dim", 6)
     if task is not None and act_dim != task.action_dim:
         raise ValueError(
@@ -265,15 +264,73 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
 
 #: the interface options a checkpoint's meta.json may fix (``env_options``), compared with the env's task
 _INTERFACE = tuple(k for k in INTERFACE_OPTIONS if k != "substeps")
+_REAL = ("dt", "action_rate", "action_tau")
 
 
-def _check_env_options(name: Any, required: Any, task: Any) -> None:
-    """Refuse an env whose interface differs from the one the policy was trained on, naming the option.
-    (``substeps`` is recorded but not required: it changes the integration, not what an action means.)"""
-    if required is None or task is None:
-        return
+def _is_real(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and bool(np.isfinite(x)) and abs(x) < 1e300
+
+
+def _checked_options(name: Any, required: Any) -> dict[str, Any]:
+    """``meta.json``'s ``env_options`` with every value of its JSON type (a number is a number, not a bool
+    or a list; ``accel_max`` six of them; ``observe_action`` true or false) and no unknown key."""
     if not isinstance(required, dict):
         raise CheckpointError(f"policy {short(name)}: meta.json env_options must be a table, got {short(required)}")
+    unknown = sorted(str(k) for k in required if k not in INTERFACE_OPTIONS)
+    if unknown:
+        raise CheckpointError(
+            f"policy {short(name)}: meta.json env_options has unknown key(s) {short(unknown)}; known are "
+            f"{list(INTERFACE_OPTIONS)}"
+        )
+    for key, value in required.items():
+        if key in _REAL:
+            ok = _is_real(value) and value > 0
+        elif key == "substeps":
+            ok = isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 10_000
+        elif key == "accel_max":
+            ok = isinstance(value, list) and len(value) == 6 and all(_is_real(v) and v > 0 for v in value)
+        elif key == "observe_action":
+            ok = isinstance(value, bool)
+        else:  # action_type, action_mode
+            ok = isinstance(value, str) and len(value) < 40
+        if not ok:
+            what = {"accel_max": "a list of 6 positive numbers", "observe_action": "true or false",
+                    "substeps": "an integer from 1 to 10000", "action_type": "a string",
+                    "action_mode": "a string"}.get(key, "a positive number")  # fmt: skip
+            raise CheckpointError(
+                f"policy {short(name)}: meta.json env_options.{key} must be {what}, got {short(value)}"
+            )
+    return required
+
+
+def env_mismatches(meta: dict[str, Any], task: Any, name: Any = "policy") -> list[str]:
+    """Every way ``task`` differs from the env a checkpoint was trained on (its ``meta.json``): the
+    interface options it records (``substeps`` is recorded, not required: it changes the integration, not
+    what an action means) and its env version. Empty when the policy may act there."""
+    required = meta.get("env_options")
+    out = []
+    scale = meta.get("accel_max_required")  # (earlier checkpoints: the acceleration scale, no env_options)
+    if scale is not None and meta.get("action_type") == "acceleration" and "accel_max" not in (required or {}):
+        if not (isinstance(scale, list) and len(scale) == 6 and all(_is_real(v) and v > 0 for v in scale)):
+            raise CheckpointError(f"policy {short(name)}: meta.json accel_max_required must be 6 positive numbers")
+        if not np.allclose(task.accel_max, scale):
+            out.append(f"accel_max = {short(scale)} (this env: {short(task.accel_max.tolist())})")
+    version = meta.get("env_version")
+    if version is not None:  # (versions 0-2 differ in the reward only; 3 wraps and bounds the raw observation)
+        from auv_formation_env.envs.observation import WRAPPED_VERSION
+
+        if not isinstance(version, int) or isinstance(version, bool):
+            raise CheckpointError(
+                f"policy {short(name)}: meta.json env_version must be an integer, got {short(version)}"
+            )
+        if (version >= WRAPPED_VERSION) != (task.env_version >= WRAPPED_VERSION):
+            out.append(
+                f"env_version = {version} (this env: {task.env_version}; before {WRAPPED_VERSION} and from it the "
+                "raw observation differs)"
+            )
+    if required is None:
+        return out
+    required = _checked_options(name, required)
     have = task.interface_options()
     for key in _INTERFACE:
         if key not in required or (key == "accel_max" and required.get("action_type") != "acceleration"):
@@ -282,13 +339,23 @@ def _check_env_options(name: Any, required: Any, task: Any) -> None:
         mode = {"action_rate": "rate", "action_tau": "filter"}.get(key)
         if mode and have["action_mode"] != mode and required.get("action_mode") != mode:
             continue  # (the rate matters in rate mode only, the time constant in filter mode only)
-        same = np.allclose(want, got) if key in ("dt", "accel_max", "action_rate", "action_tau") else want == got
+        same = bool(np.allclose(want, got)) if key in ("dt", "accel_max", "action_rate", "action_tau") else want == got
         if not same:
-            raise ValueError(
-                f"policy {short(name)} was trained with {key} = {short(want)}; this env has {key} = {short(got)} "
-                f"(build it with the checkpoint's env options: parallel_env(scenario, **checkpoint_meta(name)"
-                f"['env_options']))"
-            )
+            out.append(f"{key} = {short(want)} (this env: {short(got)})")
+    return out
+
+
+def _check_env_options(name: Any, meta: dict[str, Any], task: Any) -> None:
+    """Refuse an env whose interface differs from the one the policy was trained on, naming every
+    mismatched option at once, and the call that builds the right env."""
+    if task is None:
+        return
+    wrong = env_mismatches(meta, task, name)
+    if wrong:
+        raise ValueError(
+            f"policy {short(name)} was trained on an env with {'; '.join(wrong)}; build its env with "
+            f"agents.policy_env({short(name)}, scenario) (the checkpoint's env on any scenario)"
+        )
 
 
 def _read_meta(path: Path) -> dict[str, Any]:

@@ -31,14 +31,15 @@ def policy_env_options(name: str) -> dict[str, Any]:
     action level and scale."""
     if name in REFERENCE:
         return {"action_type": "force"}
-    from auv_formation_env.ladder import LADDER_NAMES, rung
-    from auv_formation_env.task import INTERFACE_OPTIONS
+    from auv_formation_env.envs.ladder import LADDER_NAMES, rung
+    from auv_formation_env.envs.options import INTERFACE_OPTIONS
 
-    from .policy import checkpoint_meta
+    from .policy import _checked_options, checkpoint_meta
 
     meta = checkpoint_meta(name)
     recorded = meta.get("env_options") or {}
     if recorded:
+        recorded = _checked_options(name, recorded)
         return {k: recorded[k] for k in INTERFACE_OPTIONS if k in recorded}
     label = str(meta.get("name", ""))
     if label.startswith("scratch/") and label.split("/", 1)[1] in LADDER_NAMES:
@@ -48,3 +49,34 @@ def policy_env_options(name: str) -> dict[str, Any]:
     if meta.get("accel_max_required") is not None:
         opts["accel_max"] = meta["accel_max_required"]
     return opts
+
+
+def policy_env(name: str, scenario: Any = None, **changes: Any) -> Any:
+    """The PettingZoo env a named policy acts in, on any ``scenario``: for a checkpoint, the env version
+    and every interface option its ``meta.json`` records (decision period, action level and scale,
+    smoothness options; :func:`policy_env_options`), for a reference controller the force level; the
+    scenario's fields and ``changes`` (e.g. ``conditions=...``, ``duration=...``) on top. Without a
+    ``scenario``: the paper's, or for a thrusters-level policy the BlueROV2 square
+    (``square4_bluerov2_lawnmower``).
+    ``load_policy(name, policy_env(name, "ring6_hexagon_helix"))`` always loads."""
+    from auv_formation_env import parallel_env
+
+    if name not in REFERENCE:
+        from .policy import checkpoint_meta, checkpoint_path, load_policy
+
+        if not checkpoint_path(name).exists():
+            load_policy(name, None)  # (raises the FileNotFoundError that lists every name)
+    options = policy_env_options(name)
+    if name not in REFERENCE:
+        version = checkpoint_meta(name).get("env_version")
+        if version is not None:
+            options["env_version"] = version
+    clash = sorted(k for k in changes if k in options)
+    if clash:
+        raise ValueError(
+            f"policy_env({name!r}): {clash} are the policy's own env options (what its actions and observations "
+            "mean); pass scenario fields or conditions only"
+        )
+    if scenario is None:
+        scenario = "square4_bluerov2_lawnmower" if options.get("action_type") == "thrusters" else "paper"
+    return parallel_env(scenario, **options, **changes)

@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 
 from auv_formation_env._fields import check_real, real_array, short
-from auv_formation_env.dynamics import jacobian_dot, jacobian_inverse, rotation_matrix, state_derivative
-from auv_formation_env.kernel import split_observation
+from auv_formation_env.envs.kernel import split_observation
+from auv_formation_env.physics.dynamics import jacobian_dot, jacobian_inverse, rotation_matrix, state_derivative
 
 
 def shunting_update(x: np.ndarray, s: np.ndarray, h: float, a: float, b: float, d: float) -> np.ndarray:

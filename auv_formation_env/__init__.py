@@ -9,26 +9,20 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from .conditions import Conditions
-from .core import FormationSim
-from .disturbance import SinusoidalDisturbance
-from .formation import Formation
-from .graph import CommGraph
-from .kernel import TERMINATION_REASONS, split_observation, termination_reason
-from .ladder import LADDER, LADDER_NAMES, Rung, rung
-from .parallel_env import AUVFormationParallelEnv, parallel_env
-from .scenario import PRESETS, Scenario, make_scenario
-from .splits import SPLIT_NAMES, task_split
-from .task import (
-    ACTION_TYPES,
-    ENV_VERSION,
-    ENV_VERSIONS,
-    FormationTask,
-    RewardWeights,
-    StartDistribution,
-)
-from .trajectory import Circle, Helix, Lawnmower, PaperTrajectory, StraightLine, Trajectory, WaypointPath
-from .vehicle import VEHICLE_PRESETS, Thruster, VehicleParams
+from .envs.core import FormationSim
+from .envs.kernel import TERMINATION_REASONS, split_observation, termination_reason
+from .envs.ladder import LADDER, LADDER_NAMES, Rung, rung
+from .envs.options import ACTION_TYPES, ENV_VERSION, ENV_VERSIONS, RewardWeights, StartDistribution
+from .envs.parallel_env import AUVFormationParallelEnv, parallel_env
+from .envs.task import FormationTask
+from .physics.disturbance import SinusoidalDisturbance
+from .physics.vehicle import VEHICLE_PRESETS, Thruster, VehicleParams
+from .scenarios.conditions import Conditions
+from .scenarios.formation import Formation
+from .scenarios.graph import CommGraph
+from .scenarios.scenario import PRESETS, Scenario, make_scenario
+from .scenarios.splits import SPLIT_NAMES, task_split
+from .scenarios.trajectory import Circle, Helix, Lawnmower, PaperTrajectory, StraightLine, Trajectory, WaypointPath
 
 __version__ = "0.14.0"
 
@@ -79,8 +73,8 @@ for _version in ENV_VERSIONS:
     if f"AUVFormation-v{_version}" not in registry:
         register(
             id=f"AUVFormation-v{_version}",
-            entry_point="auv_formation_env.gym_env:make_env",
-            vector_entry_point="auv_formation_env.gym_env:make_vector_env",
+            entry_point="auv_formation_env.envs.gym_env:make_env",
+            vector_entry_point="auv_formation_env.envs.gym_env:make_vector_env",
             max_episode_steps=None,  # the env truncates itself at scenario.duration
             # the env passes Gymnasium's full check_env in the tests; its passive checker breaks after a
             # first reset that raised (it unpacks the None it kept instead of that reset's data)
@@ -93,11 +87,13 @@ for _rung in LADDER:
     if _rung.gym_id not in registry:
         register(
             id=_rung.gym_id,
-            entry_point="auv_formation_env.gym_env:make_env",
-            vector_entry_point="auv_formation_env.gym_env:make_vector_env",
+            entry_point="auv_formation_env.envs.gym_env:make_env",
+            vector_entry_point="auv_formation_env.envs.gym_env:make_vector_env",
             max_episode_steps=None,
             disable_env_checker=True,
             kwargs={"scenario": _rung.scenario, **_rung.env_options},
         )
 
-from . import auv_formation_v0, auv_formation_v1, auv_formation_v2, auv_formation_v3  # noqa: E402 (PettingZoo's versioned modules)
+from . import _moved, auv_formation_v0, auv_formation_v1, auv_formation_v2, auv_formation_v3  # noqa: E402 (PettingZoo's versioned modules)
+
+_moved.install()  # the 0.14 module paths, for one release (auv_formation_env/_moved.py)

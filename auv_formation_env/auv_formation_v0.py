@@ -4,6 +4,6 @@ Version 0 is the first release's reward (consensus errors only, no clip,
 termination penalty 100), kept so that published results stay reproducible.
 """
 
-from ._versioned import versioned_module
+from .envs._versioned import versioned_module
 
 parallel_env, raw_env, env = versioned_module(0)

@@ -1,6 +1,6 @@
 """Tracking, effort and chattering metrics on recorded episodes (definitions: docs/model.md §6).
 
-All functions take an :class:`~auv_formation_env.rollout.Episode` (or arrays)
+All functions take an :class:`~auv_formation_env.envs.rollout.Episode` (or arrays)
 and a steady window ``[t0, T]``. Conventions (per agent, then averaged over
 agents unless noted; ``||.||`` is the Euclidean norm over the 3 components of a
 position or attitude error, ``u`` the applied force/moment 6-vector):

@@ -11,7 +11,7 @@ import torch as th
 from stable_baselines3 import SAC
 
 from agents import BioinspiredSMC
-from auv_formation_env.sb3_vec_env import FormationVecEnv
+from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
 from .config import (
     _parts,

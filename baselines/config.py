@@ -12,10 +12,10 @@ except ImportError:  # Python 3.10
 
 from agents.smc import controller
 from auv_formation_env import parallel_env, rung
-from auv_formation_env.sampling import ScenarioDistribution
-from auv_formation_env.sb3_vec_env import FormationVecEnv
-from auv_formation_env.scenario import make_scenario
-from auv_formation_env.splits import task_split
+from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
+from auv_formation_env.scenarios.sampling import ScenarioDistribution
+from auv_formation_env.scenarios.scenario import make_scenario
+from auv_formation_env.scenarios.splits import task_split
 
 from . import marl
 from .mixed import MixedVecEnv

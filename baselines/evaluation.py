@@ -15,8 +15,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from agents import BioinspiredSMC
 from agents.policy import LearnedPolicy
 from auv_formation_env import parallel_env
+from auv_formation_env.envs.rollout import rollout
 from auv_formation_env.metrics import episode_metrics
-from auv_formation_env.rollout import rollout
 
 from .actor import export_actor, numpy_actor
 from .config import INTERFACE_KEYS, env_options, eval_env, prior_spec, residual_prior, residual_scale, sampled_scenarios
@@ -218,7 +218,7 @@ def save_best(model: Any, cfg: dict[str, Any], out: Path, zip_name: str | None =
 
 def observes_command(cfg: dict[str, Any]) -> bool:
     """Whether the config's env hands each agent its last command (``observe_action``; rate mode's default)."""
-    from auv_formation_env.task import check_smoothness
+    from auv_formation_env.envs.options import check_smoothness
 
     opts = env_options(cfg)
     mode, _, _, observe = check_smoothness(

@@ -9,12 +9,12 @@ converts older runs. ``--all`` converts every folder under ``baselines/checkpoin
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from agents.policy import CHECKPOINTS, _load_sb3, _read_meta
 
 from .actor import export_actor
+from .helptext import command_parser
 
 
 def export_folder(folder: Path) -> None:
@@ -24,7 +24,7 @@ def export_folder(folder: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m baselines.export", description=__doc__)
+    ap = command_parser("python -m baselines.export", __doc__)
     ap.add_argument("folders", nargs="*", type=Path)
     ap.add_argument("--all", action="store_true", help="every checkpoint folder under baselines/checkpoints")
     args = ap.parse_args(argv)

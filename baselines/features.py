@@ -2,7 +2,7 @@
 checkpoints record) and a centralised critic's view of the global state.
 
 The same body features feed training and :func:`baselines.load_policy`, so a checkpoint always sees
-what it was trained on (:mod:`auv_formation_env.observation` documents them).
+what it was trained on (:mod:`auv_formation_env.envs.observation` documents them).
 """
 
 from __future__ import annotations
@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 
 # the body features are the env's own observation type (observation_type="body"): one implementation
-from auv_formation_env.observation import BODY_CLIP as CLIP
-from auv_formation_env.observation import BODY_DIM as FEATURE_DIM
-from auv_formation_env.observation import BODY_SPACE as FEATURE_SPACE
-from auv_formation_env.observation import BODY_VERSION as FEATURE_VERSION
-from auv_formation_env.observation import body_features, symlog
+from auv_formation_env.envs.observation import BODY_CLIP as CLIP
+from auv_formation_env.envs.observation import BODY_DIM as FEATURE_DIM
+from auv_formation_env.envs.observation import BODY_SPACE as FEATURE_SPACE
+from auv_formation_env.envs.observation import BODY_VERSION as FEATURE_VERSION
+from auv_formation_env.envs.observation import body_features, symlog
 
 __all__ = [
     "CLIP",
@@ -34,7 +34,7 @@ def critic_features(states: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     Every agent row gets the same fleet-wide part (each vehicle's formation error, i.e. its pose minus
     the reference minus its slot, symmetric-log scaled, and its body velocity; the reference velocity)
     followed by its own one-hot identity. ``offsets`` [N, 6] are the formation's slots; the layout of
-    ``states`` is :meth:`auv_formation_env.task.FormationTask.states`. Privileged: no actor sees it.
+    ``states`` is :meth:`auv_formation_env.envs.task.FormationTask.states`. Privileged: no actor sees it.
     """
     s = np.asarray(states, dtype=float)
     N = offsets.shape[0]

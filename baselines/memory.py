@@ -7,7 +7,7 @@ shipped one loads as ``load_policy("memory", env)`` (any env built with ``condit
 How it is trained (docs/rl.md, "Memory under imperfect conditions"): DAgger with a
 *privileged teacher*. The teacher is the bioinspired controller acting on what the
 agent would observe with ideal sensing and communication
-(:meth:`~auv_formation_env.task.FormationTask.ideal_observations`); the student sees
+(:meth:`~auv_formation_env.envs.task.FormationTask.ideal_observations`); the student sees
 only its own, degraded observations (noisy measurements, delayed or lost neighbour
 messages): the body-frame features of its last ``stack`` observations. Round 0 rolls
 out the teacher; each further round rolls out the current student, labels the
@@ -21,7 +21,6 @@ delay from the history. Each round's student is scored on validation episodes
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -39,14 +38,15 @@ import torch as th
 from agents import BioinspiredSMC
 from agents.actor import ACTOR_FORMAT, ACTOR_JSON, ACTOR_WEIGHTS, NumpyActor
 from agents.memory import DELAY_SCALE, EXTRA_INPUTS, History, MemoryPolicy, extra_inputs, nominal_delay  # noqa: F401
-from auv_formation_env.conditions import Conditions
-from auv_formation_env.rollout import rollout_batch
-from auv_formation_env.sb3_vec_env import FormationVecEnv
-from auv_formation_env.scenario import make_scenario
+from auv_formation_env.envs.rollout import rollout_batch
+from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
+from auv_formation_env.scenarios.conditions import Conditions
+from auv_formation_env.scenarios.scenario import make_scenario
 
 from .cloning import fit_regression
 from .evaluation import steady_metrics
 from .features import FEATURE_DIM, FEATURE_VERSION, body_features
+from .helptext import command_parser
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -227,7 +227,7 @@ def select(folder: Path) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m baselines.memory", description=__doc__)
+    ap = command_parser("python -m baselines.memory", __doc__)
     ap.add_argument("--config", type=Path, default=ROOT / "baselines" / "configs" / "memory.toml")
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--out", type=Path, default=None)

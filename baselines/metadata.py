@@ -8,7 +8,7 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
-from auv_formation_env.sb3_vec_env import FormationVecEnv
+from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
 from .config import env_options, prior_spec, residual_scale
 from .evaluation import EvalCallback

@@ -4,7 +4,7 @@ Each scenario keeps its own batched task (:class:`FormationVecEnv`: its N, graph
 formation and reference); this VecEnv lays their agent rows end to end. The
 rows all carry the same features (``body_features`` does not depend on N or on
 the graph), so one policy acts on every row. Used to train the generalist
-(docs/rl.md): scenarios drawn by :class:`~auv_formation_env.sampling.ScenarioDistribution`.
+(docs/rl.md): scenarios drawn by :class:`~auv_formation_env.scenarios.sampling.ScenarioDistribution`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces as gym_spaces
 
-from auv_formation_env.sb3_vec_env import FormationVecEnv, InProcessVecEnv
+from auv_formation_env.envs.sb3_vec_env import FormationVecEnv, InProcessVecEnv
 
 
 class MixedVecEnv(InProcessVecEnv):

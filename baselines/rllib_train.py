@@ -15,7 +15,6 @@ Needs the ``rllib`` extra (RLlib pins its own Gymnasium: 1.2.2 for Ray 2.61).
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
@@ -27,6 +26,7 @@ from pettingzoo import ParallelEnv
 from auv_formation_env import parallel_env
 
 from .features import FEATURE_SPACE, body_features
+from .helptext import command_parser
 
 ENV_NAME = "auv_formation_features"
 
@@ -138,7 +138,7 @@ def build(env_runners: int, seed: int, train_batch: int) -> Any:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m baselines.rllib_train", description=__doc__)
+    ap = command_parser("python -m baselines.rllib_train", __doc__)
     ap.add_argument("--iterations", type=int, default=3)
     ap.add_argument("--env-runners", type=int, default=1)
     ap.add_argument("--train-batch", type=int, default=4000, help="agent-steps per iteration")
@@ -148,8 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     import ray
 
+    from auv_formation_env.envs.rollout import rollout_batch
     from auv_formation_env.metrics import episode_metrics
-    from auv_formation_env.rollout import rollout_batch
 
     ray.init(address=args.address, num_cpus=None if args.address else args.env_runners + 1,
              include_dashboard=False, log_to_driver=False)  # fmt: skip

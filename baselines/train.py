@@ -15,7 +15,6 @@ explains the recipe.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -42,12 +41,13 @@ from .config import (  # noqa: F401  (the training API, by its earlier home)
     with_overrides,
 )
 from .evaluation import EvalCallback, Validation, eval_actor, evaluate, save_best, steady_metrics  # noqa: F401  (the training API, by its earlier home)
+from .helptext import command_parser
 from .learning import ALGOS, _learn, _make_model, actor_parameters  # noqa: F401  (the training API, by its earlier home)
 from .metadata import _git_commit, _meta, _task  # noqa: F401  (the training API, by its earlier home)
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m baselines.train", description=__doc__)
+    ap = command_parser("python -m baselines.train", __doc__)
     ap.add_argument("--config", type=Path, required=True)
     ap.add_argument(
         "--out",

@@ -49,7 +49,7 @@ def main() -> None:
     eta, nu, eta_dot = sim.eta.copy(), sim.nu.copy(), sim.eta_dot.copy()
 
     def physics(_: int) -> None:
-        from auv_formation_env.dynamics import rk4_step
+        from auv_formation_env.physics.dynamics import rk4_step
 
         rk4_step(eta, nu, eta_dot, sim.t, tau, sim.params, sim.dist, sim.d_extra, sim.current, sim.dt, sim.substeps)
 
@@ -72,8 +72,8 @@ def kernels_by_vehicle(B: int, repeats: int) -> None:
     """The RK4 kernels of the three vehicle kinds and the allocation, each call on a copy of one state
     (small random poses and rates, forces within the thrusters' reach), interleaved round by round."""
     from auv_formation_env import make_scenario
-    from auv_formation_env.core import FormationSim
-    from auv_formation_env.dynamics import rk4_step, rk4_step_restoring, rk4_step_thrusters
+    from auv_formation_env.envs.core import FormationSim
+    from auv_formation_env.physics.dynamics import rk4_step, rk4_step_restoring, rk4_step_thrusters
 
     rov = make_scenario("paper", vehicles="bluerov2_heavy", tau_max=130.0, disturbance="none")
     sim = FormationSim(rov, B)

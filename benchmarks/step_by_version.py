@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from auv_formation_env import parallel_env
-from auv_formation_env.task import FormationTask
+from auv_formation_env.envs.task import FormationTask
 
 #: timed runs per figure (their median is printed)
 REPEATS = 5

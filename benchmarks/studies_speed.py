@@ -26,9 +26,9 @@ import numpy as np  # noqa: E402
 
 from agents import action_level, make_policy  # noqa: E402
 from auv_formation_env import parallel_env  # noqa: E402
+from auv_formation_env.envs.rollout import rollout, rollout_batch  # noqa: E402
 from auv_formation_env.metrics import episode_metrics  # noqa: E402
-from auv_formation_env.rollout import rollout, rollout_batch  # noqa: E402
-from auv_formation_env.scenario import make_scenario  # noqa: E402
+from auv_formation_env.scenarios.scenario import make_scenario  # noqa: E402
 from studies.robustness import CONDITION_LEVELS  # noqa: E402
 
 

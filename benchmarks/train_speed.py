@@ -46,7 +46,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecMonitor
 
 from auv_formation_env import parallel_env
-from auv_formation_env.sb3_vec_env import FormationVecEnv
+from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
 
 def supersuit_env(fleets: int):  # noqa: ANN201

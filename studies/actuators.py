@@ -16,7 +16,6 @@ attitude RMS (wrapped roll and pitch, as ``episode_metrics``'s ``attitude_rms``)
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 from pathlib import Path
 from typing import Any
@@ -25,10 +24,11 @@ import numpy as np
 
 from agents.smc import REFERENCE
 from auv_formation_env import parallel_env
+from auv_formation_env.envs.task import FormationTask
 from auv_formation_env.metrics import wrap_angle
-from auv_formation_env.scenario import make_scenario
-from auv_formation_env.t200 import t200_limits
-from auv_formation_env.task import FormationTask
+from auv_formation_env.physics.t200 import t200_limits
+from auv_formation_env.scenarios.scenario import make_scenario
+from baselines.helptext import command_parser
 
 from .reporting import median_range, table_study
 
@@ -71,7 +71,7 @@ VOLTAGES = (12.0, 14.0, 14.8, 16.0, 18.0)
 
 
 def with_voltage(preset: str, voltage: float) -> Any:
-    """The preset's vehicle with every T200's limits at ``voltage`` (``auv_formation_env.t200``), as
+    """The preset's vehicle with every T200's limits at ``voltage`` (``auv_formation_env.physics.t200``), as
     ``vehicles = {preset = "bluerov2_heavy", voltage = ...}`` gives them."""
     fwd, rev = t200_limits(voltage)
     return _with_thrusters(preset, max_forward=fwd, max_reverse=rev)
@@ -144,7 +144,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = command_parser("python -m studies.actuators", __doc__)
     ap.add_argument("--seeds", type=int, default=4, help="episodes per cell (seeds 0..n-1)")
     ap.add_argument("--out", type=Path, default=Path("docs/results/actuators"))
     study = ap.add_mutually_exclusive_group()

@@ -20,7 +20,6 @@ only, reported on ``"test"`` (the training distribution, other draws) and ``"tes
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -28,6 +27,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from baselines.helptext import command_parser
 
 from . import protocol
 from .leaderboard import (  # noqa: F401  (the report's API, by its earlier home)
@@ -203,9 +204,19 @@ def write_selected(method: str, data: dict[str, Any] | None = None) -> None:
     )
 
 
-def report(out: Path, reps: int = 2000) -> dict[str, Any]:
+def report(out: Path, reps: int = 2000, quiet: bool = False) -> dict[str, Any]:
+    """Aggregate ``out/episodes.json``: writes leaderboard.json / .md, front.md, pareto.png and curves.png
+    there, and rewrites the results blocks of README.md and docs/benchmark.md. The bootstrap takes a few
+    minutes at 2000 resamples; each stage prints a line (unless ``quiet``)."""
+
+    def say(msg: str) -> None:
+        if not quiet:
+            print(f"report: {msg}", flush=True)
+
     data = json.loads((out / "episodes.json").read_text())
+    say(f"bootstrapping {reps} resamples per row and split (the slow part: a few minutes) ...")
     summary = summarise(data, reps)
+    say(f"writing {out}/leaderboard.json, leaderboard.md, pareto.png, curves.png, front.md ...")
     (out / "leaderboard.json").write_text(json.dumps(summary, indent=1, default=float) + "\n")
     text = markdown(summary, data)
     (out / "leaderboard.md").write_text(text + "\n" + markdown(summary, data, HEADLINE))  # (both blocks' source)
@@ -218,11 +229,12 @@ def report(out: Path, reps: int = 2000) -> dict[str, Any]:
     write_blocks("benchmark_table", text)
     write_blocks("benchmark_headline", markdown(summary, data, HEADLINE))
     write_blocks("benchmark_front", front)
+    say("rewrote the results blocks of README.md and docs/benchmark.md")
     return summary
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m studies.benchmark", description=__doc__)
+    ap = command_parser("python -m studies.benchmark", __doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("train", help="train every (method, seed) that is not done yet")
     trainable = [m for m, v in METHODS.items() if v.trained_here]
@@ -235,7 +247,11 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--workers", type=int, default=2)
     r.add_argument("--out", type=Path, default=RESULTS)
     r.add_argument("--fresh", action="store_true", help="roll everything out again (default: only what changed)")
-    p = sub.add_parser("report", help="aggregate episodes.json into the leaderboard and figures")
+    p = sub.add_parser(
+        "report",
+        help="aggregate episodes.json into the leaderboard and figures (a few minutes); writes leaderboard.md/.json, "
+        "front.md, pareto.png, curves.png and rewrites the results blocks of README.md and docs/benchmark.md",
+    )
     p.add_argument("--out", type=Path, default=RESULTS)
     p.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
     args = ap.parse_args(argv)

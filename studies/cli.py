@@ -6,6 +6,7 @@ auv-formation sweep      the chattering map over the SMC boundary layer phi and 
 auv-formation gallery    the bioinspired controller on every shipped scenario preset
 auv-formation robust     the Monte Carlo robustness study: policies x imperfect conditions x seeds
 auv-formation fuzz       mutated scenario descriptions: every outcome must be a named error or a finite run
+auv-formation policies   the catalogue of policies: level, rate, what each was trained on, its figure
 
 'auv-formation COMMAND -h' lists a command's options.
 """
@@ -22,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from auv_formation_env.envs.parallel_env import parallel_env
+from auv_formation_env.envs.rollout import rollout, rollout_batch
 from auv_formation_env.metrics import episode_metrics
-from auv_formation_env.parallel_env import parallel_env
-from auv_formation_env.rollout import rollout, rollout_batch
 
 from .reporting import Progress, fmt
 
@@ -146,7 +147,7 @@ def sweep(out: Path, phis: list[float], hs: list[float], t0: float = 10.0, quiet
 def gallery(out: Path, presets: list[str] | None = None, quiet: bool = False) -> dict[str, dict[str, float]]:
     """Bioinspired SMC on each scenario preset (seed 0): a 3-D figure each and a table (gallery.md)."""
     from agents import BioinspiredSMC
-    from auv_formation_env.scenario import PRESETS
+    from auv_formation_env.scenarios.scenario import PRESETS
 
     from .figures import trajectory_figure
 
@@ -284,6 +285,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ADDRESS",
         help="run the cells as Ray tasks: on the cluster at ADDRESS, or on a local Ray instance (no ADDRESS)",
     )
+    po = sub.add_parser(
+        "policies",
+        help="the catalogue of every policy name; --write puts it in docs/policies.md (and docs/results/policies/)",
+    )
+    po.add_argument(
+        "--write", action="store_true", help="write docs/results/policies/policies.md and docs/policies.md's table"
+    )
     fz = sub.add_parser(
         "fuzz", help="hostile inputs in four families; every outcome must be a named error or a finite run"
     )
@@ -379,12 +387,20 @@ def _run(args: argparse.Namespace) -> int:
         )
         print((args.out / "robustness.md").read_text())
         print(f"robustness study written to {args.out}/ ({time.perf_counter() - start:.1f} s)")
+    elif args.cmd == "policies":
+        from .catalogue import catalogue_markdown, write_catalogue
+
+        print(write_catalogue(Path(__file__).resolve().parents[1]) if args.write else catalogue_markdown(), end="")
     elif args.cmd == "fuzz":
-        from .fuzz_families import FAMILIES, GOOD, families_markdown, run_family
+        from qa.fuzz_families import FAMILIES, GOOD
+        from qa.fuzz_run import families_markdown, run_family
 
         families = list(FAMILIES) if args.family == "all" else [args.family]
         results = [run_family(f, args.cases, seed=args.seed, quiet=args.quiet) for f in families]
         print(json.dumps(results, indent=2))
+        for r in results:  # (an install without the rl extra fuzzes every front end but the SB3 one)
+            for note in r["skipped"]:
+                print(f"fuzz {r['family']}: skipped {note}", file=sys.stderr)
         command = f"auv-formation fuzz --family {args.family} --cases {args.cases} --seed {args.seed}"
         if args.out is not None:  # the counts as JSON, and as the README's table next to it (.md)
             args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -13,14 +13,14 @@ range over the surviving seeds, and the lost episodes with their termination rea
 
 from __future__ import annotations
 
-import argparse
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
 from agents.smc import LAG_LEAD, BioinspiredSMC, ConventionalSMC
+from auv_formation_env.envs.rollout import rollout_batch
 from auv_formation_env.metrics import episode_metrics
-from auv_formation_env.rollout import rollout_batch
+from baselines.helptext import command_parser
 
 from .reporting import median_range, table_study
 
@@ -95,7 +95,7 @@ def lead_markdown(rows: list[dict[str, Any]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = command_parser("python -m studies.current", __doc__)
     ap.add_argument("--seeds", type=int, default=4, help="episodes per cell (seeds 0..n-1)")
     ap.add_argument("--out", type=Path, default=Path("docs/results/current"))
     ap.add_argument("--leads", action="store_true", help="the observer forms' lag_lead sweep instead (lead.md)")

@@ -9,7 +9,6 @@ and overlay figures.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -19,8 +18,9 @@ import numpy as np
 
 from agents import make_policy
 from agents.policy import ALGOS, checkpoint_meta, checkpoint_path
+from auv_formation_env.envs.rollout import Episode, rollout_batch
 from auv_formation_env.metrics import episode_metrics
-from auv_formation_env.rollout import Episode, rollout_batch
+from baselines.helptext import command_parser
 
 from .reporting import fmt, pyplot, save_figure
 
@@ -144,7 +144,7 @@ def learning_curves(names: list[str], out: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m studies.evaluate", description=__doc__)
+    ap = command_parser("python -m studies.evaluate", __doc__)
     ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
     ap.add_argument("--checkpoints", nargs="*", default=[a for a in ALGOS if checkpoint_meta(a)])
     ap.add_argument("--random", type=int, default=4, help="number of randomised-initial-pose seeds")

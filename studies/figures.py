@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from auv_formation_env.render import COLORS
+from auv_formation_env.envs.render import COLORS
 
 from .reporting import pyplot
 

@@ -21,7 +21,6 @@ is "every episode survives, steady RMS within 2x the bioinspired controller's".
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import sys
@@ -32,9 +31,10 @@ import numpy as np
 
 from agents import BioinspiredSMC
 from agents.policy import CHECKPOINTS, load_policy
+from auv_formation_env.envs.rollout import rollout_batch
 from auv_formation_env.metrics import episode_metrics
-from auv_formation_env.rollout import rollout_batch
-from auv_formation_env.scenario import PRESETS, Scenario
+from auv_formation_env.scenarios.scenario import PRESETS, Scenario
+from baselines.helptext import command_parser
 
 from .reporting import pyplot, save_figure, write_blocks
 
@@ -214,7 +214,7 @@ def variants(out: Path, preset: str = "random8_cube_waypoints") -> str:
     with one field changed at a time; writes ``generalist_variants.md``."""
     import tomllib
 
-    from auv_formation_env.scenario import _PRESET_DIR
+    from auv_formation_env.scenarios.scenario import _PRESET_DIR
 
     base = tomllib.loads((_PRESET_DIR / f"{preset}.toml").read_text())
     lines = [
@@ -237,7 +237,7 @@ def variants(out: Path, preset: str = "random8_cube_waypoints") -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m studies.generalise", description=__doc__)
+    ap = command_parser("python -m studies.generalise", __doc__)
     ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
     ap.add_argument("--presets", nargs="*", default=None, help="a subset of the presets (default: all)")
     ap.add_argument("--variants", action="store_true", help="only the one-change-at-a-time study of random8")

@@ -24,13 +24,14 @@ docs/benchmark.md explains the protocol.
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from baselines.helptext import command_parser
 
 from .study_runs import ROOT, read_meta
 
@@ -121,7 +122,7 @@ def run_row(rung_name: str, row: str, seed: int | None) -> list[dict[str, float]
     """One row's episodes on a rung (a learned row: one training seed), batched over the episode seeds."""
     from agents import load_policy
     from auv_formation_env import rung
-    from auv_formation_env.rollout import rollout_batch
+    from auv_formation_env.envs.rollout import rollout_batch
 
     seeds = list(EPISODE_SEEDS)
     if row in CONTROLLERS + OBSERVER_ROWS:
@@ -390,7 +391,7 @@ def report(out: Path, reps: int = 2000) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m studies.inputs", description=__doc__)
+    ap = command_parser("python -m studies.inputs", __doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     for name, text in (("run", "roll every row out on the held-out episodes"), ("report", "aggregate and write")):
         p = sub.add_parser(name, help=text)

@@ -12,9 +12,9 @@ import numpy as np
 
 from agents import BioinspiredSMC, ConventionalSMC
 from agents.policy import load_policy
-from auv_formation_env.ladder import rung as get_rung
+from auv_formation_env.envs.ladder import rung as get_rung
+from auv_formation_env.envs.rollout import rollout_batch
 from auv_formation_env.metrics import episode_metrics
-from auv_formation_env.rollout import rollout_batch
 
 from .ladder_runs import CHECKPOINTS, HELD_OUT, run_dir
 from .reporting import (

@@ -17,11 +17,11 @@ the recipe.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
-from auv_formation_env.ladder import ACCELERATION_RUNGS
+from auv_formation_env.envs.ladder import ACCELERATION_RUNGS
+from baselines.helptext import command_parser
 
 from .ladder_runs import CHECKPOINTS, HELD_OUT, RESULTS, run_dir
 from .study_runs import read_meta, run_queue, train_run
@@ -42,7 +42,7 @@ def train(rungs: list[str], seeds: list[int], workers: int, quiet: bool = False)
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m studies.ladder_study", description=__doc__)
+    ap = command_parser("python -m studies.ladder_study", __doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("train", help="train every run of the study that is not done yet")
     t.add_argument("--rungs", nargs="+", default=list(ACCELERATION_RUNGS), choices=list(ACCELERATION_RUNGS))

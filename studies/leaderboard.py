@@ -32,13 +32,14 @@ def summarise(
     def stat(v: np.ndarray) -> float:
         return float(iqm(v.reshape(-1)))
 
+    splits = list(sizes) if sizes else list(REPORTED)  # (a user's own choice: validation to pick candidates)
     sizes = sizes or SPLIT_SIZES
     out: dict[str, Any] = {}
     for row, entry in data["rows"].items():
         if rows is not None and row not in rows:
             continue
         out[row] = {"seeds": len(entry["seeds"])}
-        for split in REPORTED:
+        for split in splits:
             n = sizes[split]
             rec: dict[str, Any] = {}
             for metric in METRICS:
@@ -53,7 +54,7 @@ def summarise(
                 rec[f"p_better_{c}"] = _p_boot(rms, ref, reps)
             rec["hypervolume"] = hypervolume([[rec[m][0] for m in PARETO_AXES]])
             out[row][split] = rec
-    for split in REPORTED:
+    for split in splits:
         front = pareto_front({r: [out[r][split][m][0] for m in PARETO_AXES] for r in out})
         for r in out:
             out[r][split]["on_front"] = r in front
@@ -174,9 +175,10 @@ def markdown(
     the tasks each split's summary holds; ``labels``: rows that are neither a controller nor a method
     (a user's policy), by their label."""
     lines = []
-    names = {"test": "test split (in range)", "test_extrapolation": "extrapolation split (outside the training ranges)"}
+    names = {"test": "test split (in range)", "test_extrapolation": "extrapolation split (outside the training ranges)",
+             "validation": "validation split (for choosing between candidates; never a reported result)"}  # fmt: skip
     labels = labels or {}
-    for split in REPORTED:
+    for split in list(sizes) if sizes else REPORTED:
         n = (sizes or SPLIT_SIZES)[split]
         lines += [
             f"**{names[split]}**, {n} tasks, IQM over (seed, task) with 95 % bootstrap CI (seeds and tasks resampled):",
@@ -236,7 +238,7 @@ def pareto_figure(summary: dict[str, Any], path: Path, extra: dict[str, Any] | N
     """RMS against force TV (top) and moment TV (bottom) per row (IQM with CIs), one column per reported
     split, log-log; each row's hypervolume in the legend; ``extra`` rows (a user's policy, ``score``) drawn
     as large diamonds."""
-    from auv_formation_env.render import pyplot
+    from auv_formation_env.envs.render import pyplot
 
     from .reporting import save_figure
 
@@ -297,7 +299,7 @@ def curves_figure(path: Path) -> None:
     """Validation score (geometric mean of RMS / bioinspired SMC's) against agent-steps, every seed."""
     import csv
 
-    from auv_formation_env.render import pyplot
+    from auv_formation_env.envs.render import pyplot
 
     from .reporting import save_figure
 

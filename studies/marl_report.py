@@ -21,9 +21,9 @@ import numpy as np
 from agents import BioinspiredSMC
 from agents.policy import load_policy
 from auv_formation_env import parallel_env
-from auv_formation_env.ladder import RUNG_OPTIONS
-from auv_formation_env.rollout import rollout, rollout_batch
-from auv_formation_env.scenario import make_scenario
+from auv_formation_env.envs.ladder import RUNG_OPTIONS
+from auv_formation_env.envs.rollout import rollout, rollout_batch
+from auv_formation_env.scenarios.scenario import make_scenario
 from baselines.evaluation import steady_metrics
 
 from .marl_runs import CRITICS, HELD_OUT, RECIPES, SCENARIOS, run_dir

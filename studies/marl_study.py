@@ -16,8 +16,9 @@ docs/marl.md explains the design.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
+
+from baselines.helptext import command_parser
 
 from .marl_runs import CRITICS, RECIPES, SCENARIOS, run_dir
 from .study_runs import run_queue, train_run
@@ -37,7 +38,7 @@ def train(scenarios: list[str], seeds: list[int], workers: int, quiet: bool = Fa
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m studies.marl_study", description=__doc__)
+    ap = command_parser("python -m studies.marl_study", __doc__)
     sub = ap.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("train", help="train every run of the study that is not done yet")
     t.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))

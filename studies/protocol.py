@@ -264,7 +264,7 @@ def _evaluate(job: tuple[str, int | None, str, int]) -> tuple[str, int | None, s
     from agents import load_policy
     from agents.policy import checkpoint_meta
     from auv_formation_env import task_split
-    from auv_formation_env.rollout import rollout_batch
+    from auv_formation_env.envs.rollout import rollout_batch
 
     row, seed, split, k = job
     scenario = task_split(split, SPLIT_SIZES[split])[k]

@@ -18,7 +18,6 @@ evaluation loses a vehicle counts as a failure, not as a number.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import sys
@@ -30,8 +29,9 @@ import numpy as np
 from agents import BioinspiredSMC
 from agents.policy import CHECKPOINTS, load_policy
 from auv_formation_env import parallel_env
+from auv_formation_env.envs.rollout import rollout
 from auv_formation_env.metrics import episode_metrics
-from auv_formation_env.rollout import rollout
+from baselines.helptext import command_parser
 
 from .reporting import pyplot, save_figure
 
@@ -180,7 +180,7 @@ def _plot(result: dict[str, Any], path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m studies.report", description=__doc__)
+    ap = command_parser("python -m studies.report", __doc__)
     ap.add_argument("--out", type=Path, default=Path("docs/results/rl"))
     args = ap.parse_args(argv)
     run(args.out)

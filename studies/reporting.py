@@ -9,7 +9,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from auv_formation_env.render import pyplot
+from auv_formation_env.envs.render import pyplot
 
 __all__ = ["Progress", "fmt", "fmt_pm", "pyplot"]
 

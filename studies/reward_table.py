@@ -12,14 +12,14 @@ Writes ``docs/results/reward/reward_table.md`` and the same tables into docs/rew
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
 
 from agents import BioinspiredSMC, ZeroPolicy
 from auv_formation_env import RewardWeights, SinusoidalDisturbance, StraightLine, make_scenario, parallel_env, rung
-from auv_formation_env.rollout import rollout
+from auv_formation_env.envs.rollout import rollout
+from baselines.helptext import command_parser
 from studies.reporting import write_between_markers
 
 OUT = Path(__file__).resolve().parent.parent / "docs" / "results" / "reward"
@@ -102,7 +102,7 @@ def distance_table() -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m studies.reward_table", description=__doc__)
+    ap = command_parser("python -m studies.reward_table", __doc__)
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -22,7 +22,7 @@ import numpy as np
 
 from agents import make_policy
 from agents.registry import policy_env_options
-from auv_formation_env.conditions import Conditions
+from auv_formation_env.scenarios.conditions import Conditions
 
 from .reporting import fmt_pm, pyplot, save_figure
 
@@ -82,9 +82,9 @@ def _run_cell(job: tuple[Any, ...]) -> list[dict[str, Any]]:
     The batched rollout gives each seed the episode a one-at-a-time rollout gives it (tested), so the
     table does not depend on how the work is split.
     """
+    from auv_formation_env.envs.rollout import rollout_batch
     from auv_formation_env.metrics import episode_metrics
-    from auv_formation_env.rollout import rollout_batch
-    from auv_formation_env.scenario import make_scenario
+    from auv_formation_env.scenarios.scenario import make_scenario
 
     scenario, cond_name, cond, policy, seeds, init_pos, init_att = job
     sc = make_scenario(scenario)

@@ -128,7 +128,7 @@ def make_policy(spec: str, env: Any, trust: bool) -> Any:
 def _episode(job: tuple[str, str, bool, str, int]) -> tuple[str, str, int, dict[str, float]]:
     """One (spec, split, task) episode, built from names and JSON (a worker process)."""
     from auv_formation_env import parallel_env, task_split
-    from auv_formation_env.rollout import rollout
+    from auv_formation_env.envs.rollout import rollout
 
     spec, options, trust, split, k = job
     scenario = task_split(split, bm.SPLIT_SIZES[split])[k]
@@ -138,16 +138,20 @@ def _episode(job: tuple[str, str, bool, str, int]) -> tuple[str, str, int, dict[
 
 def score(
     specs: list[str], name: str, out: Path, options: dict[str, Any] | None = None, trust: bool = False,
-    workers: int = 2, tasks: int | None = None, reps: int = 2000,
+    workers: int = 2, tasks: int | None = None, reps: int = 2000, splits: tuple[str, ...] = bm.REPORTED,
 ) -> dict[str, Any]:  # fmt: skip
-    """Roll ``specs`` (one per seed) out on both test splits and summarise them beside the leaderboard."""
-    sizes = {s: (n if tasks is None else min(tasks, n)) for s, n in bm.SPLIT_SIZES.items()}
+    """Roll ``specs`` (one per seed) out on both test splits (or on ``splits``: ``("validation",)`` to choose
+    between candidates without touching a test task) and summarise them beside the leaderboard."""
+    unknown = [s for s in splits if s not in bm.SPLIT_SIZES]
+    if unknown or not splits:
+        raise ValueError(f"score: splits must be among {list(bm.SPLIT_SIZES)}, got {list(splits)}")
+    sizes = {s: (bm.SPLIT_SIZES[s] if tasks is None else min(tasks, bm.SPLIT_SIZES[s])) for s in splits}
     opts = {spec: json.dumps(env_options(spec, options)) for spec in specs}
-    jobs = [(spec, opts[spec], trust, split, k) for spec in specs for split in bm.REPORTED for k in range(sizes[split])]
-    print(f"score: {len(specs)} seed(s) x {sum(sizes[s] for s in bm.REPORTED)} tasks = {len(jobs)} episodes on "
+    jobs = [(spec, opts[spec], trust, split, k) for spec in specs for split in splits for k in range(sizes[split])]
+    print(f"score: {len(specs)} seed(s) x {sum(sizes.values())} tasks = {len(jobs)} episodes on "
           f"{workers} worker(s); writes {out}/", flush=True)  # fmt: skip
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    entry: dict[str, Any] = {"seeds": [str(i) for i in range(len(specs))], "splits": {s: {} for s in bm.REPORTED}}
+    entry: dict[str, Any] = {"seeds": [str(i) for i in range(len(specs))], "splits": {s: {} for s in splits}}
     entry["specs"] = list(specs)
     with ProcessPoolExecutor(max_workers=workers) as pool:
         for i, (spec, split, k, metrics) in enumerate(pool.map(_episode, jobs)):
@@ -155,14 +159,17 @@ def score(
             if (i + 1) % 12 == 0 or i + 1 == len(jobs):
                 print(f"  {i + 1} / {len(jobs)} episodes", flush=True)
     board = json.loads((bm.RESULTS / "episodes.json").read_text())
-    data = {"splits": sizes, "rows": {r: board["rows"][r] for r in bm.CONTROLLERS} | {name: entry}}
+    rows = {
+        r: {**board["rows"][r], "splits": {s: board["rows"][r]["splits"][s] for s in splits}} for r in bm.CONTROLLERS
+    }
+    data = {"splits": sizes, "rows": rows | {name: entry}}
     summary = lb.summarise(data, reps, sizes=sizes)
     out.mkdir(parents=True, exist_ok=True)
     (out / "episodes.json").write_text(json.dumps(entry, indent=1, default=float) + "\n")
     (out / "summary.json").write_text(json.dumps(summary[name], indent=1, default=float) + "\n")
     text = _tables(summary, name, sizes, opts)
     (out / "score.md").write_text(text)
-    if tasks is None:  # (the leaderboard's figure is over every task: a partial run is not placed on it)
+    if tasks is None and tuple(splits) == tuple(bm.REPORTED):  # (the figure is over every test task)
         board_summary = json.loads((bm.RESULTS / "leaderboard.json").read_text())
         lb.pareto_figure(board_summary, out / "pareto.png", extra={name: summary[name]})
     return summary[name]
@@ -191,9 +198,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tasks", type=int, default=None, help="only the first N tasks of each split (a quick check)")
     ap.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
     ap.add_argument("--out", type=Path, default=None, help="default results/score/NAME")
+    ap.add_argument("--splits", nargs="+", default=list(bm.REPORTED), choices=list(bm.SPLIT_SIZES),
+                    help="default: both test splits; 'validation' compares candidates without a test task")  # fmt: skip
     args = ap.parse_args(argv)
     out = args.out or bm.ROOT / "results" / "score" / args.name
-    score(args.specs, args.name, out, args.options, args.trust, args.workers, args.tasks, args.reps)
+    score(args.specs, args.name, out, args.options, args.trust, args.workers, args.tasks, args.reps, tuple(args.splits))
     print((out / "score.md").read_text())
     return 0
 

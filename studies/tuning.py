@@ -61,7 +61,7 @@ def build(law: str, gains: dict[str, float], env: Any) -> Any:
 def _episode(job: tuple[str, tuple[tuple[str, float], ...], int]) -> dict[str, float]:
     """One (law, gains, validation task) episode's benchmark metrics (built from names: a worker process)."""
     from auv_formation_env import parallel_env, task_split
-    from auv_formation_env.rollout import rollout
+    from auv_formation_env.envs.rollout import rollout
 
     law, gains, k = job
     scenario = task_split(SPLIT, SPLIT_SIZES[SPLIT])[k]

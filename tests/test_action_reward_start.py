@@ -19,9 +19,9 @@ from auv_formation_env import (
     auv_formation_v1,
     auv_formation_v2,
 )
-from auv_formation_env.disturbance import SinusoidalDisturbance
-from auv_formation_env.dynamics import coriolis_matrix, damping_matrix, mass_matrix
-from auv_formation_env.parallel_env import parallel_env
+from auv_formation_env.envs.parallel_env import parallel_env
+from auv_formation_env.physics.disturbance import SinusoidalDisturbance
+from auv_formation_env.physics.dynamics import coriolis_matrix, damping_matrix, mass_matrix
 
 
 def _calm(**kw):
@@ -109,7 +109,7 @@ def test_action_type_on_every_front_end(maker):
         env.step(np.tile(a, (2, 4)))
     else:
         pytest.importorskip("stable_baselines3")
-        from auv_formation_env.sb3_vec_env import FormationVecEnv
+        from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
         env = FormationVecEnv(num_fleets=1, seed=0, **opts)
         env.reset()
@@ -242,8 +242,8 @@ def test_near_start_moves_with_the_reference():
 def test_small_accel_max_cannot_follow_the_paper_reference():
     """Why accel_max defaults to tau_max / diag(M): at 3 m/s^2 / 1 rad/s^2 the paper's reference (-30 m/s^2 at
     t = 0) is out of reach and the bioinspired controller itself ends metres away (docs/reward.md)."""
+    from auv_formation_env.envs.rollout import rollout
     from auv_formation_env.metrics import episode_metrics
-    from auv_formation_env.rollout import rollout
 
     rms = {}
     for amax in ((3.0, 3.0, 3.0, 1.0, 1.0, 1.0), None):

@@ -5,9 +5,9 @@ import pytest
 
 from agents import BioinspiredSMC, ConventionalSMC, ZeroPolicy, shunting_update
 from auv_formation_env import CommGraph, Formation, Helix, Scenario, VehicleParams, parallel_env
-from auv_formation_env.dynamics import coriolis_matrix, damping_matrix, jacobian, jacobian_dot
+from auv_formation_env.envs.rollout import rollout
 from auv_formation_env.metrics import episode_metrics
-from auv_formation_env.rollout import rollout
+from auv_formation_env.physics.dynamics import coriolis_matrix, damping_matrix, jacobian, jacobian_dot
 
 
 def random_scenario(seed=3, n=5):
@@ -172,7 +172,7 @@ def test_observer_estimates_the_current_from_own_measurements(law):
 
 @pytest.mark.parametrize("law, rms_max", [(ConventionalSMC, 0.08), (BioinspiredSMC, 0.16)])
 def test_observer_holds_formation_in_a_current_the_paper_laws_lose(law, rms_max):
-    from auv_formation_env.rollout import rollout_batch
+    from auv_formation_env.envs.rollout import rollout_batch
 
     paper, observed = (
         rollout_batch("square4_bluerov2_lawnmower", lambda env, o=o: law(env, observer=o), [0], **CURRENT)[0]
@@ -225,7 +225,7 @@ def test_the_lag_lead_inverts_one_period_of_the_modelled_thruster_lag(law):
 def test_the_observer_with_its_lead_holds_the_survey_into_a_current_as_in_still_water(law, rms_max):
     """The issue's target: every run survives the 0.3 m/s current along the survey's legs, within 1.5 x
     the still-water error (the paper's forms flip, the 0.10 observer form lost the backward legs)."""
-    from auv_formation_env.rollout import rollout_batch
+    from auv_formation_env.envs.rollout import rollout_batch
 
     runs = {
         (c, lead): rollout_batch(

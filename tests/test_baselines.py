@@ -9,7 +9,7 @@ pytest.importorskip("stable_baselines3")
 
 from agents import ZeroPolicy  # noqa: E402
 from auv_formation_env import parallel_env  # noqa: E402
-from auv_formation_env.rollout import rollout  # noqa: E402
+from auv_formation_env.envs.rollout import rollout  # noqa: E402
 from baselines import CHECKPOINTS, load_policy  # noqa: E402
 from baselines.features import FEATURE_DIM, body_features  # noqa: E402
 from baselines.train import main as train_main  # noqa: E402
@@ -170,7 +170,7 @@ def test_scratch_config_trains_on_its_rung(tmp_path, rung_name):
     pol = load_policy(str(out), r.parallel_env())
     assert pol.name == f"scratch/{rung_name}"
     # the same action level at another scale would mean other accelerations: refused
-    with pytest.raises(ValueError, match="trained with accel_max"):
+    with pytest.raises(ValueError, match=r"trained on an env with .*accel_max = "):
         load_policy(str(out), parallel_env(r.scenario, action_type="acceleration"))
 
 
@@ -244,8 +244,8 @@ def test_generalist_shipped_result():
     """The shipped generalist (one policy for any fleet) drives a 5-vehicle star fleet zero-shot as its
     report says (locks the checkpoint's behaviour: docs/results/rl/generalist.json), and refuses the
     force level."""
+    from auv_formation_env.envs.rollout import rollout_batch
     from auv_formation_env.metrics import episode_metrics
-    from auv_formation_env.rollout import rollout_batch
     from baselines.policy import checkpoint_path
 
     report = json.loads((CHECKPOINTS.parent.parent / "docs" / "results" / "rl" / "generalist.json").read_text())
@@ -266,7 +266,7 @@ def test_generalist_shipped_result():
 
 def test_mixed_vec_env_is_its_parts_end_to_end():
     """Rows of part k are exactly part k stepped on its own (same seeds, same actions); SB3's plumbing works."""
-    from auv_formation_env.sb3_vec_env import FormationVecEnv
+    from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
     from baselines.features import FEATURE_SPACE
     from baselines.mixed import MixedVecEnv
 
@@ -297,7 +297,7 @@ def test_mixed_vec_env_is_its_parts_end_to_end():
 
 def test_mixed_vec_env_declares_a_space_that_holds_every_parts_version_3_raw_observations():
     """Version 3's raw bounds follow each scenario (its reference's extent): the mixed space spans them all."""
-    from auv_formation_env.sb3_vec_env import FormationVecEnv
+    from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
     from baselines.mixed import MixedVecEnv
 
     parts = [
@@ -386,8 +386,8 @@ def test_readme_tables_are_the_reports():
 def test_generalist_envelope_shipped_result():
     """The envelope generalist reproduces its report on random8 (the preset the 0.5 generalist missed),
     and refuses an env at another action scale (it was trained at the paper vehicle's accel_max)."""
+    from auv_formation_env.envs.rollout import rollout_batch
     from auv_formation_env.metrics import episode_metrics
-    from auv_formation_env.rollout import rollout_batch
     from baselines.policy import checkpoint_path
 
     root = CHECKPOINTS.parent.parent
@@ -399,7 +399,7 @@ def test_generalist_envelope_shipped_result():
     ep = rollout_batch("random8_cube_waypoints", make, [0], action_type="acceleration")[0]
     m = episode_metrics(ep, t0=float(ep.t[-1]) / 2)
     assert m["formation_pos_rms"] == pytest.approx(cell["per_seed"][0], rel=1e-9)
-    with pytest.raises(ValueError, match="trained with accel_max"):
+    with pytest.raises(ValueError, match=r"trained on an env with .*accel_max = "):
         load_policy("generalist_envelope", parallel_env("paper", action_type="acceleration", accel_max=[4] * 6))
     readme = (root / "docs" / "baselines.md").read_text()
     table = (root / "docs" / "results" / "rl" / "generalist_envelope.md").read_text()

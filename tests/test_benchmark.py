@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from auv_formation_env import parallel_env, task_split
-from auv_formation_env.rollout import rollout
+from auv_formation_env.envs.rollout import rollout
 from studies import benchmark, protocol
 from studies.stats import iqm, two_way_bootstrap
 

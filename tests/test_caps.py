@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from auv_formation_env.sb3_vec_env import FormationVecEnv
+from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 from baselines.caps import CapsPPO
 from baselines.learning import _make_model
 

@@ -80,3 +80,16 @@ def test_a_nul_in_a_path_is_named(capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert r"--out 'a\x00b': cannot write there" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("module", ["studies.benchmark", "studies.inputs", "studies.current", "baselines.train"])
+def test_command_help_is_plain_text_with_its_own_name(module):
+    """--help prints the docstring without reST markup, under the command's real name."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.startswith(f"usage: python -m {module}"), out.stdout[:200]
+    for markup in ("``", ":func:", ":mod:", ":data:", ":class:"):
+        assert markup not in out.stdout, markup

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import auv_formation_env.core as core
+import auv_formation_env.envs.core as core
 from auv_formation_env import parallel_env
-from auv_formation_env.dynamics import rk4_step
+from auv_formation_env.physics.dynamics import rk4_step
 
 
 def test_a_cached_kernel_is_known_and_an_uncompiled_one_is_not():

@@ -5,8 +5,8 @@ import pytest
 from pettingzoo.test import parallel_api_test
 
 from auv_formation_env import FormationTask, Scenario, make_scenario, parallel_env, termination_reason
-from auv_formation_env.conditions import Conditions
-from auv_formation_env.kernel import split_observation
+from auv_formation_env.envs.kernel import split_observation
+from auv_formation_env.scenarios.conditions import Conditions
 
 ALL_ON = make_scenario("paper_rough_sea").conditions  # every condition on (the shipped preset)
 

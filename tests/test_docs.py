@@ -55,8 +55,8 @@ def test_the_site_builds_without_a_warning(tmp_path):
     )
     assert out.returncode == 0, out.stderr[-3000:]
     for page in ("envs/AUVFormation-v2", "model", "scenarios", "controllers", "baselines", "marl", "robustness",
-                 "speed", "reliability", "benchmark", "api/agents", "api/auv_formation_env.task",
-                 "api/auv_formation_env.sb3_vec_env"):  # fmt: skip
+                 "speed", "reliability", "benchmark", "api/agents", "api/auv_formation_env.envs.task",
+                 "api/auv_formation_env.envs.sb3_vec_env"):  # fmt: skip
         assert (tmp_path / "html" / f"{page}.html").exists(), page
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from auv_formation_env import Conditions, FormationSim, Scenario, SinusoidalDisturbance, VehicleParams
-from auv_formation_env.dynamics import (
+from auv_formation_env.physics.dynamics import (
     coriolis_matrix,
     coriolis_vector,
     jacobian,
@@ -149,7 +149,7 @@ def test_batched_equals_single(rng):
 
 def test_shifted_trig_matches_libm(rng):
     """The RK4 stages get cos/sin of shifted angles by the addition theorem; both branches exact."""
-    from auv_formation_env.dynamics import _cos_sin_shifted
+    from auv_formation_env.physics.dynamics import _cos_sin_shifted
 
     a = rng.uniform(-10, 10, 2000)
     d = np.concatenate([rng.uniform(-0.05, 0.05, 1000), rng.uniform(-2, 2, 1000)])

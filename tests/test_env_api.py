@@ -203,8 +203,8 @@ def test_observation_tables_come_from_the_field_table():
     """The usage page's and the env docstring's observation tables list exactly the kernel's layout."""
     from pathlib import Path
 
-    from auv_formation_env.kernel import OWN_DIM, SLOT_DIM, observation_table
-    from auv_formation_env.parallel_env import AUVFormationParallelEnv
+    from auv_formation_env.envs.kernel import OWN_DIM, SLOT_DIM, observation_table
+    from auv_formation_env.envs.parallel_env import AUVFormationParallelEnv
 
     readme = (Path(__file__).parent.parent / "docs" / "usage.md").read_text()
     for row in observation_table():
@@ -229,8 +229,8 @@ def test_environment_package_imports_no_policy_package():
     import sys
 
     for modules, banned in (
-        ("auv_formation_env, auv_formation_env.gym_env", "'agents', 'baselines', 'studies', 'torch'"),
-        ("auv_formation_env.sb3_vec_env", "'agents', 'baselines', 'studies'"),  # SB3 itself brings torch
+        ("auv_formation_env, auv_formation_env.envs.gym_env", "'agents', 'baselines', 'studies', 'torch'"),
+        ("auv_formation_env.envs.sb3_vec_env", "'agents', 'baselines', 'studies'"),  # SB3 itself brings torch
     ):
         code = f"import sys, {modules}; print(sorted(m for m in ({banned}) if m in sys.modules))"
         out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

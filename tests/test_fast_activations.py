@@ -11,7 +11,7 @@ pytest.importorskip("stable_baselines3")
 
 from stable_baselines3 import PPO  # noqa: E402
 
-from auv_formation_env.sb3_vec_env import FormationVecEnv  # noqa: E402
+from auv_formation_env.envs.sb3_vec_env import FormationVecEnv  # noqa: E402
 from baselines.actor import sb3_actor_tensors  # noqa: E402
 from baselines.learning import FastTanh, fast_activations  # noqa: E402
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auv_formation_env.task import FormationTask
+from auv_formation_env.envs.task import FormationTask
 
 CASES = [
     ("paper", {}),

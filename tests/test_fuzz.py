@@ -8,7 +8,7 @@ hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from studies.fuzz import BAD_VALUES, _delete, _set, paths, preset_dicts, run_case  # noqa: E402
+from qa.fuzz import BAD_VALUES, _delete, _set, paths, preset_dicts, run_case  # noqa: E402
 
 BASES = preset_dicts()
 CASES = [(name, path) for name, d in sorted(BASES.items()) for path in paths(d)]
@@ -40,7 +40,7 @@ def test_mutated_preset_gives_a_named_error_or_a_finite_run(case, value, delete)
 def test_the_checker_tells_an_unnamed_error_from_a_named_one():
     """The oracle itself: numpy's message or a message without the field is not 'named'."""
 
-    from studies import fuzz
+    from qa import fuzz
 
     base = copy.deepcopy(BASES["paper_full"])
     _set(base, ("formation", "offsets", 1), None)
@@ -74,7 +74,8 @@ def test_every_fuzz_family_gives_named_errors_or_finite_runs(family):
     under a per-case time limit: a named error or a finite run, never anything else."""
     import signal
 
-    from studies.fuzz_families import GOOD, _Hang, run_one
+    from qa.fuzz_families import GOOD, _Hang
+    from qa.fuzz_run import run_one
 
     def alarm(signum, frame):  # noqa: ANN001, ANN202
         raise _Hang()
@@ -97,7 +98,8 @@ def test_every_fuzz_family_gives_named_errors_or_finite_runs(family):
 def test_the_guarded_runner_counts_a_hang_and_a_memory_blow_up(monkeypatch):
     """The command's child process turns a case past its time limit into 'hang' and one past the memory
     cap into 'memory', and goes on with the next case."""
-    from studies import fuzz_families as ff
+    from qa import fuzz_families as ff
+    from qa import fuzz_run as fr
 
     def case(rng):  # noqa: ANN001, ANN202
         k = int(rng.integers(3))
@@ -111,9 +113,9 @@ def test_the_guarded_runner_counts_a_hang_and_a_memory_blow_up(monkeypatch):
 
     import numpy as np
 
-    monkeypatch.setitem(ff.CASES, "scenario", case)
-    monkeypatch.setattr(ff, "CASE_SECONDS", 1)
-    r = ff.run_family("scenario", 12, seed=1, quiet=True)
+    monkeypatch.setitem(fr.CASES, "scenario", case)
+    monkeypatch.setattr(fr, "CASE_SECONDS", 1)
+    r = fr.run_family("scenario", 12, seed=1, quiet=True)
     c = r["counts"]
     assert c["hang"] > 0 and c["memory"] > 0 and c["accepted_finite"] > 0
     assert sum(c.values()) == 12

@@ -29,8 +29,8 @@ import pytest
 
 from agents import BioinspiredSMC, ConventionalSMC
 from auv_formation_env import parallel_env, rung, termination_reason
+from auv_formation_env.envs.rollout import Episode
 from auv_formation_env.metrics import episode_metrics
-from auv_formation_env.rollout import Episode
 
 GOLDEN = Path(__file__).parent / "golden" / "golden.json"
 SAMPLE_STEPS = (0, 1, 10, 500, 1999)

@@ -1,5 +1,6 @@
 """One home per concern, importing only downward: environment <- agents <- baselines <- studies, with the
-benchmarks above all; no circles; acting (every shipped checkpoint, the memory policy included) without
+benchmarks and the fuzzer above all; inside the environment, physics <- scenarios <- envs; no circles (type
+hints included); rooms of a readable size; acting (every shipped checkpoint, the memory policy included) without
 torch or stable-baselines3."""
 
 from __future__ import annotations
@@ -10,7 +11,9 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-LAYERS = {"auv_formation_env": 0, "agents": 1, "baselines": 2, "studies": 3, "benchmarks": 4}
+LAYERS = {"auv_formation_env": 0, "agents": 1, "baselines": 2, "studies": 3, "benchmarks": 4, "qa": 3}
+#: the environment package's rooms, bottom up (its top-level modules: _fields below them all, the rest above)
+ROOMS = {"physics": 0, "scenarios": 1, "envs": 2}
 #: third-party packages a layer may not import at module level (a function may, for an optional path:
 #: the trusted loader's SB3, the renderer's matplotlib)
 HEAVY = {"torch", "stable_baselines3", "ray", "tensorboard"}
@@ -24,15 +27,16 @@ def _module(path: Path) -> str:
     return ".".join(parts)
 
 
-def _imports(path: Path) -> list[tuple[str, bool]]:
-    """(imported module, at module level?) of every import in ``path``, relative ones resolved."""
+def _imports(path: Path, type_hints: bool = False) -> list[tuple[str, bool]]:
+    """(imported module, at module level?) of every import in ``path``, relative ones resolved; with
+    ``type_hints`` the imports under ``if TYPE_CHECKING:`` too (a circle there is still a circle to a reader)."""
     tree = ast.parse(path.read_text())
     me = _module(path).split(".")
     package = me if path.name == "__init__.py" else me[:-1]
     top_level = {id(n) for n in tree.body}
     skip: set[int] = set()
     for node in tree.body:  # try/except and if blocks at module level are module level; TYPE_CHECKING is not run
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test) and not type_hints:
             skip |= {id(n) for n in ast.walk(node)}
         elif isinstance(node, (ast.If, ast.Try)):
             top_level |= {id(n) for n in ast.walk(node)}
@@ -61,7 +65,7 @@ def _graph() -> dict[str, set[str]]:
     modules = {_module(p) for p in _files()}
     graph: dict[str, set[str]] = {}
     for p in _files():
-        graph[_module(p)] = {m for m, _ in _imports(p) if m in modules and m != _module(p)}
+        graph[_module(p)] = {m for m, _ in _imports(p, type_hints=True) if m in modules and m != _module(p)}
     return graph
 
 
@@ -76,10 +80,56 @@ def test_every_import_points_down_the_layers():
     assert not wrong, wrong
 
 
+def test_the_environment_rooms_import_only_downward():
+    """physics knows no scenario and no env; a scenario description knows no env (type hints included)."""
+    wrong = []
+    for p in sorted((ROOT / "auv_formation_env").rglob("*.py")):
+        parts = _module(p).split(".")
+        room = ROOMS.get(parts[1]) if len(parts) > 2 else None
+        if room is None:
+            continue
+        for target, _ in _imports(p, type_hints=True):
+            t = target.split(".")
+            if t[0] == "auv_formation_env" and len(t) > 1 and ROOMS.get(t[1], -1) > room:
+                wrong.append(f"{_module(p)} imports {target}")
+    assert not wrong, wrong
+
+
+def test_the_house_has_rooms_of_a_readable_size():
+    """At most 12 modules directly in the environment package, none over 700 lines in the four packages,
+    and the fuzzer on the tooling side (qa/), not among the studies."""
+    top = sorted(p.name for p in (ROOT / "auv_formation_env").glob("*.py"))
+    assert len(top) <= 12, top
+    long = {
+        str(p.relative_to(ROOT)): n
+        for pkg in ("auv_formation_env", "agents", "baselines", "studies", "qa")
+        for p in (ROOT / pkg).rglob("*.py")
+        if (n := len(p.read_text().splitlines())) > 700
+    }
+    assert not long, long
+    assert not [p.name for p in (ROOT / "studies").glob("*fuzz*")]
+
+
+def test_the_old_module_paths_import_with_a_warning_naming_the_new_one():
+    code = (
+        "import warnings, auv_formation_env.envs.task as new\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    import auv_formation_env.task as old\n"
+        "    from auv_formation_env.scenario import Scenario\n"
+        "assert old is new and Scenario is __import__('auv_formation_env').Scenario\n"
+        "print('|'.join(str(x.message) for x in w if x.category is DeprecationWarning))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "auv_formation_env.task moved to auv_formation_env.envs.task" in out.stdout
+    assert "auv_formation_env.scenario moved to auv_formation_env.scenarios.scenario" in out.stdout
+
+
 def test_the_environment_and_the_agents_import_no_training_library_at_module_level():
     wrong = []
     for p in _files():
-        if LAYERS[_module(p).split(".")[0]] > 1 or _module(p) == "auv_formation_env.sb3_vec_env":
+        if LAYERS[_module(p).split(".")[0]] > 1 or _module(p) == "auv_formation_env.envs.sb3_vec_env":
             continue  # (the SB3 front end is an SB3 VecEnv; only its users import it, never the package)
         wrong += [f"{_module(p)} imports {t}" for t, top in _imports(p) if top and t.split(".")[0] in HEAVY]
     assert not wrong, wrong

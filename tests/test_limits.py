@@ -8,8 +8,8 @@ import pytest
 
 from auv_formation_env import parallel_env, termination_reason
 from auv_formation_env._fields import LIMITS, FieldError
-from auv_formation_env.scenario import Scenario
-from auv_formation_env.task import FormationTask
+from auv_formation_env.envs.task import FormationTask
+from auv_formation_env.scenarios.scenario import Scenario
 
 BASE = {
     "n_agents": 3,

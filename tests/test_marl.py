@@ -10,9 +10,9 @@ pytest.importorskip("stable_baselines3")
 import torch as th  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 
-from auv_formation_env.sb3_vec_env import FormationVecEnv  # noqa: E402
-from auv_formation_env.scenario import make_scenario  # noqa: E402
-from auv_formation_env.task import FormationTask  # noqa: E402
+from auv_formation_env.envs.sb3_vec_env import FormationVecEnv  # noqa: E402
+from auv_formation_env.envs.task import FormationTask  # noqa: E402
+from auv_formation_env.scenarios.scenario import make_scenario  # noqa: E402
 from baselines import marl  # noqa: E402
 from baselines.actor import numpy_actor  # noqa: E402
 from baselines.features import FEATURE_DIM, body_features, critic_dim, critic_features  # noqa: E402
@@ -173,7 +173,7 @@ def test_marl_scratch_configs_train_at_the_rung_defaults(tmp_path, scenario, cri
     episode at the same settings (a few hundred steps here)."""
     import json
 
-    from auv_formation_env.ladder import RUNG_OPTIONS
+    from auv_formation_env.envs.ladder import RUNG_OPTIONS
     from baselines.train import eval_env, tomllib
     from baselines.train import main as train_main
 

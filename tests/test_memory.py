@@ -11,10 +11,10 @@ pytest.importorskip("stable_baselines3")
 import torch  # noqa: E402
 
 from auv_formation_env import parallel_env  # noqa: E402
-from auv_formation_env.conditions import Conditions  # noqa: E402
-from auv_formation_env.rollout import rollout, rollout_batch  # noqa: E402
-from auv_formation_env.scenario import make_scenario  # noqa: E402
-from auv_formation_env.task import FormationTask  # noqa: E402
+from auv_formation_env.envs.rollout import rollout, rollout_batch  # noqa: E402
+from auv_formation_env.envs.task import FormationTask  # noqa: E402
+from auv_formation_env.scenarios.conditions import Conditions  # noqa: E402
+from auv_formation_env.scenarios.scenario import make_scenario  # noqa: E402
 from baselines import CHECKPOINTS, load_policy  # noqa: E402
 from baselines.actor import CheckpointError  # noqa: E402
 from baselines.memory import History, MemoryPolicy, export_memory, extra_inputs, student_net  # noqa: E402

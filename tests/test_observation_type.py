@@ -8,9 +8,9 @@ import pytest
 
 import auv_formation_env  # noqa: F401  (registers the gym ids)
 from auv_formation_env import parallel_env
-from auv_formation_env.observation import BODY_DIM, body_features
-from auv_formation_env.scenario import make_scenario
-from auv_formation_env.task import FormationTask
+from auv_formation_env.envs.observation import BODY_DIM, body_features
+from auv_formation_env.envs.task import FormationTask
+from auv_formation_env.scenarios.scenario import make_scenario
 
 
 def _rollout_parallel(env, steps: int = 60, seed: int = 3) -> list[dict]:
@@ -34,7 +34,7 @@ def test_body_observation_is_the_body_features_of_the_raw_one_on_the_parallel_en
 
 
 def test_body_observation_on_the_gym_vector_and_sb3_front_ends():
-    from auv_formation_env.sb3_vec_env import FormationVecEnv
+    from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
     single = gym.make("AUVFormation-v2", observation_type="body")
     o, _ = single.reset(seed=1)
@@ -115,11 +115,11 @@ def test_a_learned_policy_acts_the_same_on_a_body_env_as_on_a_raw_one():
 
 
 def _body_features_numpy(obs: np.ndarray) -> np.ndarray:
-    """The features' formula (auv_formation_env/observation.py's table) in plain numpy: the reference the
+    """The features' formula (auv_formation_env/envs/observation.py's table) in plain numpy: the reference the
     compiled pass must equal to the bit."""
-    from auv_formation_env.dynamics import rotation_matrix
-    from auv_formation_env.kernel import split_observation
-    from auv_formation_env.observation import symlog
+    from auv_formation_env.envs.kernel import split_observation
+    from auv_formation_env.envs.observation import symlog
+    from auv_formation_env.physics.dynamics import rotation_matrix
 
     p = split_observation(np.asarray(obs, dtype=float))
     nbrs = p["neighbours"]

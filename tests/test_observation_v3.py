@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import auv_formation_env
-from auv_formation_env.kernel import split_observation
+from auv_formation_env.envs.kernel import split_observation
+from auv_formation_env.envs.task import FormationTask
 from auv_formation_env.metrics import wrap_angle
-from auv_formation_env.scenario import make_scenario
-from auv_formation_env.task import FormationTask
+from auv_formation_env.scenarios.scenario import make_scenario
 
 CASES = [
     ("paper", {}),
@@ -143,7 +143,7 @@ def test_the_reference_controllers_fly_version_3_as_version_2(law):
     formation error to 1e-9 over the paper's episode. (Where a controller chatters chaotically, the
     last-bit differences of sin(wrapped) grow: docs/usage.md, "Version 3".)"""
     from agents.registry import make_policy
-    from auv_formation_env.rollout import rollout
+    from auv_formation_env.envs.rollout import rollout
 
     rms = []
     for version in (2, 3):

@@ -33,6 +33,7 @@ DOCUMENTATION_TABLES = (
     "| varied | in range (train, validation, test) | extrapolation |",
     "| metric | definition |",
     "| option | where | what it does |",
+    "| room | folder | what lives there | where new things go |",
 )
 
 

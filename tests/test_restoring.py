@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auv_formation_env.dynamics import rk4_step, rk4_step_restoring, rotation_matrix, state_derivative
-from auv_formation_env.vehicle import G, VehicleParams
+from auv_formation_env.physics.dynamics import rk4_step, rk4_step_restoring, rotation_matrix, state_derivative
+from auv_formation_env.physics.vehicle import G, VehicleParams
 
 BG = 0.02  # [m]: CB 2 cm above the CG (z down)
 NO_DAMPING = {"damping_lin": (0.0,) * 3, "damping_rot": (0.0,) * 3}
@@ -123,8 +123,8 @@ def test_the_controllers_compensate_restoring_forces_through_their_nominal_model
     one does; the same controller with a nominal model that lacks g is left with the net buoyancy."""
     from agents import BioinspiredSMC
     from auv_formation_env import Scenario, parallel_env
+    from auv_formation_env.envs.rollout import rollout
     from auv_formation_env.metrics import episode_metrics
-    from auv_formation_env.rollout import rollout
 
     heavy = VehicleParams(buoyancy=20.0 * G * 1.02, r_b=(0.0, 0.0, -0.02))
     results = {}
@@ -139,7 +139,7 @@ def test_the_controllers_compensate_restoring_forces_through_their_nominal_model
 
 def test_the_serial_and_threaded_steps_carry_restoring_forces_bit_for_bit():
     from auv_formation_env import Scenario
-    from auv_formation_env.task import FormationTask
+    from auv_formation_env.envs.task import FormationTask
 
     sc = Scenario.paper(vehicles=VehicleParams(buoyancy=200.0, r_b=(0.0, 0.0, -0.02), r_g=(0.01, 0.0, 0.0)))
     a = FormationTask(sc, num_envs=3, autoreset=True)
@@ -159,8 +159,8 @@ def test_the_serial_and_threaded_steps_carry_restoring_forces_bit_for_bit():
 def test_a_neutral_vehicle_in_a_restoring_fleet_moves_as_in_the_papers_kernel():
     """In a fleet where one vehicle has restoring forces (the restoring kernel), the neutral ones subtract
     exact zeros: their open-loop motion is the paper kernel's, bit for bit."""
-    from auv_formation_env.core import FormationSim
-    from auv_formation_env.scenario import make_scenario
+    from auv_formation_env.envs.core import FormationSim
+    from auv_formation_env.scenarios.scenario import make_scenario
 
     heavy = VehicleParams(weight=200.0, buoyancy=190.0, r_b=(0.0, 0.0, -0.05))
     mixed = FormationSim(make_scenario("paper", vehicles=[heavy] + [VehicleParams.paper()] * 3), 2)

@@ -21,7 +21,7 @@ from auv_formation_env import (
     parallel_env,
     rung,
 )
-from auv_formation_env.kernel import TRACK_POS_SCALES
+from auv_formation_env.envs.kernel import TRACK_POS_SCALES
 
 
 def _one_step_reward(d: float, version: int, **weights: float) -> float:

@@ -5,7 +5,7 @@ import pytest
 
 from agents import BioinspiredSMC, ConventionalSMC, ZeroPolicy
 from auv_formation_env import parallel_env
-from auv_formation_env.rollout import rollout, rollout_batch
+from auv_formation_env.envs.rollout import rollout, rollout_batch
 
 ROUGH = {
     "init_pos_noise": 1.0,

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from auv_formation_env import parallel_env
-from auv_formation_env.sampling import ScenarioDistribution
-from auv_formation_env.scenario import Scenario
+from auv_formation_env.scenarios.sampling import ScenarioDistribution
+from auv_formation_env.scenarios.scenario import Scenario
 
 
 def test_same_seed_same_scenarios_and_within_the_distribution():
@@ -71,7 +71,7 @@ def test_from_dict_and_bad_count():
 def test_vehicle_scales_and_lone_vehicles():
     """mass_scale / inertia_scale draw each vehicle's own model within the range (the nominal model is the
     plant's); N = 1 draws a lone pinned vehicle; without the scales no vehicle table is drawn at all."""
-    from auv_formation_env.vehicle import VehicleParams
+    from auv_formation_env.physics.vehicle import VehicleParams
 
     d = ScenarioDistribution(n_agents=(1, 12), speed=(0.5, 5.0), mass_scale=(0.7, 1.3), inertia_scale=(0.7, 1.3))
     paper = VehicleParams.paper()

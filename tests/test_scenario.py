@@ -3,7 +3,7 @@
 import numpy as np
 
 from auv_formation_env import CommGraph, Formation, Scenario, parallel_env
-from auv_formation_env.kernel import split_observation
+from auv_formation_env.envs.kernel import split_observation
 
 
 def test_paper_preset_numbers():

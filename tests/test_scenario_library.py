@@ -8,9 +8,9 @@ import pytest
 
 import auv_formation_env  # noqa: F401  (registers the Gymnasium id)
 from auv_formation_env import Formation, Scenario, parallel_env
-from auv_formation_env.conditions import Conditions
-from auv_formation_env.scenario import PRESETS, make_scenario
-from auv_formation_env.trajectory import TRAJECTORIES, Lawnmower, WaypointPath, trajectory_from_dict
+from auv_formation_env.scenarios.conditions import Conditions
+from auv_formation_env.scenarios.scenario import PRESETS, make_scenario
+from auv_formation_env.scenarios.trajectory import TRAJECTORIES, Lawnmower, WaypointPath, trajectory_from_dict
 
 SPEC = """
 name = "mini"
@@ -267,7 +267,7 @@ def test_all_condition_combinations_construct():
 def test_conditions_as_a_table_of_overrides():
     """Training configs pass [env.conditions] as a plain table."""
     pytest.importorskip("stable_baselines3")
-    from auv_formation_env.sb3_vec_env import FormationVecEnv
+    from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
     venv = FormationVecEnv(num_fleets=2, conditions={"packet_loss": 0.2, "delay_steps": 1}, seed=0)
     assert venv.scenario.conditions == Conditions(packet_loss=0.2, delay_steps=1)
@@ -316,7 +316,7 @@ def test_every_key_and_condition_is_documented():
     """Every scenario-file key, section key, trajectory field and condition appears in the scenario page's reference."""
     from pathlib import Path
 
-    from auv_formation_env.scenario import _KNOWN_KEYS
+    from auv_formation_env.scenarios.scenario import _KNOWN_KEYS
 
     text = (Path(__file__).parents[1] / "docs" / "scenarios.md").read_text()
     ref = text.split("## Scenario-file reference", 1)[1].split("## Imperfect conditions", 1)[0]

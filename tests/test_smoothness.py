@@ -12,7 +12,7 @@ from pettingzoo.test import parallel_api_test
 import auv_formation_env
 from agents import BioinspiredSMC, ConventionalSMC
 from auv_formation_env import parallel_env
-from auv_formation_env.sb3_vec_env import FormationVecEnv
+from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
 RATE = {"dt": 0.05, "substeps": 5, "action_type": "acceleration", "action_mode": "rate", "action_rate": 2.0}
 
@@ -131,7 +131,7 @@ def test_registered_ids_take_the_options():
     env = gym.make("AUVFormationPaper20Hz-v2", action_mode="rate")
     obs, _ = env.reset(seed=0)
     assert obs.shape == (4 * (env.unwrapped.task.obs_dim + 6),)
-    assert auv_formation_env.task.ACTION_MODES == ("absolute", "rate", "filter")
+    assert auv_formation_env.envs.options.ACTION_MODES == ("absolute", "rate", "filter")
 
 
 def test_a_checkpoint_records_and_requires_its_interface(tmp_path):
@@ -161,7 +161,7 @@ def test_a_checkpoint_records_and_requires_its_interface(tmp_path):
         np.testing.assert_allclose(a_raw[ag], a_body[ag], atol=1e-5)
     for change, name in (({"action_mode": "absolute"}, "action_mode"), ({"dt": 0.01, "substeps": 1}, "dt"),
                          ({"action_rate": 4.0}, "action_rate")):  # fmt: skip
-        with pytest.raises(ValueError, match=f"trained with {name} = "):
+        with pytest.raises(ValueError, match=f"trained on an env with .*{name} = "):
             load_policy(str(tmp_path), parallel_env("paper", **(RATE | change)))
 
 

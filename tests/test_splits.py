@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from auv_formation_env import SPLIT_NAMES, parallel_env, task_split
-from auv_formation_env.splits import EXTRAPOLATION, IN_RANGE
+from auv_formation_env.scenarios.splits import EXTRAPOLATION, IN_RANGE
 
 
 def _speed(sc):

@@ -39,7 +39,7 @@ def test_every_constructor_defaults_to_one_thread_and_threads_are_checked():
     import gymnasium as gym
 
     import auv_formation_env  # noqa: F401
-    from auv_formation_env.sb3_vec_env import FormationVecEnv
+    from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
     venv = gym.make_vec("AUVFormation-v2", num_envs=2, vectorization_mode="vector_entry_point")
     assert venv.unwrapped.task.threads == 1

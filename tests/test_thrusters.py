@@ -16,10 +16,10 @@ import pytest
 from scipy.optimize import lsq_linear
 
 from auv_formation_env import parallel_env
-from auv_formation_env.core import FormationSim
-from auv_formation_env.gym_env import AUVFormationEnv
-from auv_formation_env.scenario import make_scenario
-from auv_formation_env.vehicle import Thruster, VehicleParams
+from auv_formation_env.envs.core import FormationSim
+from auv_formation_env.envs.gym_env import AUVFormationEnv
+from auv_formation_env.physics.vehicle import Thruster, VehicleParams
+from auv_formation_env.scenarios.scenario import make_scenario
 
 PRESET = "square4_bluerov2_lawnmower"
 
@@ -198,7 +198,7 @@ def test_compiled_vehicle_matches_plain_numpy(rov: VehicleParams) -> None:
 
 
 def test_serial_and_threaded_agree_bit_for_bit() -> None:
-    from auv_formation_env.task import FormationTask
+    from auv_formation_env.envs.task import FormationTask
 
     out = []
     for threads in (1, 2):
@@ -219,8 +219,8 @@ def test_thrusters_level_on_every_front_end() -> None:
     from pettingzoo.test import parallel_api_test
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
-    from auv_formation_env.gym_env import AUVFormationVectorEnv
-    from auv_formation_env.sb3_vec_env import FormationVecEnv
+    from auv_formation_env.envs.gym_env import AUVFormationVectorEnv
+    from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
     penv = parallel_env(PRESET, action_type="thrusters")
     assert penv.action_space("auv_0").shape == (8,)
@@ -346,7 +346,7 @@ def test_preset_table_with_overrides() -> None:
 @pytest.mark.parametrize("action_type", ["force", "acceleration", "thrusters"])
 def test_fused_thruster_step_is_the_general_path(action_type: str) -> None:
     """The one-call step (ideal conditions, one thread) and the general path give the same bits."""
-    from auv_formation_env.task import FormationTask
+    from auv_formation_env.envs.task import FormationTask
 
     runs = []
     for fused in (True, False):
@@ -393,7 +393,7 @@ def test_disturbance_by_name_as_a_keyword() -> None:
 def test_infos_thrust_is_not_written_after_it_is_handed_out() -> None:
     """The thrust and achieved force of a step's infos stay as they were through later steps and an
     autoreset (the arrays are fresh each step, and a reset copies before it writes)."""
-    from auv_formation_env.task import FormationTask
+    from auv_formation_env.envs.task import FormationTask
 
     for fused in (True, False):
         task = FormationTask(make_scenario(PRESET), num_envs=3, autoreset=True, action_type="thrusters")

@@ -9,8 +9,8 @@ import pytest
 from agents import BioinspiredSMC, ConventionalSMC
 from agents.smc import TUNED, controller, gains_text
 from auv_formation_env import parallel_env, task_split
+from auv_formation_env.envs.rollout import rollout
 from auv_formation_env.metrics import caps_smoothness
-from auv_formation_env.rollout import rollout
 from studies import benchmark, protocol, tuning
 
 TUNING = benchmark.RESULTS / "tuning.json"
@@ -232,7 +232,7 @@ def test_residual_general_loads_with_its_recorded_options_and_controller():
 def test_the_degree_schedule_scales_a_hubs_feedback_and_nothing_else():
     """degree_limit = c multiplies each vehicle's feedback by g = min(1, c / (2 degree + pinning)); the
     reference's acceleration passes unscaled, and a vehicle within the limit flies the unscheduled law."""
-    from auv_formation_env.kernel import split_observation
+    from auv_formation_env.envs.kernel import split_observation
 
     sc = next(t for t in task_split("validation", 8) if t.graph.max_degree >= 4)
     env = parallel_env(sc, action_type="acceleration", accel_max=[1e3] * 6)  # (no clipping)

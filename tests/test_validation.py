@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from auv_formation_env import CommGraph, Formation, Scenario, VehicleParams, parallel_env
-from auv_formation_env.sb3_vec_env import FormationVecEnv
+from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
 
 def live_env():
@@ -204,7 +204,7 @@ def test_a_huge_integer_in_a_file_is_named_in_our_words(tmp_path, suffix):
 
 
 def test_vecenv_get_attr_and_env_method_name_a_missing_attribute():
-    from auv_formation_env.sb3_vec_env import FormationVecEnv
+    from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
     venv = FormationVecEnv(num_fleets=1)
     assert venv.get_attr("num_fleets") == [1] * venv.num_envs

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from auv_formation_env import parallel_env
-from auv_formation_env.gym_env import AUVFormationVectorEnv
+from auv_formation_env.envs.gym_env import AUVFormationVectorEnv
 
 KW = dict(init_pos_noise=2.0, init_att_noise=0.1, duration=0.8)  # short: several auto-resets
 
@@ -94,7 +94,7 @@ def test_vector_env_renders_its_first_fleet_and_seeds_with_numpy_ints():
 
 def test_sb3_vec_env_matches_parallel_env():
     pytest.importorskip("stable_baselines3")
-    from auv_formation_env.sb3_vec_env import FormationVecEnv
+    from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
     B, N, steps = 2, 4, 200
     venv = FormationVecEnv(num_fleets=B, seed=5, **KW)
@@ -141,7 +141,7 @@ def test_batched_autoreset_resets_only_finished_envs():
 def test_sb3_vec_env_fleet_ending_alone():
     """One fleet terminates (pitch) while the other runs on: only its agents are done and reset."""
     pytest.importorskip("stable_baselines3")
-    from auv_formation_env.sb3_vec_env import FormationVecEnv
+    from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
     from baselines.features import FEATURE_SPACE, body_features
 
     venv = FormationVecEnv(num_fleets=2, seed=0, obs_transform=body_features, observation_space=FEATURE_SPACE)

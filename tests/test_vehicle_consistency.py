@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from auv_formation_env.dynamics import state_derivative
-from auv_formation_env.vehicle import VehicleParams
+from auv_formation_env.physics.dynamics import state_derivative
+from auv_formation_env.physics.vehicle import VehicleParams
 
 BLUEROV2 = VehicleParams.preset("bluerov2_heavy")
 
@@ -96,7 +96,7 @@ def test_the_horizontal_thrusters_mirror_blue_robotics_frame_with_the_same_capac
 
 
 def test_sea_water_makes_the_fresh_water_preset_buoyant_and_scales_its_hydrodynamics():
-    from auv_formation_env.scenario import make_scenario
+    from auv_formation_env.scenarios.scenario import make_scenario
 
     sea = VehicleParams.from_dict({"preset": "bluerov2_heavy", "water": "sea"})
     assert BLUEROV2.weight_n - BLUEROV2.buoyancy_n == pytest.approx(0.982, abs=1e-3)  # 1 N heavy in the tank
@@ -122,7 +122,7 @@ def test_sea_water_makes_the_fresh_water_preset_buoyant_and_scales_its_hydrodyna
 def test_the_t200_curve_reads_blue_robotics_published_points():
     """The table's own points, read back: the 16 V ends are the data sheet's 5.25 kgf forward and 4.07 kgf
     reverse; the dead band gives nothing; 14.8 V lies 40 % of the way from the 14 V curve to the 16 V one."""
-    from auv_formation_env.t200 import KGF, t200_limits, t200_thrust
+    from auv_formation_env.physics.t200 import KGF, t200_limits, t200_thrust
 
     np.testing.assert_allclose(t200_thrust([1.0, -1.0, 0.0, 0.05], 16.0), [5.25 * KGF, -4.07 * KGF, 0.0, 0.0])
     np.testing.assert_allclose(t200_thrust([1.0, -1.0], 14.0), [4.52 * KGF, -3.52 * KGF])
@@ -145,7 +145,7 @@ def test_the_t200_curve_reads_blue_robotics_published_points():
 def test_the_preset_at_the_nominal_voltage_has_less_thrust_and_a_lower_top_speed():
     """``voltage = 14.8``: every T200 gets the curve's ends at 14.8 V (47.2 N / 36.7 N, 0.92 of the 16 V
     figures); pure surge falls to 118.6 N and the top speed to 0.87 m/s. Refused without a T200 preset."""
-    from auv_formation_env.scenario import make_scenario
+    from auv_formation_env.scenarios.scenario import make_scenario
 
     nominal = VehicleParams.from_dict({"preset": "bluerov2_heavy", "voltage": 14.8})
     assert [(t.max_forward, t.max_reverse) for t in nominal.thrusters] == [pytest.approx((47.19, 36.68), abs=0.01)] * 8

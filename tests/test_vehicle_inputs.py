@@ -13,8 +13,8 @@ pytest.importorskip("safetensors")
 from agents import load_policy  # noqa: E402
 from agents.policy import checkpoint_meta  # noqa: E402
 from auv_formation_env import parallel_env, rung  # noqa: E402
+from auv_formation_env.envs.rollout import rollout  # noqa: E402
 from auv_formation_env.metrics import episode_metrics  # noqa: E402
-from auv_formation_env.rollout import rollout  # noqa: E402
 
 FORCE_ENV = {"action_type": "force", "action_mode": "filter", "action_tau": 0.2}
 
@@ -39,7 +39,7 @@ def test_scratch_thrusters_flies_both_rungs_through_eight_thrusters(name):
 
 
 def test_scratch_thrusters_refuses_an_env_at_another_level_or_filter():
-    with pytest.raises(ValueError, match="action_type = 'thrusters'; this env has action_type = 'force'"):
+    with pytest.raises(ValueError, match=r"action_type = 'thrusters' \(this env: 'force'\)"):
         load_policy("scratch_thrusters", rung("bluerov2_lawnmower").parallel_env(action_type="force"))
     with pytest.raises(ValueError, match="dt = 0.05"):  # the preset's own 50 Hz
         load_policy("scratch_thrusters", parallel_env("square4_bluerov2_lawnmower", action_type="thrusters"))
@@ -51,7 +51,7 @@ def test_scratch_force_acts_at_the_force_level_of_the_paper_rung():
     env = rung("paper").parallel_env(**FORCE_ENV)
     ep = rollout(env, load_policy("scratch_force", env), seed=1001)
     assert ep.termination_reason is None
-    with pytest.raises(ValueError, match="action_type = 'force'; this env has action_type = 'acceleration'"):
+    with pytest.raises(ValueError, match=r"action_type = 'force' \(this env: 'acceleration'\)"):
         load_policy("scratch_force", rung("paper").parallel_env())  # the rung's own acceleration level
 
 

@@ -44,8 +44,8 @@ def pages() -> dict[str, str]:
     """name -> Markdown of every environment page."""
     import auv_formation_env
     from auv_formation_env import LADDER
-    from auv_formation_env.gym_env import AUVFormationEnv, AUVFormationVectorEnv
-    from auv_formation_env.parallel_env import AUVFormationParallelEnv
+    from auv_formation_env.envs.gym_env import AUVFormationEnv, AUVFormationVectorEnv
+    from auv_formation_env.envs.parallel_env import AUVFormationParallelEnv
 
     out: dict[str, str] = {}
     results = Path(__file__).resolve().parents[1] / "results"
