@@ -122,13 +122,13 @@ class LearnedPolicy:
 def shipped_checkpoints() -> list[str]:
     """The names ``load_policy`` takes for the shipped checkpoints: every folder (two levels deep) with an
     actor or a ``selected.json``, leaving out the seeds of a multi-seed folder (its name loads its
-    selected seed) and the study folders (``marl/...``, loadable by path)."""
+    selected seed) and the study folders (``marl/...`` and the recipes' ``pilots/...``, loadable by path)."""
     if not CHECKPOINTS.exists():
         return []
     names = []
     for top in sorted(p for p in CHECKPOINTS.iterdir() if p.is_dir()):
         for folder in (top, *sorted(p for p in top.iterdir() if p.is_dir())):
-            if folder.name.startswith("seed_") or top.name.startswith("marl"):
+            if folder.name.startswith("seed_") or top.name.startswith("marl") or top.name == "pilots":
                 continue
             if (folder / ACTOR_JSON).exists() or (folder / "selected.json").exists():
                 names.append(folder.relative_to(CHECKPOINTS).as_posix())

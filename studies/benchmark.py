@@ -70,8 +70,11 @@ from .study_runs import read_meta, run_queue, train_run
 
 
 # ---------------------------------------------------------------------------------------------------- train
-def train(methods: list[str], seeds: list[int], workers: int, quiet: bool = False) -> int:
-    """Every (method, seed) not yet done, seed by seed (every method's seed 0 first), ``workers`` at a time."""
+def train(
+    methods: list[str], seeds: list[int], workers: int, quiet: bool = False, ray_address: str | None = None
+) -> int:
+    """Every (method, seed) not yet done, seed by seed (every method's seed 0 first), ``workers`` at a time,
+    or each as a Ray task with ``ray_address`` ("local", or a cluster's address)."""
 
     def run(job: tuple[str, int]) -> int:
         m = METHODS[job[0]]
@@ -84,7 +87,7 @@ def train(methods: list[str], seeds: list[int], workers: int, quiet: bool = Fals
     if bad:
         raise SystemExit(f"studies.benchmark train: {bad} are earlier releases' checkpoints, not trained here")
     jobs = [(m, s) for s in seeds for m in methods]  # seed-major: every method's first seed comes first
-    return run_queue(jobs, lambda j: METHODS[j[0]].run_dir(j[1]), run, workers, quiet)
+    return run_queue(jobs, lambda j: METHODS[j[0]].run_dir(j[1]), run, workers, quiet, ray_address)
 
 
 def run(methods: list[str], out: Path, workers: int, fresh: bool = False) -> dict[str, Any]:
@@ -241,6 +244,11 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--methods", nargs="+", default=trainable, choices=trainable)
     t.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
     t.add_argument("--workers", type=int, default=2, help="runs at a time (one core each)")
+    t.add_argument(
+        "--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+        help="each run as a Ray task: on the cluster at ADDRESS (the repository at the same path on every node), "
+        "or on a local Ray instance of --workers CPUs (no ADDRESS)",
+    )  # fmt: skip
     r = sub.add_parser("run", help="roll out every row on the validation and test splits")
     on_splits = [m for m, v in METHODS.items() if v.on_splits]
     r.add_argument("--methods", nargs="+", default=on_splits, choices=on_splits)
@@ -256,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
     args = ap.parse_args(argv)
     if args.cmd == "train":
-        return train(args.methods, args.seeds, args.workers)
+        return train(args.methods, args.seeds, args.workers, ray_address=args.ray)
     if args.cmd == "run":
         run(args.methods, args.out, args.workers, args.fresh)
         return 0

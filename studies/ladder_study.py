@@ -29,7 +29,7 @@ from .study_runs import read_meta, run_queue, train_run
 __all__ = ["CHECKPOINTS", "HELD_OUT", "RESULTS", "read_meta", "run_dir", "train"]
 
 
-def train(rungs: list[str], seeds: list[int], workers: int, quiet: bool = False) -> int:
+def train(rungs: list[str], seeds: list[int], workers: int, quiet: bool = False, ray_address: str | None = None) -> int:
     """Every run not yet done, rung by rung in the order given, ``workers`` at a time."""
 
     def run(job: tuple[str, int]) -> int:
@@ -38,7 +38,7 @@ def train(rungs: list[str], seeds: list[int], workers: int, quiet: bool = False)
         return train_run(config, run_dir(rung, seed), ["--seed", str(seed)], f"{rung}/seed_{seed}", quiet)[0]
 
     jobs = [(r, s) for r in rungs for s in seeds]
-    return run_queue(jobs, lambda j: run_dir(*j), run, workers, quiet)
+    return run_queue(jobs, lambda j: run_dir(*j), run, workers, quiet, ray_address)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -48,13 +48,15 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--rungs", nargs="+", default=list(ACCELERATION_RUNGS), choices=list(ACCELERATION_RUNGS))
     t.add_argument("--seeds", type=int, default=3, help="training seeds 0..SEEDS-1 per rung")
     t.add_argument("--workers", type=int, default=2, help="runs at a time (one core each)")
+    t.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help="each run as a Ray task (local instance, or the cluster at ADDRESS)")  # fmt: skip
     r = sub.add_parser("report", help="evaluate the runs on held-out episodes and write docs/results/scratch/")
     r.add_argument("--rungs", nargs="+", default=list(ACCELERATION_RUNGS), choices=list(ACCELERATION_RUNGS))
     r.add_argument("--out", type=Path, default=RESULTS)
     sub.add_parser("ablations", help="write docs/results/scratch/ablations.md from the pilot runs' curves")
     args = ap.parse_args(argv)
     if args.cmd == "train":
-        return train(args.rungs, list(range(args.seeds)), args.workers)
+        return train(args.rungs, list(range(args.seeds)), args.workers, ray_address=args.ray)
     from .ladder_report import ablation_table, report
 
     if args.cmd == "ablations":

@@ -124,7 +124,7 @@ def _share(t: Any) -> str:
 #: earlier releases' single-task PPO and cloned generalist (docs/benchmark.md has every row)
 HEADLINE = (
     "conventional_smc", "bioinspired_smc", "conventional_tuned", "bioinspired_tuned", "conventional_scheduled",
-    "bioinspired_scheduled", "residual_general", "scratch_general", "ppo",
+    "bioinspired_scheduled", "residual_general", "scratch_general", "scratch_general_v1", "ppo",
 )  # fmt: skip
 #: the headline's smoothness budgets: force and moment TV within these multiples of the paper-gain
 #: bioinspired SMC's (IQM over the split)
@@ -305,7 +305,7 @@ def curves_figure(path: Path) -> None:
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 5))
-    colors = plt.get_cmap("tab10")
+    colors = plt.get_cmap("tab20")
     trained = [
         (name, m) for name, m in METHODS.items() if m.trained_here and m.on_splits
     ]  # (the others' curves score another task)
@@ -318,11 +318,11 @@ def curves_figure(path: Path) -> None:
                 rows = [r for r in csv.DictReader(fh) if r["phase"] in ("rl", "final")]
             x = [int(r["agent_steps"]) / 1e6 for r in rows]
             y = [float(r["score"]) for r in rows]
-            ax.plot(x, y, color=colors(k % 10), alpha=0.7, lw=1.2, label=name if s == SEEDS[0] else None)
+            ax.plot(x, y, color=colors(k % 20), alpha=0.7, lw=1.2, label=name if s == SEEDS[0] else None)
     ax.set_yscale("log")
     ax.set_xlabel("agent-steps [M]")
-    ax.set_ylabel("validation score (geometric mean of RMS / paper-gain bioinspired SMC's;\n"
-                  "from 0.14 (residual_general) times the TV beyond 2x its TV)")  # fmt: skip
+    ax.set_ylabel("validation score: RMS / paper-gain bioinspired SMC's\n"
+                  "(geometric mean; residual_general, scratch_general: x TV beyond 2x)")  # fmt: skip
     ax.axhline(1.0, color="k", lw=0.8, ls="--")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)

@@ -79,11 +79,18 @@ _PAPER_ACCEL = (11.1111, 10.7143, 11.5385, 7.5, 5.0, 4.28571)
 #: one row per smoothness option added alone to plain PPO at a shorter budget (how fast each one learns).
 METHODS: dict[str, Method] = {
     "scratch_general": Method(
-        "scratch_general: PPO + filtered actions (shipped)",
+        "scratch_general: PPO + filtered actions + CAPS (0.1 / 0.1) (shipped)",
         "baselines/configs/benchmark/scratch_general.toml",
         (),
-        20_000_000,
+        20_000_000,  # (seed 0: 10 M as the pilot caps_0.1_10M, then resumed from its last model to 20 M)
         "scratch_general",
+    ),
+    "scratch_general_v1": Method(
+        "scratch_general_v1: PPO + filtered actions (0.13-0.14's scratch_general: a 10 Hz limit cycle)",
+        "baselines/configs/benchmark/scratch_general_v1.toml",
+        (),
+        20_000_000,
+        "scratch_general_v1",
     ),
     "residual_general": Method(
         "Hybrid: residual_general, a PPO correction (0.1 tau_max) on the tuned bioinspired SMC (shipped)",

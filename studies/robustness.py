@@ -116,29 +116,9 @@ def _run_cell(job: tuple[Any, ...]) -> list[dict[str, Any]]:
 
 def _run_on_ray(jobs: list[tuple[Any, ...]], address: str, workers: int, quiet: bool) -> list[dict[str, Any]]:
     """Every cell as one Ray task (one CPU each); rows in the order of ``jobs``."""
-    try:
-        import ray
-    except ImportError:
-        raise RuntimeError("--ray needs Ray: pip install 'auv-formation-env[ray]'") from None
-    started = not ray.is_initialized()
-    if started:
-        env = {"env_vars": {"OMP_NUM_THREADS": "1"}}
-        if address == "local":
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, runtime_env=env)
-        else:
-            ray.init(address=address, log_to_driver=False, runtime_env=env)
-    try:
-        task = ray.remote(num_cpus=1)(_run_cell)
-        futures = [task.remote(job) for job in jobs]
-        rows: list[dict[str, Any]] = []
-        for k, f in enumerate(futures):
-            rows += ray.get(f)
-            if not quiet:
-                print(f"\r  {k + 1}/{len(jobs)} cells (Ray)", end="", flush=True)
-        return rows
-    finally:
-        if started:
-            ray.shutdown()
+    from .study_runs import map_on_ray
+
+    return [row for rows in map_on_ray(_run_cell, jobs, address, workers, quiet, "cells") for row in rows]
 
 
 def run_robustness(

@@ -43,12 +43,47 @@ def train_run(config: str, out: Path, extra: Sequence[str], label: str, quiet: b
     return rc, wall
 
 
+def map_on_ray(
+    fn: Callable[[Any], Any], jobs: list[Any], address: str, workers: int, quiet: bool, what: str
+) -> list[Any]:
+    """``[fn(job) for job in jobs]`` as Ray tasks of one CPU each: on a local Ray instance of ``workers``
+    CPUs (``address = "local"``) or on the running cluster at ``address``. On a cluster every node needs
+    the repository at the same path (a shared filesystem): a training run writes its checkpoint there."""
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("--ray needs Ray: pip install 'auv-formation-env[ray]'") from None
+    started = not ray.is_initialized()
+    if started:
+        env = {"env_vars": {"OMP_NUM_THREADS": "1"}}
+        if address == "local":
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, runtime_env=env)
+        else:
+            ray.init(address=address, log_to_driver=False, runtime_env=env)
+    try:
+        task = ray.remote(num_cpus=1)(fn)
+        futures = [task.remote(job) for job in jobs]
+        out = []
+        for k, f in enumerate(futures):
+            out.append(ray.get(f))
+            if not quiet:
+                print(f"\r  {k + 1}/{len(jobs)} {what} (Ray)", end="\n" if k + 1 == len(jobs) else "", flush=True)
+        return out
+    finally:
+        if started:
+            ray.shutdown()
+
+
 def run_queue(
-    jobs: list[Any], folder: Callable[[Any], Path], run: Callable[[Any], int], workers: int, quiet: bool
-) -> int:
-    """Every job whose ``folder(job)`` is not done, in the order given, ``workers`` at a time; the worst rc."""
+    jobs: list[Any], folder: Callable[[Any], Path], run: Callable[[Any], int], workers: int, quiet: bool,
+    ray_address: str | None = None,
+) -> int:  # fmt: skip
+    """Every job whose ``folder(job)`` is not done, in the order given, ``workers`` at a time (or each a
+    Ray task, with ``ray_address``: :func:`map_on_ray`); the worst rc."""
     todo = [j for j in jobs if not is_done(folder(j))]
     if not quiet:
         print(f"{len(jobs) - len(todo)} of {len(jobs)} runs done; {len(todo)} to train", flush=True)
+    if ray_address is not None:
+        return max(map_on_ray(run, todo, ray_address, workers, quiet, "runs"), default=0)
     with ThreadPoolExecutor(max_workers=workers) as pool:
         return max(pool.map(run, todo), default=0)

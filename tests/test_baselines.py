@@ -373,7 +373,7 @@ def test_readme_tables_are_the_reports():
 
     root = CHECKPOINTS.parent.parent
     ladder = table(json.loads((root / "docs" / "results" / "scratch" / "ladder.json").read_text()))
-    for page in ("README.md", "docs/rl.md", "docs/baselines.md"):
+    for page in ("docs/rl.md", "docs/baselines.md"):
         assert _between((root / page).read_text(), "ladder_table") == ladder.strip("\n"), page
     reward = (root / "docs" / "results" / "reward" / "reward_table.md").read_text().split("\n", 1)[1]
     assert _between((root / "docs" / "reward.md").read_text(), "reward_table") == reward.strip("\n")

@@ -160,7 +160,9 @@ def test_run_rolls_out_only_finished_runs_and_knows_a_retrained_seed(tmp_path, m
 EPISODES = benchmark.RESULTS / "episodes.json"
 
 
-@pytest.mark.parametrize("row", ["bioinspired_smc", "conventional_tuned", "scratch_general", "residual_general"])
+@pytest.mark.parametrize(
+    "row", ["bioinspired_smc", "conventional_tuned", "scratch_general", "scratch_general_v1", "residual_general"]
+)
 def test_the_committed_leaderboard_reproduces(row):
     """Golden: one test task's episode of each headline row, rolled out again, gives the number that
     docs/results/benchmark/episodes.json holds (the shipped seed for the learned row). Locks the
@@ -207,3 +209,15 @@ def test_the_budget_score_is_a_tv_capped_rms_ratio():
     r = budget_ratios([0.05], [40.0], [1.0], [0.1], [5.0], [1.0])
     assert r[0] == pytest.approx(0.5 * 4)
     assert budget_score([np.inf, 0.1], [1.0, 1.0], [1.0, 1.0], *ref) == np.inf  # a lost episode
+
+
+def test_a_pilot_episode_reproduces():
+    """Golden: the CAPS pilot the recipe took, re-flown on validation task 2, gives what pilots.json holds."""
+    from studies import pilots, score
+
+    want = json.loads((benchmark.RESULTS / "pilots.json").read_text())["caps_0.1_10M"]["2"]
+    folder = str(pilots.PILOTS / "caps_0.1_10M")
+    opts = json.dumps(score.env_options(folder, None))
+    got = score._episode((folder, opts, False, "validation", 2))[-1]
+    for metric in (*benchmark.METRICS, "survived"):
+        assert got[metric] == pytest.approx(want[metric], rel=1e-9, abs=1e-12), metric

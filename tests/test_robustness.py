@@ -139,3 +139,29 @@ def test_robustness_on_a_local_ray_instance_equals_the_local_path(tmp_path):
     assert (tmp_path / "ray" / "robustness.md").read_text().splitlines()[2:] == (
         tmp_path / "local" / "robustness.md"
     ).read_text().splitlines()[2:]
+
+
+def test_training_runs_as_ray_tasks_skip_what_is_done_and_return_the_worst_rc(tmp_path):
+    """studies.benchmark train --ray (and the ladder's): each run not yet done is one Ray task."""
+    pytest.importorskip("ray")
+    import json as _json
+
+    from studies.study_runs import run_queue
+
+    folders = {k: tmp_path / f"run_{k}" for k in range(3)}
+    folders[0].mkdir()
+    (folders[0] / "meta.json").write_text(_json.dumps({"status": "done"}))  # (done: not run again)
+
+    def run(k):  # noqa: ANN001, ANN202  (pickled by value into the Ray worker)
+        import json
+        import os
+
+        out = folders[k]
+        out.mkdir(exist_ok=True)
+        (out / "meta.json").write_text(json.dumps({"status": "done", "pid": os.getpid()}))
+        return 3 if k == 2 else 0
+
+    assert run_queue(list(folders), lambda k: folders[k], run, 2, True, ray_address="local") == 3
+    metas = {k: _json.loads((f / "meta.json").read_text()) for k, f in folders.items()}
+    assert "pid" not in metas[0] and all("pid" in metas[k] for k in (1, 2))
+    assert {metas[1]["pid"], metas[2]["pid"]}.isdisjoint({__import__("os").getpid()})  # (ran in Ray workers)

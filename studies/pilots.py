@@ -1,0 +1,90 @@
+"""The pilot runs behind a learned row's recipe, on the validation split only: ``python -m studies.pilots``.
+
+A pilot is one training seed of a candidate recipe at a short budget (its checkpoint folder under
+``baselines/checkpoints/pilots/``, shipped so that this table can be rerun). Each is flown on the 8
+validation tasks with the leaderboard's metrics (:func:`studies.score.score` with ``splits =
+("validation",)``: no test task is touched) and written as one table to
+``docs/results/benchmark/pilots.md`` and into docs/benchmark.md's ``pilots`` block. One seed per pilot:
+the table chose a recipe; the recipe's five seeds are the leaderboard's row.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from baselines.helptext import command_parser
+
+from . import protocol as bm
+from .score import score
+
+PILOTS = bm.ROOT / "baselines" / "checkpoints" / "pilots"
+OUT = bm.RESULTS / "pilots.md"
+
+
+def _caps(meta: dict[str, Any]) -> str:
+    """The CAPS weights a pilot's command line set (temporal / spatial), or 'off'."""
+    cmd = str(meta.get("command", ""))
+    got = {k: cmd.split(f"caps.{k}=")[1].split()[0] for k in ("temporal", "spatial") if f"caps.{k}=" in cmd}
+    return f"{got.get('temporal', '0')} / {got.get('spatial', '0')}" if got else "off"
+
+
+def _ci(v: list[float], digits: int = 3) -> str:
+    return f"{v[0]:,.{digits}f} ({v[1]:,.{digits}f}-{v[2]:,.{digits}f})"
+
+
+def pilots_table(workers: int = 2, reps: int = 2000, scratch: Path | None = None) -> str:
+    """Fly every pilot on the validation split; the markdown table (and each episode's metrics in
+    ``pilots.json`` beside it, which a golden test re-flies)."""
+    episodes: dict[str, Any] = {}
+    lines = [
+        "| pilot | CAPS temporal / spatial | agent-steps | wall [s] | steady RMS [m] | force TV [N/s] | "
+        "moment TV [N m/s] | raw action > 2 Hz | survived |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for folder in sorted(p for p in PILOTS.iterdir() if (p / "actor.json").is_file()):
+        meta = json.loads((folder / "meta.json").read_text())
+        out = (scratch or Path("/tmp")) / "pilots" / folder.name
+        r = score([str(folder)], folder.name, out, workers=workers, reps=reps, splits=("validation",))["validation"]
+        episodes[folder.name] = json.loads((out / "episodes.json").read_text())["splits"]["validation"]["0"]
+        steps = meta.get("agent_steps", 0)
+        lines.append(
+            f"| {folder.name} | {_caps(meta)} | {steps / 1e6:.0f} M | {meta.get('wall_s', 0):.0f} | {_ci(r['rms'])} | "
+            f"{_ci(r['tv'], 1)} | {_ci(r['moment_tv'], 2)} | {r['action_hf'][0]:.0%} | "
+            f"{r['survived'][0]} of {r['survived'][1]} |"
+        )
+    from . import leaderboard as lb
+
+    OUT.with_suffix(".json").write_text(json.dumps(episodes, indent=1, default=float) + "\n")
+
+    board = json.loads((bm.RESULTS / "episodes.json").read_text())
+    refs = {"bioinspired_smc": "the paper-gain bioinspired SMC (reference)",
+            "scratch_general_v1": "scratch_general_v1 (no CAPS; 5 seeds)"}  # fmt: skip
+    summary = lb.summarise(board, reps, rows=list(refs), sizes={"validation": bm.SPLIT_SIZES["validation"]})
+    for row, text in refs.items():
+        r = summary[row]["validation"]
+        steps = f"{bm.METHODS[row].steps / 1e6:.0f} M" if row in bm.METHODS else "—"
+        lines.append(
+            f"| {text} | {'off' if row in bm.METHODS else '—'} | {steps} | — | {_ci(r['rms'])} | {_ci(r['tv'], 1)} | "
+            f"{_ci(r['moment_tv'], 2)} | {r['action_hf'][0]:.0%} | {r['survived'][0]} of {r['survived'][1]} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = command_parser("python -m studies.pilots", __doc__)
+    ap.add_argument("--workers", type=int, default=2, help="episodes at a time (one core each)")
+    ap.add_argument("--reps", type=int, default=2000, help="bootstrap resamples")
+    args = ap.parse_args(argv)
+    from .reporting import write_blocks
+
+    text = pilots_table(args.workers, args.reps)
+    OUT.write_text(text)
+    write_blocks("pilots", text)
+    print(text, end="")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
