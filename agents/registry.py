@@ -61,16 +61,14 @@ def policy_env(name: str, scenario: Any = None, **changes: Any) -> Any:
     ``load_policy(name, policy_env(name, "ring6_hexagon_helix"))`` always loads."""
     from auv_formation_env import parallel_env
 
-    if name not in REFERENCE:
-        from .policy import checkpoint_meta, checkpoint_path, load_policy
+    from .policy import checkpoint_meta, checkpoint_path, load_policy
 
-        if not checkpoint_path(name).exists():
-            load_policy(name, None)  # (raises the FileNotFoundError that lists every name)
+    if name not in REFERENCE and not checkpoint_path(name).exists():
+        load_policy(name, None)  # (raises the FileNotFoundError that lists every name)
     options = policy_env_options(name)
-    if name not in REFERENCE:
-        version = checkpoint_meta(name).get("env_version")
-        if version is not None:
-            options["env_version"] = version
+    version = None if name in REFERENCE else checkpoint_meta(name).get("env_version")
+    if version is not None:
+        options["env_version"] = version
     clash = sorted(k for k in changes if k in options)
     if clash:
         raise ValueError(

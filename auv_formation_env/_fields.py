@@ -75,18 +75,25 @@ def check_keys(data: dict[str, Any], known: Iterable[str], where: str) -> None:
         raise ValueError(f"{where}: unknown key(s) [{', '.join(shown)}]; known keys are {sorted(known, key=str)}")
 
 
+def closest(name: Any, valid: Iterable[str]) -> str | None:
+    """The valid name closest to a misspelt one (difflib's ratio >= 0.6), or None: the "did you mean"
+    of every unknown keyword and preset."""
+    import difflib
+
+    close = difflib.get_close_matches(str(name)[:200], sorted(set(valid)), n=1)
+    return close[0] if close else None
+
+
 def unexpected_keyword(owner: str, unknown: list[str], valid: Iterable[str]) -> TypeError:
     """The TypeError of an unknown keyword, worded as Python words it (``... got an unexpected keyword
     argument 'x'``: clients such as TorchRL's ``GymEnv`` recognise that wording and retry without the
     keyword), with the closest valid option and the list of every valid one."""
-    import difflib
-
     valid = sorted(set(valid))
     first = unknown[0]
     msg = f"{owner}() got an unexpected keyword argument {short(first)}"
-    close = difflib.get_close_matches(str(first), valid, n=1)
+    close = closest(first, valid)
     if close:
-        msg += f" (did you mean {short(close[0])}?)"
+        msg += f" (did you mean {short(close)}?)"
     if len(unknown) > 1:
         msg += f"; also unknown: {', '.join(repr(k) for k in unknown[1:])}"
     return TypeError(f"{msg}. Valid options: {', '.join(valid)}")

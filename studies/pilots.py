@@ -17,6 +17,7 @@ from typing import Any
 from baselines.helptext import command_parser
 
 from . import protocol as bm
+from .leaderboard import _ci, _share
 from .score import score
 
 PILOTS = bm.ROOT / "baselines" / "checkpoints" / "pilots"
@@ -28,10 +29,6 @@ def _caps(meta: dict[str, Any]) -> str:
     cmd = str(meta.get("command", ""))
     got = {k: cmd.split(f"caps.{k}=")[1].split()[0] for k in ("temporal", "spatial") if f"caps.{k}=" in cmd}
     return f"{got.get('temporal', '0')} / {got.get('spatial', '0')}" if got else "off"
-
-
-def _ci(v: list[float], digits: int = 3) -> str:
-    return f"{v[0]:,.{digits}f} ({v[1]:,.{digits}f}-{v[2]:,.{digits}f})"
 
 
 def pilots_table(workers: int = 2, reps: int = 2000, scratch: Path | None = None) -> str:
@@ -51,7 +48,7 @@ def pilots_table(workers: int = 2, reps: int = 2000, scratch: Path | None = None
         steps = meta.get("agent_steps", 0)
         lines.append(
             f"| {folder.name} | {_caps(meta)} | {steps / 1e6:.0f} M | {meta.get('wall_s', 0):.0f} | {_ci(r['rms'])} | "
-            f"{_ci(r['tv'], 1)} | {_ci(r['moment_tv'], 2)} | {r['action_hf'][0]:.0%} | "
+            f"{_ci(r['tv'], 1)} | {_ci(r['moment_tv'], 2)} | {_share(r['action_hf'])} | "
             f"{r['survived'][0]} of {r['survived'][1]} |"
         )
     from . import leaderboard as lb
@@ -67,7 +64,7 @@ def pilots_table(workers: int = 2, reps: int = 2000, scratch: Path | None = None
         steps = f"{bm.METHODS[row].steps / 1e6:.0f} M" if row in bm.METHODS else "—"
         lines.append(
             f"| {text} | {'off' if row in bm.METHODS else '—'} | {steps} | — | {_ci(r['rms'])} | {_ci(r['tv'], 1)} | "
-            f"{_ci(r['moment_tv'], 2)} | {r['action_hf'][0]:.0%} | {r['survived'][0]} of {r['survived'][1]} |"
+            f"{_ci(r['moment_tv'], 2)} | {_share(r['action_hf'])} | {r['survived'][0]} of {r['survived'][1]} |"
         )
     return "\n".join(lines) + "\n"
 

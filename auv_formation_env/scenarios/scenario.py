@@ -27,6 +27,7 @@ from .._fields import (
     check_int,
     check_keys,
     check_real,
+    closest,
     limit,
     read_at_most,
     real_array,
@@ -586,10 +587,8 @@ def make_scenario(scenario: ScenarioLike | None = "paper", **changes: Any) -> Sc
         sc = Scenario.from_file(scenario)
     elif isinstance(scenario, str):
         if scenario not in PRESETS:
-            import difflib
-
-            close = difflib.get_close_matches(scenario[:200], list(PRESETS), n=1)
-            hint = f"did you mean {close[0]!r}? " if close else ""
+            close = closest(scenario, PRESETS)
+            hint = f"did you mean {close!r}? " if close else ""
             raise ValueError(
                 f"unknown scenario preset {short(scenario)}; {hint}known presets are {sorted(PRESETS)} "
                 "(or give a .toml/.yaml file path)"
