@@ -121,6 +121,7 @@ LIMITS: dict[str, tuple[float, str]] = {
     "num_envs": (65_536, "fleets in one batched env"),
     "delay_steps": (1_000, "communication delay in control steps (the delay buffer holds delay_steps + 1 rows)"),
     "substeps": (100, "RK4 steps per control period"),
+    "actuator_delay": (10.0, "actuator command delay [s] (the delay line holds one command per control step of it)"),
     "episode_steps": (10_000_000, "control steps per episode (duration / dt)"),
     "waypoints": (10_000, "waypoints of one spline reference"),
     "file_bytes": (1 << 20, "size of a scenario file"),

@@ -87,7 +87,17 @@ def preset_dicts() -> dict[str, dict[str, Any]]:
 
     out = {p.stem: tomllib.loads(p.read_text()) for p in sorted(Path(_PRESET_DIR).glob("*.toml"))}
     out["paper_full"] = Scenario.paper().to_dict()
+    out["all_conditions"] = {**Scenario.paper().to_dict(), "conditions": ALL_CONDITIONS}
     return out
+
+
+#: every field of ``[conditions]`` on (valid values), so that each one is fuzzed: paper_rough_sea predates some
+ALL_CONDITIONS: dict[str, Any] = {
+    "model_uncertainty": 0.2, "current": [0.3, -0.2, 0.05], "current_variation": 0.05,
+    "current_time_constant": 10.0, "random_force": 5.0, "random_moment": 1.0, "random_time_constant": 2.0,
+    "noise_position": 0.02, "noise_attitude": 0.005, "noise_velocity": 0.01, "delay_steps": 2,
+    "packet_loss": 0.1, "rate_limit": 3000.0, "actuator_delay": 0.04,
+}  # fmt: skip
 
 
 def paths(node: Any, prefix: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:

@@ -11,11 +11,98 @@ from auv_formation_env.scenarios.conditions import Conditions
 ALL_ON = make_scenario("paper_rough_sea").conditions  # every condition on (the shipped preset)
 
 
+#: conditions added after paper_rough_sea's episodes were locked (goldens, shipped results): the fuzzer's
+#: all-conditions scenario (qa.fuzz.preset_dicts) switches them on instead
+LATER = ("actuator_delay",)
+
+
 def test_rough_preset_switches_every_condition_on():
     off = [
-        f for f in Conditions.__dataclass_fields__ if "time" not in f and getattr(ALL_ON, f) == getattr(Conditions(), f)
+        f
+        for f in Conditions.__dataclass_fields__
+        if "time" not in f and f not in LATER and getattr(ALL_ON, f) == getattr(Conditions(), f)
     ]
     assert not off, off
+
+
+def test_fuzzed_all_conditions_scenario_switches_every_condition_on():
+    from qa.fuzz import preset_dicts
+
+    on = Scenario.from_dict(preset_dicts()["all_conditions"]).conditions
+    off = [f for f in Conditions.__dataclass_fields__ if "time" not in f and getattr(on, f) == getattr(Conditions(), f)]
+    assert not off, off
+
+
+def _open_loop(scenario, commands, delay=0.0, action_type="force"):
+    """The states of one fleet driven open loop by ``commands`` [T, N, A] (no autoreset, still water)."""
+    task = FormationTask(scenario.replace(conditions=Conditions(actuator_delay=delay)), num_envs=1,
+                         autoreset=False, action_type=action_type)  # fmt: skip
+    task.reset(seeds=[0])
+    out, taus = [], []
+    for a in commands:
+        res = task.step(a[None])
+        out.append(np.concatenate([task.sim.eta[0], task.sim.nu[0]], -1))
+        taus.append(res.tau[0].copy())
+    return np.array(out), np.array(taus)
+
+
+@pytest.mark.parametrize("preset, action_type", [("paper", "force"), ("square4_bluerov2_lawnmower", "force"),
+                                                 ("square4_bluerov2_lawnmower", "thrusters")])  # fmt: skip
+def test_actuator_delay_of_whole_periods_shifts_the_commands(preset, action_type):
+    """A delay of k control periods is the undelayed plant driven by the commands k periods later, with
+    zero force before the first one arrives; infos' tau stays the command."""
+    sc = make_scenario(preset)
+    width = 8 if action_type == "thrusters" else 6
+    u = np.random.default_rng(3).uniform(-0.4, 0.4, (60, sc.n_agents, width))
+    k = 3
+    delayed, taus = _open_loop(sc, u, delay=k * sc.dt, action_type=action_type)
+    shifted = np.concatenate([np.zeros((k, *u.shape[1:])), u[:-k]])
+    ref, ref_taus = _open_loop(sc, shifted, action_type=action_type)
+    np.testing.assert_array_equal(delayed, ref)
+    assert not np.allclose(delayed, _open_loop(sc, u, action_type=action_type)[0])
+    if action_type == "force":  # the command, not what the actuators got
+        np.testing.assert_array_equal(taus, np.clip(u, -1, 1) * sc.tau_max)
+
+
+def test_actuator_delay_is_rounded_to_physics_substeps():
+    """With 4 substeps per period a 1-substep delay holds the previous command over the period's first
+    substep: the same states as a plant stepped at the substep rate with the command sequence shifted by
+    one substep (to round-off); 0.6 substeps rounds to 1, 0.4 of one is refused, naming the field."""
+    sc = Scenario.paper(substeps=4, dt=0.04)
+    h = sc.dt / 4
+    u = np.random.default_rng(4).uniform(-0.4, 0.4, (40, 4, 6))
+    delayed, _ = _open_loop(sc, u, delay=0.6 * h)
+    fine = Scenario.paper(substeps=1, dt=h)
+    per_sub = np.repeat(u, 4, axis=0)
+    shifted = np.concatenate([np.zeros((1, 4, 6)), per_sub[:-1]])
+    ref, _ = _open_loop(fine, shifted)
+    np.testing.assert_allclose(delayed, ref[3::4], rtol=0, atol=1e-9)
+    with pytest.raises(ValueError, match="actuator_delay = .* less than half a physics substep"):
+        Scenario.paper(substeps=4, dt=0.04, conditions=Conditions(actuator_delay=0.4 * h))
+
+
+def test_actuator_delay_starts_from_zero_after_each_reset():
+    sc = Scenario.paper(conditions=Conditions(actuator_delay=0.05))
+    task = FormationTask(sc, num_envs=2, autoreset=False)
+    task.reset(seeds=[0, 1])
+    a = np.full((2, 4, 6), 0.5)
+    for _ in range(10):
+        task.step(a)
+    task.reset(env_ids=np.array([1]), seeds=[1])
+    nu0 = task.sim.nu.copy()
+    task.step(a)  # env 1's force is still zero (5 periods in flight): it moves as an unforced vehicle
+    fresh = FormationTask(sc, num_envs=1, autoreset=False)
+    fresh.reset(seeds=[1])
+    fresh.step(np.zeros((1, 4, 6)))
+    np.testing.assert_array_equal(task.sim.nu[1], fresh.sim.nu[0])
+    assert not np.array_equal(task.sim.nu[0], nu0[0])
+
+
+@pytest.mark.parametrize("value, match", [(-0.01, "actuator_delay must be >= 0"), (float("nan"), "actuator_delay must be finite"),
+                                          (11.0, "actuator_delay = 11.0 s is above the limit 10 s"), ("0.1", "actuator_delay: expected a number")])  # fmt: skip
+def test_actuator_delay_bad_values_are_named(value, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        Conditions(actuator_delay=value)
 
 
 def run_task(cond, steps=100, seed=0, B=1, actions=None):

@@ -1,6 +1,6 @@
 """The batched runtime of a scenario's imperfect conditions (:mod:`auv_formation_env.scenarios.conditions`
 describes them and what each one does): the draws, the held loads and currents, the measurement noise, the
-delayed and lost messages and the actuator rate limit, per environment from its own seeded generator."""
+delayed and lost messages, the actuator rate limit and the actuator delay line, per environment from its own seeded generator."""
 
 from __future__ import annotations
 
@@ -49,9 +49,17 @@ class ConditionState:
         self._slot_ok = nbr_idx >= 0
         self._safe_idx = np.where(self._slot_ok, nbr_idx, 0)
         self._fresh = np.ones(self.B, dtype=bool)  # env has just been reset: fill its buffers
+        # the actuator delay line: d substeps = q whole control periods and r substeps more; a ring of
+        # the last q + 2 commands (allocated at the first command, whose width it takes: 6 or M thrusters)
+        self.delay_substeps = c.actuator_delay_substeps(self.dt, sim.substeps)
+        self._delay_q, self._delay_r = divmod(self.delay_substeps, sim.substeps)
+        self._line: np.ndarray | None = None
+        self._line_k = 0
         #: nothing to do at a step: no random process, no rate limit, ideal sensing and communication
         #: (a constant current and per-env plant parameters live in the simulator's arrays)
-        self.passes_through = not (self._stochastic_env or c.rate_limit > 0 or c.affects_observations)
+        self.passes_through = not (
+            self._stochastic_env or c.rate_limit > 0 or c.affects_observations or self.delay_substeps
+        )
         if c.model_uncertainty > 0:  # the plants a reset may draw must be valid vehicles: checked at the extremes
             for i, v in enumerate(sim.scenario.vehicles):
                 for factor in (1 - c.model_uncertainty, 1 + c.model_uncertainty):
@@ -78,6 +86,8 @@ class ConditionState:
             self._gm_force[b] = rng.standard_normal((self.N, 6))  # unit variance; scaled per axis when applied
         self._apply_env(b)
         self.prev_tau[b] = 0.0
+        if self._line is not None:  # nothing in flight: the actuators start from zero force
+            self._line[:, b] = 0.0
         self._fresh[b] = True
 
     def _apply_env(self, ids: int | slice) -> None:
@@ -107,6 +117,24 @@ class ConditionState:
             tau = self.prev_tau + np.clip(tau - self.prev_tau, -step, step)
             self.prev_tau = tau.copy()  # private: the returned array is handed out in infos
         return tau
+
+    def delay(self, command: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, int]:
+        """The actuator delay line: push this period's ``command`` [B, N, W] (the generalized force, or the
+        thrust commands where there are thrusters) and return what the actuators receive over the period:
+        ``(hold, lead, lead_substeps)``, the period's first ``lead_substeps`` substeps holding ``lead`` (the
+        command one period older) and the rest ``hold`` (:meth:`FormationSim.step`). Without a delay:
+        ``(command, None, 0)``."""
+        if not self.delay_substeps:
+            return command, None, 0
+        q, r = self._delay_q, self._delay_r
+        if self._line is None or self._line.shape[-1] != command.shape[-1]:
+            self._line = np.zeros((q + 2, *command.shape))
+        n = len(self._line)
+        k = self._line_k
+        self._line[k % n] = command
+        self._line_k = k + 1
+        hold = self._line[(k - q) % n].copy()
+        return hold, (self._line[(k - q - 1) % n].copy() if r else None), r
 
     # ------------------------------------------------------------------
     def observe(

@@ -18,7 +18,7 @@ import numba
 import numpy as np
 
 from .._fields import check_threads, short
-from ..physics.allocation import allocate
+from ..physics.allocation import ALLOCATION_MOMENT_WEIGHT, ALLOCATION_MU, allocate, allocation_arrays
 from ..physics.dynamics import (
     PARAM_SIZE,
     pose_rates,
@@ -138,37 +138,21 @@ class FormationSim:
         which selects kernels without the current's code (compiled apart, in about 40 % less time)."""
         return None if self._still_water else self.current
 
-    #: the allocation's regularisation, relative to the mean squared column of the allocation matrix:
-    #: small enough that a feasible tau is met to ~1e-9 of its size, large enough to make the box problem
-    #: strictly convex (it picks the least-cost thrust among those that give the same tau)
-    ALLOCATION_MU = 1e-9
-    #: the weight of a moment's shortfall [per (N m)^2] against a force's [per N^2] when the thrusters cannot
-    #: give all that is asked: 100, so 1 N m counts as 10 N (about a thruster's 0.1-0.2 m lever on a
-    #: BlueROV2-sized vehicle, and attitude keeps priority over translation in saturation)
-    ALLOCATION_MOMENT_WEIGHT = 100.0
+    #: the allocation's weighting (:data:`~auv_formation_env.physics.allocation.ALLOCATION_MU`, ``..._MOMENT_WEIGHT``)
+    ALLOCATION_MU = ALLOCATION_MU
+    ALLOCATION_MOMENT_WEIGHT = ALLOCATION_MOMENT_WEIGHT
 
     def _setup_thrusters(self, scenario: Scenario, B: int, N: int) -> None:
         """The thrusters' arrays (every vehicle of a scenario has the same number m of them, or none):
-        allocation matrix, weighted pseudo-inverse, the box problem's Hessian, limits, the lag's
+        the allocation's (:func:`~auv_formation_env.physics.allocation.allocation_arrays`), the lag's
         per-substep decay factors, and the state: thrust, its command and the generalized force it gives."""
         vehicles = scenario.vehicles
         self.n_thrusters = M = vehicles[0].n_thrusters
         if not M:
             return
-        A = np.stack([v.allocation_matrix() for v in vehicles])  # [N, 6, M]
-        w = np.stack([[t.weight for t in v.thrusters] for v in vehicles])  # [N, M]
-        # weighted pseudo-inverse: the least sum_j w_j f_j^2 with A f = tau (any rank: via pinv of A W^-1/2)
-        ws = 1.0 / np.sqrt(w)
-        self.alloc = np.ascontiguousarray(A)
-        self.alloc_pinv = np.ascontiguousarray(ws[:, :, None] * np.linalg.pinv(A * ws[:, None, :]))
-        S = np.array([1.0, 1.0, 1.0, *(3 * [self.ALLOCATION_MOMENT_WEIGHT])])
-        self.alloc_weighted = np.ascontiguousarray(A * S[None, :, None])  # S A: the gradient's g = (S A)' tau
-        ata = np.einsum("nki,nkj->nij", A, self.alloc_weighted)
-        mu = self.ALLOCATION_MU * np.trace(ata, axis1=1, axis2=2) / M
-        self.alloc_hess = np.ascontiguousarray(ata + mu[:, None, None] * (w[:, :, None] * np.eye(M)))
-        lims = [v.thrust_limits() for v in vehicles]
-        self.thrust_lo = np.ascontiguousarray(np.stack([lo for lo, _ in lims]))
-        self.thrust_hi = np.ascontiguousarray(np.stack([hi for _, hi in lims]))
+        arrays = allocation_arrays(vehicles)
+        self.alloc, self.alloc_weighted, self.alloc_pinv, self.alloc_hess = arrays[:4]
+        self.thrust_lo, self.thrust_hi = arrays[4:]
         T = np.stack([[t.time_constant for t in v.thrusters] for v in vehicles])
         h = self.dt / self.substeps
         with np.errstate(divide="ignore"):  # T = 0: the thrust is its command (exp(-inf) = 0)
@@ -205,19 +189,38 @@ class FormationSim:
         )  # fmt: skip
         return self.thrust_cmd
 
-    def step_thrust(self, command: np.ndarray) -> None:
+    def step_thrust(self, command: np.ndarray, lead: np.ndarray | None = None, lead_substeps: int = 0) -> None:
         """Hold the thrust ``command`` [B, N, M] (within the limits) for one control period: each thrust
         follows it with its lag; ``tau_achieved`` is the generalized force at the end of the period.
+        With ``lead`` and ``lead_substeps`` > 0 (an actuator delay that is not a whole number of control
+        periods), the period's first ``lead_substeps`` physics substeps hold ``lead`` instead.
         ``thrust`` and ``tau_achieved`` are fresh arrays after each step (never written again: a step's
         infos hold them without a copy)."""
-        if command is not self.thrust_cmd:
-            self.thrust_cmd[...] = command
-        thr = self.thruster_arrays()
-        args = (self.eta, self.nu, self.eta_dot, self.t, thr, self.params, self.dist, self.d_extra, self.kernel_current)
-        run_kernel(rk4_step_thrusters, rk4_step_thrusters_threaded, (*args, self.dt, self.substeps), self.num_envs,
-                   self.threads)  # fmt: skip
-        self.thrust, self.tau_achieved = thr[5], thr[4]
-        self.t += self.dt
+        t0 = self.t.copy() if lead_substeps else None
+        for cmd, dt, substeps in self._segments(command, lead, lead_substeps):
+            if cmd is not self.thrust_cmd:
+                self.thrust_cmd[...] = cmd
+            thr = self.thruster_arrays()
+            args = (self.eta, self.nu, self.eta_dot, self.t, thr, self.params, self.dist, self.d_extra,
+                    self.kernel_current)  # fmt: skip
+            run_kernel(rk4_step_thrusters, rk4_step_thrusters_threaded, (*args, dt, substeps), self.num_envs,
+                       self.threads)  # fmt: skip
+            self.thrust, self.tau_achieved = thr[5], thr[4]
+            self.t += dt
+        if t0 is not None:  # (the pieces' sum may differ from dt in the last bit)
+            self.t[...] = t0 + self.dt
+
+    def _segments(
+        self, hold: np.ndarray, lead: np.ndarray | None, lead_substeps: int
+    ) -> list[tuple[np.ndarray, float, int]]:
+        """The control period as (input, duration, substeps) pieces: all of it holding ``hold``, or the
+        first ``lead_substeps`` substeps holding ``lead`` and the rest ``hold`` (each piece's substep is the
+        period's own, dt / substeps)."""
+        if lead is None or lead_substeps <= 0:
+            return [(hold, self.dt, self.substeps)]
+        h = self.dt / self.substeps
+        return [(lead, h * lead_substeps, lead_substeps), (hold, h * (self.substeps - lead_substeps),
+                                                          self.substeps - lead_substeps)]  # fmt: skip
 
     def detach_thrust(self) -> None:
         """Copy ``thrust`` and ``tau_achieved`` before writing into them (a reset): the current arrays
@@ -234,19 +237,26 @@ class FormationSim:
             np.empty_like(self.thrust),
         )  # fmt: skip
 
-    def step(self, tau: np.ndarray) -> None:
+    def step(self, tau: np.ndarray, lead: np.ndarray | None = None, lead_substeps: int = 0) -> None:
         """Hold ``tau`` [B, N, 6] (already saturated) for one control period; with thrusters, ``tau`` is
-        what the thrusters are asked for (:meth:`allocate`), and their thrust is what acts."""
+        what the thrusters are asked for (:meth:`allocate`), and their thrust is what acts. ``lead`` and
+        ``lead_substeps``: the period's first substeps hold ``lead`` (:meth:`step_thrust`)."""
         if self.n_thrusters:
-            self.step_thrust(self.allocate(tau))
+            first = None if lead is None or lead_substeps <= 0 else self.allocate(lead).copy()
+            self.step_thrust(self.allocate(tau), first, lead_substeps)
             return
-        args = (self.eta, self.nu, self.eta_dot, self.t, tau, self.params, self.dist, self.d_extra, self.kernel_current)
-        if self.threads > 1 and self.num_envs > 1:
-            args_t = (*args, self.dt, self.substeps, self.restoring)
-            run_kernel(rk4_step, rk4_step_threaded, args_t, self.num_envs, self.threads)
-        else:
-            (rk4_step_restoring if self.restoring else rk4_step)(*args, self.dt, self.substeps)
-        self.t += self.dt
+        t0 = self.t.copy() if lead_substeps else None
+        for force, dt, substeps in self._segments(tau, lead, lead_substeps):
+            args = (self.eta, self.nu, self.eta_dot, self.t, force, self.params, self.dist, self.d_extra,
+                    self.kernel_current)  # fmt: skip
+            if self.threads > 1 and self.num_envs > 1:
+                args_t = (*args, dt, substeps, self.restoring)
+                run_kernel(rk4_step, rk4_step_threaded, args_t, self.num_envs, self.threads)
+            else:
+                (rk4_step_restoring if self.restoring else rk4_step)(*args, dt, substeps)
+            self.t += dt
+        if t0 is not None:
+            self.t[...] = t0 + self.dt
 
     def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Formation-centre reference (pose, velocity, acceleration), each [B, 6], at ``t``."""

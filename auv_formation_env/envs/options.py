@@ -266,6 +266,7 @@ def task_bytes(scenario: Scenario, num_envs: int) -> int:
     n = scenario.n_agents
     k = int(scenario.graph.max_degree)
     per_agent = 8 * 60 + 4 * (43 + 20 * k) + 8 * (scenario.conditions.delay_steps + 1) * 30 * max(k, 1)
+    per_agent += 8 * 8 * (int(np.ceil(scenario.conditions.actuator_delay / scenario.dt)) + 2)  # the actuator delay line
     return int(num_envs) * n * per_agent + 8 * 4 * n * n
 
 

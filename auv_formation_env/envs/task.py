@@ -555,7 +555,7 @@ class FormationTask:
             if self.action_type != "force":  # (at the force level |clipped| >= 1 already marks |a| > 1)
                 saturated |= np.abs(a) > 1.0
             tau = self.conditions.before_step(tau, self.rngs)
-            self.sim.step(tau)
+            self.sim.step(*self.conditions.delay(tau))
             self.steps += 1
             res = self._evaluate(clipped, self._all)
             res.tau, res.saturated = tau, saturated
@@ -597,7 +597,7 @@ class FormationTask:
                 a, sim.alloc, sim.thrust_lo, sim.thrust_hi, self.tau_max, clipped, saturated, command, tau, effort
             )
             self.conditions.before_step(tau, self.rngs)  # (the slowly varying loads and current; no rate limit)
-            sim.step_thrust(command)
+            sim.step_thrust(*self.conditions.delay(command))
         else:
             clipped = np.minimum(np.maximum(a, -1.0), 1.0)
             tau, saturated = self._force(clipped)
@@ -607,7 +607,7 @@ class FormationTask:
             command = sim.allocate(tau)
             saturated |= sim.unmet
             effort = clipped
-            sim.step_thrust(command)
+            sim.step_thrust(*self.conditions.delay(command))
         self.steps += 1
         res = self._evaluate(effort, self._all)
         res.tau, res.saturated = tau, saturated

@@ -5,10 +5,42 @@ method), and which components cannot be met. docs/model.md explains the weightin
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from .dynamics import _inline, _jit
+
+#: the allocation's regularisation, relative to the mean squared column of the allocation matrix:
+#: small enough that a feasible tau is met to ~1e-9 of its size, large enough to make the box problem
+#: strictly convex (it picks the least-cost thrust among those that give the same tau)
+ALLOCATION_MU = 1e-9
+#: the weight of a moment's shortfall [per (N m)^2] against a force's [per N^2] when the thrusters cannot
+#: give all that is asked: 100, so 1 N m counts as 10 N (about a thruster's 0.1-0.2 m lever on a
+#: BlueROV2-sized vehicle, and attitude keeps priority over translation in saturation)
+ALLOCATION_MOMENT_WEIGHT = 100.0
+
+
+def allocation_arrays(vehicles: Sequence[Any]) -> tuple[np.ndarray, ...]:
+    """The arrays :func:`allocate` takes for ``vehicles`` (each with the same number M of thrusters):
+    ``(alloc [N, 6, M], weighted, pinv [N, M, 6], hess [N, M, M], lo [N, M], hi [N, M])``. The one
+    builder: the simulator's allocation and a controller's model of its own thrusters share it."""
+    A = np.stack([v.allocation_matrix() for v in vehicles])  # [N, 6, M]
+    M = A.shape[-1]
+    w = np.stack([[t.weight for t in v.thrusters] for v in vehicles])  # [N, M]
+    # weighted pseudo-inverse: the least sum_j w_j f_j^2 with A f = tau (any rank: via pinv of A W^-1/2)
+    ws = 1.0 / np.sqrt(w)
+    pinv = np.ascontiguousarray(ws[:, :, None] * np.linalg.pinv(A * ws[:, None, :]))
+    S = np.array([1.0, 1.0, 1.0, *(3 * [ALLOCATION_MOMENT_WEIGHT])])
+    weighted = np.ascontiguousarray(A * S[None, :, None])  # S A: the gradient's g = (S A)' tau
+    ata = np.einsum("nki,nkj->nij", A, weighted)
+    mu = ALLOCATION_MU * np.trace(ata, axis1=1, axis2=2) / M
+    hess = np.ascontiguousarray(ata + mu[:, None, None] * (w[:, :, None] * np.eye(M)))
+    lims = [v.thrust_limits() for v in vehicles]
+    lo = np.ascontiguousarray(np.stack([lo for lo, _ in lims]))
+    hi = np.ascontiguousarray(np.stack([hi for _, hi in lims]))
+    return np.ascontiguousarray(A), weighted, pinv, hess, lo, hi
 
 
 # --------------------------------------------------------------------------

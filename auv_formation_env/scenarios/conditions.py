@@ -31,6 +31,11 @@ What each condition does (``h`` = control period):
   per step; the receiver holds the last value it got.
 * ``rate_limit``: |d tau / dt| per component is bounded [N/s or N m/s] (0 = off);
   the actuators start from zero force at each reset.
+* ``actuator_delay`` [s]: the time between a command (a policy's or a controller's, at any action
+  level) and the actuators' input, rounded to whole physics substeps (``dt / substeps``): the topside
+  computer, tether, autopilot and ESCs of a real vehicle. Where the vehicles have thrusters it delays
+  their thrust commands; otherwise the generalized force. The delay line starts from zero force at each
+  reset. It is not the neighbour-message delay ``delay_steps``. docs/scenarios.md has the details.
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from .._fields import check_int, check_keys, check_number, check_real, limit, real_array, tuples
+from .._fields import check_int, check_keys, check_number, check_real, limit, real_array, short, tuples
 
 _NONNEG = (
     "model_uncertainty",
@@ -50,6 +55,7 @@ _NONNEG = (
     "noise_velocity",
     "packet_loss",
     "rate_limit",
+    "actuator_delay",
 )
 _POSITIVE = ("current_time_constant", "random_time_constant")
 
@@ -71,6 +77,7 @@ class Conditions:
     delay_steps: int = 0
     packet_loss: float = 0.0
     rate_limit: float = 0.0
+    actuator_delay: float = 0.0
 
     def __post_init__(self) -> None:
         for name in _NONNEG + _POSITIVE:
@@ -81,6 +88,10 @@ class Conditions:
         if self.packet_loss >= 1:
             raise ValueError(f"Conditions.packet_loss is a probability in [0, 1), got {self.packet_loss}")
         check_int(self.delay_steps, "Conditions.delay_steps", 0, limit("delay_steps"))
+        if self.actuator_delay > limit("actuator_delay"):
+            raise ValueError(
+                f"Conditions.actuator_delay = {short(self.actuator_delay)} s is above the limit {limit('actuator_delay'):g} s"
+            )
         cur = real_array(self.current, "Conditions.current (Earth frame, m/s)", shape=(3,), maximum=100.0)
         object.__setattr__(self, "current", tuple(float(c) for c in cur))
         object.__setattr__(self, "delay_steps", int(self.delay_steps))
@@ -91,6 +102,18 @@ class Conditions:
         return bool(
             self.noise_position or self.noise_attitude or self.noise_velocity or self.delay_steps or self.packet_loss
         )
+
+    def actuator_delay_substeps(self, dt: float, substeps: int) -> int:
+        """``actuator_delay`` in whole physics substeps of ``dt / substeps`` (rounded to the nearest); a
+        delay that is not zero but rounds to none is refused, naming the substep."""
+        h = float(dt) / int(substeps)
+        d = int(round(self.actuator_delay / h))
+        if self.actuator_delay > 0 and d == 0:
+            raise ValueError(
+                f"conditions.actuator_delay = {self.actuator_delay:g} s is less than half a physics substep "
+                f"(dt / substeps = {h:g} s) and would round to no delay; give 0 or at least {h / 2:g} s"
+            )
+        return d
 
     @property
     def is_ideal(self) -> bool:

@@ -136,6 +136,7 @@ class Scenario:
                 f"{limit('episode_steps'):g} (shorten the episode or lengthen dt)"
             )
         check_int(self.substeps, "Scenario: substeps", 1, limit("substeps"))
+        self.conditions.actuator_delay_substeps(self.dt, self.substeps)  # (refuses one that rounds to none)
         check_real(self.init_pos_noise, "Scenario: init_pos_noise", 0.0, 1e4)
         check_real(self.init_att_noise, "Scenario: init_att_noise", 0.0, 1.0)
         for name in ("initial_eta", "initial_nu"):
