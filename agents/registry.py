@@ -9,8 +9,9 @@ from .smc import REFERENCE
 
 
 def make_policy(name: str, env: Any) -> Any:
-    """A policy by name: bioinspired, smc (phi = 1), smc_phi3, bioinspired_observer, smc_observer, bioinspired_tuned,
-    smc_tuned (agents.smc.TUNED), zero, or an RL checkpoint (``baselines.load_policy``)."""
+    """A policy by name: a reference controller of ``agents.smc.REFERENCE`` (bioinspired, smc (phi = 1),
+    smc_phi3, the observer forms bioinspired_observer, smc_observer and their 0.16 forms, the tuned and
+    scheduled gains of agents.smc.TUNED, zero), or an RL checkpoint (``baselines.load_policy``)."""
     if name in REFERENCE:
         return REFERENCE[name](env)
     from .policy import load_policy  # (numpy and safetensors only)

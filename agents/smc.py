@@ -31,7 +31,10 @@ import numpy as np
 
 from auv_formation_env._fields import check_real, real_array, short
 from auv_formation_env.envs.kernel import split_observation
-from auv_formation_env.physics.dynamics import jacobian_dot, jacobian_inverse, rotation_matrix, state_derivative
+from auv_formation_env.physics.dynamics import jacobian, jacobian_dot, jacobian_inverse, state_derivative
+
+# (CurrentObserver, LAG_LEAD and MIN_SLOPE_SPEED were defined here before 0.16: still importable from here)
+from .observer import LAG_LEAD, MIN_SLOPE_SPEED, AppliedForce, CurrentObserver, LeadFilter  # noqa: F401
 
 
 def shunting_update(x: np.ndarray, s: np.ndarray, h: float, a: float, b: float, d: float) -> np.ndarray:
@@ -98,102 +101,52 @@ def gains_text(gains: dict[str, Any]) -> str:
     return ", ".join(f"{k} = {fmt(v)}" for k, v in gains.items())
 
 
-#: the speed [m/s] below which the current estimate's damping slope is taken at this speed
-MIN_SLOPE_SPEED = 0.1
-#: the observer forms' lead on the force ahead of the thrusters' lag (``lag_lead``): the share of the
-#: command that brings the estimated applied force to the wanted one within one control period (1: all of
-#: it, the exact inverse of the modelled first-order lag over a period; 0: none, the observer form of 0.10)
-LAG_LEAD = 1.0
+#: the observer forms' options (``form=``), as 0.11-0.15 flew them: ``form=OBSERVER_0_15`` is that form bit
+#: for bit. ``level``: roll and pitch held level by each vehicle itself instead of by consensus;
+#: ``lead_fraction``: the bounded lead's T_f as a fraction of the thrusters' time constant
+#: (:class:`~agents.observer.LeadFilter`; None: the 0.15 lead, ``lag_lead``); ``thrust_model``: the
+#: applied force through the vehicle's own allocation and thruster lags (:class:`~agents.observer.AppliedForce`); ``actuator_delay`` [s]: the known
+#: actuator delay (rounded to control periods) the model holds the commands for and the predictor looks
+#: ahead by (None: the scenario's own ``conditions.actuator_delay``, the delay its engineer measured).
+OBSERVER_0_15: dict[str, Any] = {
+    "level": False, "lead_fraction": None, "thrust_model": False, "actuator_delay": 0.0,
+}  # fmt: skip
+#: the observer form of 0.16 (docs/controllers.md, "The observer form on the real vehicle")
+OBSERVER_0_16: dict[str, Any] = {
+    "level": True, "lead_fraction": 1 / 3, "thrust_model": True, "actuator_delay": None,
+}  # fmt: skip
 
 
-class CurrentObserver:
-    """Each vehicle's estimate of the ocean current and of the rest of the generalized disturbance, from
-    its own measured pose and velocity and the force it commanded (never the true current).
-
-    The vehicle model with a current is ``M v_dot = tau - n(eta, v_r) + d``, where ``v_r = v - R^T v_c`` is
-    the velocity through the water and ``n`` the nominal Coriolis, damping and restoring terms. Two
-    estimates share the residual of that model (docs/controllers.md, "Observer"):
-
-    * the disturbance observer of Chen (2000): ``d_hat = z + L M v``, ``z_dot = -L d_hat + L (n(eta,
-      v_r_hat) - tau_hat)``, so that ``d_hat_dot = L (d - d_hat)``: a first-order estimate of bandwidth
-      ``L`` [1/s] of whatever the nominal model misses (integral action on the dynamics' residual, with no
-      derivative of a measured velocity);
-    * the current: ``v_c_hat_dot = gamma R (d_hat[:3] / k)``, ``k`` each axis's damping slope at the
-      estimated relative velocity (linear plus twice the quadratic coefficient times the speed, the speed
-      taken as at least :data:`MIN_SLOPE_SPEED`), which moves
-      the force residual a current leaves into the estimate of the water's velocity, so the computed
-      torque sees the drag of the water-relative velocity (at rate ``gamma`` [1/s]; zero disables it).
-
-    ``tau_hat`` is the force the vehicle applied: its own last command, lagged by its thrusters' time
-    constant where it has thrusters (a thruster reaches its command after the lag, not at once). The
-    estimate of the disturbance is bounded by ``bound`` x tau_max, so a saturated actuator does not wind it up.
-    """
-
-    def __init__(
-        self, packed: np.ndarray, mass: np.ndarray, dt: float, tau_max: float, lag: float,
-        gain: float = 2.0, current_gain: float = 0.5, bound: float = 0.5,
-    ) -> None:  # fmt: skip
-        if not (np.isfinite(gain) and gain > 0 and gain * dt < 1):
-            raise ValueError(f"observer_gain must be in (0, 1/dt) = (0, {1 / dt:g}) 1/s, got {gain!r}")
-        if not (np.isfinite(current_gain) and 0 <= current_gain < 1 / dt):
-            raise ValueError(f"current_gain must be in [0, 1/dt) = [0, {1 / dt:g}) 1/s, got {current_gain!r}")
-        self.packed, self.mass, self.dt, self.tau_max = packed, mass, float(dt), float(tau_max)
-        self.gain, self.current_gain, self.bound = float(gain), float(current_gain), float(bound)
-        self.lag_gain = 1.0 - np.exp(-dt / lag) if lag > 0 else 1.0  # the applied force per period
-        self.d_lin = np.abs(packed[..., 6:9])  # [N, 3] linear damping (positive)
-        self.d_quad = np.abs(packed[..., 12:15])  # [N, 3] quadratic damping
-        self.state: dict[str, dict[str, np.ndarray]] = {}
-
-    def reset(self, env_ids: np.ndarray | None = None) -> None:
-        """Forget every estimate, or (batched use) those of the fleets ``env_ids``."""
-        if env_ids is None or "batch" not in self.state:
-            self.state = {}
-        else:
-            self.state["batch"]["fresh"][np.asarray(env_ids)] = True
-
-    def _relative(self, eta: np.ndarray, nu: np.ndarray, vc: np.ndarray) -> np.ndarray:
-        nu_r = nu.copy()
-        nu_r[..., :3] -= np.einsum("...ji,...j->...i", rotation_matrix(eta[..., 3:]), vc)  # R^T v_c
-        return nu_r
-
-    def update(self, key: str, eta: np.ndarray, nu: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Advance the estimates by one control period with the newest measurement; (v_r_hat, d_hat)."""
-        mass, packed = self.mass[ids], self.packed[ids]
-        st = self.state.get(key)
-        if st is None or st["z"].shape != nu.shape:  # first call: no disturbance, no current, nothing applied
-            st = {"z": np.zeros(nu.shape), "vc": np.zeros(nu.shape[:-1] + (3,)), "tau": np.zeros(nu.shape)}
-            st["fresh"] = np.ones(nu.shape[:1] if key == "batch" else (), dtype=bool)
-            self.state[key] = st
-        if st["fresh"].any():  # (fleets reset since: d_hat = 0, no current, nothing applied)
-            rows = st["fresh"]
-            st["z"][rows] = (-self.gain * mass * nu)[rows]
-            st["vc"][rows], st["tau"][rows] = 0.0, 0.0
-            st["fresh"][...] = False
-        nu_r = self._relative(eta, nu, st["vc"])
-        n = -mass * state_derivative(eta, nu_r, np.zeros_like(nu), packed)[..., 6:]
-        d_hat = st["z"] + self.gain * mass * nu
-        st["z"] = st["z"] + self.dt * self.gain * (n - st["tau"] - d_hat)
-        d_hat = np.clip(st["z"] + self.gain * mass * nu, -self.bound * self.tau_max, self.bound * self.tau_max)
-        if self.current_gain > 0:
-            # (the slope at no less than 0.1 m/s: a vehicle with no linear damping has none at rest)
-            speed = np.maximum(np.abs(nu_r[..., :3]), MIN_SLOPE_SPEED)
-            body = d_hat[..., :3] / np.maximum(self.d_lin[ids] + 2.0 * self.d_quad[ids] * speed, 1e-3)
-            st["vc"] = st["vc"] + self.dt * self.current_gain * np.einsum(
-                "...ij,...j->...i", rotation_matrix(eta[..., 3:]), body
+def _observer_form(form: dict[str, Any] | None, observer: bool, scenario: Any) -> dict[str, Any]:
+    """The observer form's options: ``form`` over :data:`OBSERVER_0_15`, each checked and named."""
+    out = dict(OBSERVER_0_15)
+    if form is None:
+        return out
+    if not isinstance(form, dict):
+        raise TypeError(f"form must be a dict of observer-form options, got {short(form)}")
+    unknown = sorted(str(k) for k in form if k not in out)
+    if unknown:
+        raise ValueError(f"form: unknown option(s) {unknown}; known are {sorted(out)}")
+    out.update(form)
+    for name in ("level", "thrust_model"):
+        if not isinstance(out[name], bool):
+            raise TypeError(f"form.{name} must be True or False, got {short(out[name])}")
+    if out["lead_fraction"] is not None:
+        out["lead_fraction"] = check_real(out["lead_fraction"], "form.lead_fraction", minimum=0.0, maximum=1.0)
+    if out["actuator_delay"] is None:  # (the scenario's own, known to whoever commissions the fleet)
+        out["actuator_delay"] = float(scenario.conditions.actuator_delay)
+    out["actuator_delay"] = check_real(out["actuator_delay"], "form.actuator_delay", minimum=0.0, maximum=10.0)
+    if not observer and any(out[k] != v for k, v in OBSERVER_0_15.items() if k != "level"):
+        raise ValueError("form: the lead, thrust model and delay are parts of the observer form (observer=True)")
+    if out["level"]:
+        t = np.arange(0.0, scenario.duration + scenario.dt, scenario.dt)
+        att = np.abs(np.asarray(scenario.trajectory(t)[0])[..., 3:5]).max()
+        if att > 0:
+            raise ValueError(
+                f"form.level holds roll and pitch at zero, but this scenario's reference reaches {att:.3g} rad "
+                "of roll or pitch"
             )
-            nu_r = self._relative(eta, nu, st["vc"])
-        st["d"] = d_hat
-        return nu_r, d_hat
-
-    def commanded(self, key: str, tau: np.ndarray) -> None:
-        """The force just commanded [..., 6] (clipped at tau_max): the applied force moves towards it."""
-        st = self.state[key]
-        st["tau"] = st["tau"] + self.lag_gain * (np.clip(tau, -self.tau_max, self.tau_max) - st["tau"])
-
-    def current(self, key: str = "agents") -> np.ndarray | None:
-        """The current estimate [..., 3] (Earth frame, m/s) of the dict interface's agents (or ``"batch"``)."""
-        st = self.state.get(key)
-        return None if st is None else st["vc"].copy()
+    return out
 
 
 class _ConsensusSMCBase:
@@ -202,6 +155,7 @@ class _ConsensusSMCBase:
     def __init__(
         self, env: Any, k1: float, beta0: float, observer: bool = False, observer_gain: float = 2.0,
         current_gain: float = 0.5, lag_lead: float = LAG_LEAD, degree_limit: float | None = None,
+        form: dict[str, Any] | None = None,
     ) -> None:  # fmt: skip
         base = getattr(env, "unwrapped", env)
         scenario = getattr(base, "scenario", None)
@@ -250,14 +204,22 @@ class _ConsensusSMCBase:
         self.observer: CurrentObserver | None = None
         lead = check_real(lag_lead, "lag_lead", minimum=0.0, maximum=1.0)
         self.lag_lead = 0.0
+        self.form = _observer_form(form, observer, scenario)
+        self.level = self.form["level"]
+        self.lead: LeadFilter | None = None
         if observer:
             lags = [t.time_constant for v in nominal for t in v.thrusters]
+            lag = max(lags, default=0.0)
+            delay = int(round(self.form["actuator_delay"] / self.dt))
+            applied = AppliedForce(nominal, self.dt, self.tau_max, delay, self.form["thrust_model"])
             self.observer = CurrentObserver(
-                packed, self._mass, self.dt, self.tau_max, max(lags, default=0.0), observer_gain, current_gain
+                packed, self._mass, self.dt, self.tau_max, applied, observer_gain, current_gain
             )
-            # the lead on the force (0 without a lag): lag_lead x the command that inverts one period's lag
-            lg = self.observer.lag_gain
-            self.lag_lead = lead * (1.0 - lg) / lg
+            if self.form["lead_fraction"] is not None and lag > 0:  # the bounded lead (LeadFilter)
+                self.lead = LeadFilter(self.dt, lag, self.form["lead_fraction"] * lag)
+            else:  # 0.11-0.15: lag_lead x the command that inverts one period's lag (0 without a lag)
+                lg = self.observer.lag_gain
+                self.lag_lead = lead * (1.0 - lg) / lg
         self.reset()
 
     # --- interface ----------------------------------------------------------
@@ -265,6 +227,8 @@ class _ConsensusSMCBase:
         """Clear internal state (the observer's estimates; the paper's laws keep none)."""
         if getattr(self, "observer", None) is not None:
             self.observer.reset(env_ids)
+        if getattr(self, "lead", None) is not None:
+            self.lead.reset(None if env_ids is None else "batch", env_ids)
 
     def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Map the ParallelEnv's observation dict to an action dict (float32, in [-1, 1])."""
@@ -294,7 +258,14 @@ class _ConsensusSMCBase:
         deg = w.sum(axis=-1)
         sum_e1j = np.einsum("...k,...kj->...j", w, nbrs["e1"])
         e1, e1_dot = p["e1"], p["e1_dot"]
+        if self.observer is not None and self.observer.applied.delay:  # when the command reaches the actuators
+            p, e1, e1_dot = self._predicted(p, deg + p["pinning"], agent_ids)
         s = self.k1 * ((deg + p["pinning"])[..., None] * e1 - sum_e1j) + e1_dot
+        if self.level:  # roll and pitch: each vehicle's own attitude against level, not a consensus
+            rates = np.einsum("...ij,...j->...i", jacobian(p["eta"])[..., 3:5, :], p["nu"])
+            e1_dot = e1_dot.copy()
+            e1_dot[..., 3:5] = rates
+            s[..., 3:5] = np.broadcast_to(self.k1, (6,))[3:5] * p["eta"][..., 3:5] + rates
         robust = self._robust(s, agent_ids)
         if self.degree_limit is None:  # the paper's laws
             tau_prime = -self.k1 * e1_dot + p["ref_acc"] - self.beta0 * robust
@@ -322,12 +293,44 @@ class _ConsensusSMCBase:
                 self._computed_torque(
                     p["eta"], p["nu"], np.clip(accel / self.accel_max, -1, 1) * self.accel_max, agent_ids
                 ),
+                agent_ids,
             )
             return np.clip(accel / self.accel_max, -1.0, 1.0)
-        if self.lag_lead:  # ahead of the thrusters' lag, from the force the vehicle is estimated to apply
-            tau = tau + self.lag_lead * (tau - self.observer.state[key]["tau"])
-        self.observer.commanded(key, tau)
+        if self.lead is not None:  # the bounded lead
+            tau = self.lead(key, tau)
+        elif self.lag_lead:  # ahead of the thrusters' lag, from the force the vehicle is estimated to apply
+            st = self.observer.state[key]
+            tau = tau + self.lag_lead * (tau - st.get("lagged", st["tau"]))
+        self.observer.commanded(key, tau, agent_ids)
         return np.clip(tau / self.tau_max, -1.0, 1.0)
+
+    def _predicted(self, p: dict[str, Any], weight: np.ndarray, ids: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray]:
+        """A predictor for the known actuator delay (Smith's idea): the vehicle's own pose and velocity
+        when this period's command reaches the actuators, from its model driven by the commands already in
+        flight (:meth:`AppliedForce.in_flight`), the estimated disturbance and current; ``e1`` and ``e1_dot``
+        extrapolated over the delay with its own predicted motion in place of its measured one (the
+        neighbours' and the reference's at their present rates; the reference's acceleration is known)."""
+        key = "agents" if ids.ndim == 1 else "batch"
+        st = self.observer.state.get(key)
+        eta, nu = p["eta"], p["nu"]
+        if st is None or st["z"].shape != nu.shape or "d" not in st:
+            return p, p["e1"], p["e1_dot"]
+        forces = self.observer.applied.in_flight(st, ids)
+        shift = nu - self.observer._relative(eta, nu, st["vc"])
+        e, v = eta, nu
+        for f in forces:
+            v_dot = state_derivative(e, v - shift, f + st["d"], self._packed[ids])[..., 6:]
+            e = e + self.dt * np.einsum("...ij,...j->...i", jacobian(e), v)
+            v = v + self.dt * v_dot
+        horizon = self.dt * len(forces)
+        rate0 = np.einsum("...ij,...j->...i", jacobian(eta), nu)
+        rate1 = np.einsum("...ij,...j->...i", jacobian(e), v)
+        w = weight[..., None]
+        e1 = p["e1"] + horizon * p["e1_dot"] + w * (e - eta - horizon * rate0)
+        e1_dot = p["e1_dot"] + w * (rate1 - rate0) - p["pinning"][..., None] * horizon * p["ref_acc"]
+        q = dict(p)
+        q["eta"], q["nu"] = e, v
+        return q, e1, e1_dot
 
     # --- pieces ---------------------------------------------------------------
     @staticmethod
@@ -372,6 +375,7 @@ class ConventionalSMC(_ConsensusSMCBase):
         current_gain: float = 0.5,
         lag_lead: float = LAG_LEAD,
         degree_limit: float | None = None,
+        form: dict[str, Any] | None = None,
     ) -> None:
         g = _gains(
             env, "conventional", {"k1": k1, "beta0": beta0, "phi": phi}, {"k1": 10.0, "beta0": 100.0, "phi": 1.0}
@@ -383,7 +387,7 @@ class ConventionalSMC(_ConsensusSMCBase):
             raise ValueError(f"phi must be >= 0, got {phi}")
         self.phi = float(phi)
         self.switching = "sign" if phi == 0 else switching
-        super().__init__(env, k1, beta0, observer, observer_gain, current_gain, lag_lead, degree_limit)
+        super().__init__(env, k1, beta0, observer, observer_gain, current_gain, lag_lead, degree_limit, form)
 
     @property
     def gains(self) -> dict[str, Any]:
@@ -421,6 +425,7 @@ class BioinspiredSMC(_ConsensusSMCBase):
         current_gain: float = 0.5,
         lag_lead: float = LAG_LEAD,
         degree_limit: float | None = None,
+        form: dict[str, Any] | None = None,
     ) -> None:
         g = _gains(
             env, "bioinspired", {"k1": k1, "beta0": beta0, "A": A, "B": B, "D": D},
@@ -432,7 +437,7 @@ class BioinspiredSMC(_ConsensusSMCBase):
         if A <= 0 or B < 0 or D < 0:
             raise ValueError(f"need A > 0 and B, D >= 0, got A={A}, B={B}, D={D}")
         self.A, self.B, self.D, self.x0 = float(A), float(B), float(D), float(x0)
-        super().__init__(env, k1, beta0, observer, observer_gain, current_gain, lag_lead, degree_limit)
+        super().__init__(env, k1, beta0, observer, observer_gain, current_gain, lag_lead, degree_limit, form)
 
     def reset(self, env_ids: np.ndarray | None = None) -> None:
         """Neurons back to ``x0``: all of them, or (batched use) those of ``env_ids``; the observer's
@@ -531,6 +536,9 @@ REFERENCE: dict[str, Any] = {
     # with each vehicle's current and disturbance observer (CurrentObserver; docs/controllers.md)
     "bioinspired_observer": lambda env: BioinspiredSMC(env, observer=True),
     "smc_observer": lambda env: ConventionalSMC(env, observer=True),
+    # the observer forms of 0.16 (OBSERVER_0_16: level, bounded lead, thrust model, delay predictor)
+    "bioinspired_observer_0_16": lambda env: BioinspiredSMC(env, observer=True, form=dict(OBSERVER_0_16)),
+    "smc_observer_0_16": lambda env: ConventionalSMC(env, observer=True, form=dict(OBSERVER_0_16)),
     # tuned on the benchmark's validation split under its smoothness budget (TUNED)
     "bioinspired_tuned": lambda env: BioinspiredSMC(env, **TUNED["bioinspired"]),
     "smc_tuned": lambda env: ConventionalSMC(env, **TUNED["conventional"]),

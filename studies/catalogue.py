@@ -18,6 +18,9 @@ _REFERENCE_NOTES = {
     "smc_phi3": "conventional SMC, phi = 3 (the chattering map's boundary layer)",
     "bioinspired_observer": "the paper's gains, velocities from a local observer",
     "smc_observer": "conventional SMC (phi = 3), velocities from a local observer",
+    "bioinspired_observer_0_16": "the observer form for the real vehicle: level hold, bounded lead, thrust model, "
+    "delay predictor",
+    "smc_observer_0_16": "the observer form for the real vehicle: level hold, bounded lead, thrust model, delay predictor",
     "bioinspired_tuned": "tuned on the benchmark's validation split",
     "smc_tuned": "tuned on the benchmark's validation split",
     "bioinspired_scheduled": "tuned on validation, feedback scheduled on each vehicle's degree",

@@ -236,3 +236,27 @@ def test_a_still_water_simulator_refuses_a_current_it_would_ignore():
         with pytest.raises(ValueError, match="read-only"):
             s.current[0] = [0.1, 0.0, 0.0]
     FormationSim(Scenario.paper().replace(conditions=Conditions(current_variation=0.1))).current[0] = 0.2
+
+
+def test_the_paper_vehicle_under_a_full_roll_moment_spins_until_version_3_velocity_limit_ends_it():
+    """The paper's vehicle has no restoring moment, so a held full roll moment spins it up without bound
+    (docs/model.md, "Roll without restoring"): version 3 ends the episode at its velocity_limit
+    (20 rad/s: state_exploded, after about 2.7 s); version 2 keeps 0.x's episodes, which end only at
+    the duration (roll_limit is pi: a wrapped roll never passes it)."""
+    from auv_formation_env import FormationTask, termination_reason
+
+    a = np.zeros((1, 4, 6))
+    a[..., 3] = 1.0
+    for version, end in ((3, "state_exploded"), (2, None)):
+        task = FormationTask.build("paper", 1, autoreset=False, env_version=version)
+        task.reset(seeds=[0])
+        steps = 0
+        while steps < 1000:
+            res = task.step(a)
+            steps += 1
+            if res.terminated.any():
+                break
+        if end is None:
+            assert not res.terminated.any() and abs(task.sim.nu[0, :, 3]).min() > 50.0  # rad/s
+        else:
+            assert termination_reason(int(res.termination_code[0])) == end and 2.0 < steps * task.scenario.dt < 3.5

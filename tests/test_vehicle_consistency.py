@@ -11,6 +11,7 @@ import pytest
 from scipy.optimize import linprog
 
 from auv_formation_env.physics.dynamics import state_derivative
+from auv_formation_env.physics.linear import pitch_mode, yaw_sway_mode
 from auv_formation_env.physics.vehicle import VehicleParams
 
 BLUEROV2 = VehicleParams.preset("bluerov2_heavy")
@@ -26,22 +27,6 @@ def capacity(v: VehicleParams, dof: int) -> tuple[float, float]:
     down = linprog(alloc[dof], A_eq=others, b_eq=np.zeros(5), bounds=bounds)
     assert up.success and down.success
     return -up.fun, down.fun
-
-
-def pitch_mode(v: VehicleParams, surge: float) -> float:
-    """The largest real part of the linearised (theta, w, q) dynamics at a steady surge through still
-    water, no thrust: positive where the Munk moment makes pitch diverge."""
-    x0 = np.zeros(12)
-    x0[6] = surge
-    idx, h = [4, 8, 10], 1e-6
-    jac = np.zeros((3, 3))
-    for a, i in enumerate(idx):
-        up, down = x0.copy(), x0.copy()
-        up[i] += h
-        down[i] -= h
-        f = [state_derivative(x[:6], x[6:], np.zeros(6), v.packed())[idx] for x in (up, down)]
-        jac[:, a] = (f[0] - f[1]) / (2 * h)
-    return float(np.linalg.eigvals(jac).real.max())
 
 
 def test_top_speed_is_the_identified_damping_against_the_datasheet_thrust():
@@ -167,3 +152,37 @@ def test_the_preset_at_the_nominal_voltage_has_less_thrust_and_a_lower_top_speed
         VehicleParams.from_dict({"mass": 10.0, "voltage": 14.8})
     with pytest.raises(ValueError, match="VehicleParams.voltage"):
         VehicleParams.from_dict({"preset": "bluerov2_heavy", "voltage": 48})
+
+
+def test_the_yaw_sway_mode_grows_in_proportion_to_speed():
+    """docs/model.md's table: about 1.11 u [1/s], 0.56 1/s at the presets' 0.5 m/s cruise, eight times the
+    pitch mode there; without linear sway and yaw damping the rate is linear in the speed."""
+    rates = {u: yaw_sway_mode(BLUEROV2, u) for u in (0.1, 0.25, 0.5, 0.7, 0.9)}
+    assert rates[0.5] == pytest.approx(0.556, abs=0.002)
+    for u, r in rates.items():
+        assert r / u == pytest.approx(rates[0.5] / 0.5, rel=1e-3)
+    assert rates[0.5] > 8 * pitch_mode(BLUEROV2, 0.5) > 0
+    assert yaw_sway_mode(BLUEROV2, -0.5) == pytest.approx(rates[0.5])
+
+
+def test_the_nonlinear_vehicle_leaves_straight_cruise_at_the_linearised_rate():
+    """A 1e-5 m/s sway perturbation of a 0.5 m/s cruise (the surge thrust holding it) grows in the full
+    nonlinear model as exp(0.556 t), until it is no longer small."""
+    x = np.zeros(12)
+    x[6] = 0.5
+    trim = -BLUEROV2.mass_diag * state_derivative(x[:6], x[6:], np.zeros(6), BLUEROV2.packed())[6:]
+    x[7] = 1e-5
+    h, sizes = 0.01, []
+
+    def f(s: np.ndarray) -> np.ndarray:
+        return state_derivative(s[:6], s[6:], trim, BLUEROV2.packed())
+
+    for _ in range(400):
+        k1 = f(x)
+        k2 = f(x + 0.5 * h * k1)
+        k3 = f(x + 0.5 * h * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        sizes.append(np.hypot(x[7], x[11]))
+    slope = np.polyfit(np.arange(150, 400) * h, np.log(sizes[150:]), 1)[0]
+    assert slope == pytest.approx(yaw_sway_mode(BLUEROV2, 0.5), rel=0.02)

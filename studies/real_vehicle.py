@@ -1,0 +1,232 @@
+"""Both reference controllers' observer forms on the BlueROV2 presets as a marine engineer would test them:
+currents from eight headings and varying, measurement noise, actuator and neighbour delays.
+
+    python -m studies.real_vehicle --seeds 3 --out docs/results/real_vehicle
+
+Each cell flies a preset (the presets' gains, 50 Hz, through the 8 lagged thrusters) with one law in one
+observer form: 0.11-0.15's (``agents.smc.OBSERVER_0_15``), the same with roll and pitch held level by
+each vehicle (``level``), and 0.16's (``OBSERVER_0_16``: level, the lead bounded, the applied force
+through the vehicle's own allocation, a predictor for the known actuator delay; docs/controllers.md). Per cell, over episode seeds 21, 22, ...:
+the steady formation RMS (second half of the 90 s), the achieved force TV, the share of steps with a
+saturated thruster, and the lost runs with their termination reasons; each target of the commissioning
+checklist (:data:`TARGETS`) is checked in ``targets.md``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.observer import LeadFilter
+from agents.smc import OBSERVER_0_15, OBSERVER_0_16, BioinspiredSMC, ConventionalSMC
+from auv_formation_env.envs.rollout import rollout_batch
+from auv_formation_env.metrics import episode_metrics
+from baselines.helptext import command_parser
+
+from .reporting import median_range, table_study, write_blocks
+
+PRESETS = ("square4_bluerov2_lawnmower", "ring6_bluerov2_helix")
+LAWS = {"smc": ConventionalSMC, "bioinspired": BioinspiredSMC}
+FORMS = {"0.15": OBSERVER_0_15, "0.15 + level": OBSERVER_0_15 | {"level": True}, "0.16": OBSERVER_0_16}
+#: the episode seeds' first (the cells use FIRST_SEED, FIRST_SEED + 1, ...)
+FIRST_SEED = 21
+
+
+def towards(speed: float, heading_deg: float, down: float = 0.0) -> tuple[float, float, float]:
+    """A current of ``speed`` [m/s] flowing towards ``heading_deg`` (0: +x, the survey's first leg; 90: +y)."""
+    a = np.radians(heading_deg)
+    return (round(speed * np.cos(a), 6), round(speed * np.sin(a), 6), down)
+
+
+#: name -> conditions of each cell (``[conditions]`` fields); the top speed of the vehicle is 0.91 m/s
+CONDITIONS: dict[str, dict[str, Any]] = {
+    "still water": {},
+    **{f"0.3 m/s towards {h}°": {"current": towards(0.3, h)} for h in range(0, 360, 45)},
+    "0.3 m/s towards 0° + 0.05 m/s Gauss-Markov (10 s)": {
+        "current": towards(0.3, 0), "current_variation": 0.05, "current_time_constant": 10.0,
+    },
+    "0.3 m/s towards 0° + 0.1 m/s Gauss-Markov (10 s)": {
+        "current": towards(0.3, 0), "current_variation": 0.1, "current_time_constant": 10.0,
+    },
+    "0.3 m/s towards 0°, 0.1 m/s down": {"current": towards(0.3, 0, down=0.1)},
+    "0.4 m/s towards 0°": {"current": towards(0.4, 0)},
+    "0.4 m/s towards 180°": {"current": towards(0.4, 180)},
+    "0.5 m/s towards 0°": {"current": towards(0.5, 0)},
+    "0.5 m/s towards 180° (beyond top speed)": {"current": towards(0.5, 180)},
+    "noise 2 cm / 0.01 rad / 0.02 m/s": {"noise_position": 0.02, "noise_attitude": 0.01, "noise_velocity": 0.02},
+    "noise 5 cm / 0.01 rad / 0.02 m/s (robustness level)": {
+        "noise_position": 0.05, "noise_attitude": 0.01, "noise_velocity": 0.02,
+    },
+    "actuator delay 20 ms": {"actuator_delay": 0.02},
+    "actuator delay 40 ms": {"actuator_delay": 0.04},
+    "actuator delay 100 ms": {"actuator_delay": 0.1},
+    "neighbour delay 3 steps (60 ms)": {"delay_steps": 3},
+    "neighbour delay 10 steps (200 ms)": {"delay_steps": 10},
+}  # fmt: skip
+HEADINGS = [f"0.3 m/s towards {h}°" for h in range(0, 360, 45)]
+#: the commissioning checklist: (what, conditions, per-law RMS bound [m] or None (survival only))
+TARGETS: tuple[tuple[str, list[str], dict[str, float | None]], ...] = (
+    ("0.3 m/s from every heading", HEADINGS, {"smc": 0.10, "bioinspired": 0.15}),
+    ("0.3 m/s + 0.05 m/s Gauss-Markov", ["0.3 m/s towards 0° + 0.05 m/s Gauss-Markov (10 s)"],
+     {"smc": 0.3, "bioinspired": 0.3}),
+    ("actuator delay 40 ms", ["actuator delay 40 ms"], {"smc": 0.15, "bioinspired": 0.15}),
+    ("actuator delay 100 ms (survive; aim 0.3 m)", ["actuator delay 100 ms"], {"smc": None, "bioinspired": None}),
+)  # fmt: skip
+
+
+def run_cell(preset: str, law: str, form: str, condition: str, seeds: list[int]) -> dict[str, Any]:
+    """One (preset, law, observer form, condition) cell over ``seeds``."""
+    options = FORMS[form]
+    eps = rollout_batch(
+        preset, lambda env: LAWS[law](env, observer=True, form=dict(options)), seeds,
+        conditions=CONDITIONS[condition],
+    )  # fmt: skip
+    ok = [ep for ep in eps if ep.termination_reason is None]
+    ms = [episode_metrics(ep) for ep in ok]
+    return {
+        "preset": preset, "law": law, "form": form, "condition": condition, "seeds": seeds,
+        "rms": [m["formation_pos_rms"] for m in ms],
+        "achieved_tv": [m.get("achieved_force_tv", m["force_tv"]) for m in ms],
+        "saturated": [float(ep.saturated.any(axis=-1).mean()) for ep in eps],
+        "lost": dict(Counter(ep.termination_reason for ep in eps if ep.termination_reason is not None)),
+    }  # fmt: skip
+
+
+def _run_job(job: tuple[Any, ...]) -> dict[str, Any]:
+    return run_cell(*job)
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    lines = [
+        "| preset | controller | form | condition | formation RMS [m] | achieved force TV [N/s] | saturated steps | lost |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lost = sum(r["lost"].values())
+        why = ", ".join(f"{n} {k}" for k, n in sorted(r["lost"].items()))
+        lines.append(
+            f"| `{r['preset']}` | {r['law']} | {r['form']} | {r['condition']} | {median_range(r['rms'], '.3f')} | "
+            f"{median_range(r['achieved_tv'], '.1f')} | {100 * float(np.mean(r['saturated'])):.0f} % | "
+            f"{lost}/{len(r['seeds'])}{f' ({why})' if why else ''} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _cell(rows: list[dict[str, Any]], preset: str, law: str, form: str, condition: str) -> dict[str, Any] | None:
+    return next(
+        (r for r in rows if (r["preset"], r["law"], r["form"], r["condition"]) == (preset, law, form, condition)), None
+    )
+
+
+def targets_markdown(rows: list[dict[str, Any]]) -> str:
+    """Each target of :data:`TARGETS` and the noise and still-water ones, per preset, law and form: met or
+    missed, with the worst figure it saw."""
+    lines = ["| target | preset | controller | form | worst RMS [m] | lost | met |", "|---|---|---|---|---|---|---|"]
+    for what, conds, bound in TARGETS:
+        for preset in PRESETS:
+            for law in LAWS:
+                for form in FORMS:
+                    cells = [c for c in (_cell(rows, preset, law, form, k) for k in conds) if c]
+                    if not cells:
+                        continue
+                    lost = sum(sum(c["lost"].values()) for c in cells)
+                    worst = max((max(c["rms"]) for c in cells if c["rms"]), default=float("nan"))
+                    limit = bound[law]
+                    met = lost == 0 and (limit is None or worst <= limit)
+                    lines.append(
+                        f"| {what} | `{preset}` | {law} | {form} | {worst:.3f} | {lost} | "
+                        f"{'yes' if met else 'no'}{'' if limit is None else f' (≤ {limit:g} m)'} |"
+                    )
+    noise = "noise 2 cm / 0.01 rad / 0.02 m/s"
+    for preset in PRESETS:
+        for law in LAWS:
+            for form in FORMS:
+                calm, noisy = _cell(rows, preset, law, form, "still water"), _cell(rows, preset, law, form, noise)
+                if not (calm and noisy and calm["rms"]):
+                    continue
+                lost = sum(noisy["lost"].values())
+                rms = max(noisy["rms"], default=float("nan")) / max(calm["rms"])
+                tv = max(noisy["achieved_tv"], default=float("nan")) / max(calm["achieved_tv"])
+                met = lost == 0 and rms <= 2 and tv <= 5
+                lines.append(
+                    f"| noise 2 cm / 0.01 rad / 0.02 m/s: RMS ≤ 2x, TV ≤ 5x still water | `{preset}` | {law} | "
+                    f"{form} | {max(noisy['rms'], default=float('nan')):.3f} ({rms:.1f}x; TV {tv:.1f}x) | {lost} | "
+                    f"{'yes' if met else 'no'} |"
+                )
+    return "\n".join(lines) + "\n"
+
+
+def _row_table(first: str, columns: list[str], rows: list[tuple[str, list[str]]]) -> str:
+    """A markdown table: a header of ``first`` and ``columns``, then each (label, cells) row."""
+    lines = [f"| {first} | " + " | ".join(columns) + " |", "|---|" + "---|" * len(columns)]
+    lines += [f"| {label} | " + " | ".join(cells) + " |" for label, cells in rows]
+    return "\n".join(lines) + "\n"
+
+
+def lead_gains() -> str:
+    """The command-to-wanted gain of the 0.15 lead and of 0.16's bounded lead at 1, 5, 12.5 and 25 Hz
+    (50 Hz, the T200's 0.15 s lag)."""
+    dt, lag = 0.02, 0.15
+    freqs = (1.0, 5.0, 12.5, 25.0)
+    wh = 2 * np.pi * np.array(freqs) * dt
+    old, new = LeadFilter(dt, lag, 0.0).gain(wh), LeadFilter(dt, lag, lag / 3).gain(wh)
+    return _row_table("lead", [f"{f:g} Hz" for f in freqs], [
+        ("0.15: the one-period inverse of the lag", [f"{g:.2f}" for g in old]),
+        ("0.16: (T s + 1) / (T/3 s + 1)", [f"{g:.2f}" for g in new]),
+    ])  # fmt: skip
+
+
+def modes_markdown(speeds: tuple[float, ...] = (0.1, 0.25, 0.5, 0.7, 0.9)) -> str:
+    """The BlueROV2 Heavy's open-loop growth rates at a straight cruise (auv_formation_env.physics.linear)."""
+    from auv_formation_env.physics.linear import pitch_mode, yaw_sway_mode
+    from auv_formation_env.physics.vehicle import VehicleParams
+
+    v = VehicleParams.preset("bluerov2_heavy")
+    return _row_table("surge [m/s]", [f"{u:g}" for u in speeds], [
+        ("yaw-sway mode [1/s]", [f"{yaw_sway_mode(v, u):+.3f}" for u in speeds]),
+        ("pitch mode [1/s]", [f"{pitch_mode(v, u):+.3f}" for u in speeds]),
+    ])  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = command_parser("python -m studies.real_vehicle", __doc__)
+    ap.add_argument("--seeds", type=int, default=3, help="episodes per cell (seeds 21, 22, ...)")
+    ap.add_argument("--out", type=Path, default=Path("docs/results/real_vehicle"))
+    ap.add_argument("--presets", nargs="+", default=list(PRESETS), choices=PRESETS)
+    ap.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS), metavar="NAME")
+    ap.add_argument("--jobs", type=int, default=1, help="cells run in this many processes (one core each)")
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    for name, text in (("lead", lead_gains()), ("modes", modes_markdown())):
+        (args.out / f"{name}.md").write_text(text)
+        write_blocks(f"real_vehicle_{name}", text)
+    seeds = list(range(FIRST_SEED, FIRST_SEED + args.seeds))
+    start = time.perf_counter()
+    jobs = [(p, law, f, c, seeds) for p in args.presets for c in args.conditions for law in LAWS for f in FORMS]
+    if args.jobs > 1:  # each cell is one batched roll-out; the table is the same whichever order they end in
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            done = list(pool.map(_run_job, jobs))
+        cells = [(lambda r=r: r) for r in done]
+    else:
+        cells = [(lambda j=j: _run_job(j)) for j in jobs]
+
+    def note(_: float) -> str:
+        wall = time.perf_counter() - start
+        return (
+            f"Median [range] over the surviving seeds of {seeds[0]}-{seeds[-1]}, second half of each 90 s "
+            f"episode; `python -m studies.real_vehicle --seeds {args.seeds} --jobs {args.jobs}` ({wall:.0f} s on this "
+            "machine).\n\n"
+        )
+
+    rows = table_study(args.out, "real_vehicle", cells, markdown, note)
+    (args.out / "targets.md").write_text(targets_markdown(rows))
+    write_blocks("real_vehicle_targets", targets_markdown(rows))
+
+
+if __name__ == "__main__":
+    main()
