@@ -9,7 +9,8 @@ and whether the two trees' observations and rewards over 30 steps of random acti
 
 Cases: one env of the paper task (the fused step, 200 steps a round), the batched paper task at B =
 1024 and 4096 (env versions 1 and 2), at the acceleration level and in a current, and the BlueROV2
-fleet with thrusters at B = 4096 (``bench.py``'s). Each copy compiles its kernels on first
+fleet with thrusters at B = 4096 (``bench.py``'s); the paper task and the BlueROV2 fleet with sensor noise
+at B = 1024 (the general path, a condition between the kernels). Each copy compiles its kernels on first
 use (a minute or two each, cached in the scratch folder between runs with the same ``--scratch``).
 """
 
@@ -62,6 +63,18 @@ def _cases(pkg: str) -> dict[str, tuple]:
     out["paper in a current, B = 1024"] = (task_mod.FormationTask(cur, num_envs=1024, autoreset=True), 0.2, 1)
     rov = mod.make_scenario("paper", vehicles="bluerov2_heavy", tau_max=130.0, disturbance="none")
     out["BlueROV2 thrusters, B = 4096"] = (task_mod.FormationTask(rov, num_envs=4096, autoreset=True), 0.05, 1)
+    # the general path (a condition between the kernels: no fused step)
+    noisy = mod.Conditions(noise_position=0.02, noise_velocity=0.01)
+    out["paper with sensor noise, B = 1024"] = (
+        task_mod.FormationTask(mod.Scenario.paper().replace(conditions=noisy), num_envs=1024, autoreset=True),
+        0.2,
+        1,
+    )
+    out["BlueROV2 thrusters with sensor noise, B = 1024"] = (
+        task_mod.FormationTask(rov.replace(conditions=noisy), num_envs=1024, autoreset=True),
+        0.05,
+        1,
+    )
     return out
 
 

@@ -5,7 +5,8 @@ currents from eight headings and varying, measurement noise, actuator and neighb
 
 Each cell flies a preset (the presets' gains, 50 Hz, through the 8 lagged thrusters) with one law in one
 observer form: 0.11-0.15's (``agents.smc.OBSERVER_0_15``), the same with roll and pitch held level by
-each vehicle (``level``), and 0.16's (``OBSERVER_0_16``: level, the lead bounded, the applied force
+each vehicle (``level``), that with the thrust model and the delay predictor (its lead still 0.15's),
+and 0.16's (``OBSERVER_0_16``: level, the lead bounded, the applied force
 through the vehicle's own allocation, a predictor for the known actuator delay; docs/controllers.md). Per cell, over episode seeds 21, 22, ...:
 the steady formation RMS (second half of the 90 s), the achieved force TV, the share of steps with a
 saturated thruster, and the lost runs with their termination reasons; each target of the commissioning
@@ -14,6 +15,7 @@ checklist (:data:`TARGETS`) is checked in ``targets.md``.
 
 from __future__ import annotations
 
+import json
 import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
@@ -32,7 +34,12 @@ from .reporting import median_range, table_study, write_blocks
 
 PRESETS = ("square4_bluerov2_lawnmower", "ring6_bluerov2_helix")
 LAWS = {"smc": ConventionalSMC, "bioinspired": BioinspiredSMC}
-FORMS = {"0.15": OBSERVER_0_15, "0.15 + level": OBSERVER_0_15 | {"level": True}, "0.16": OBSERVER_0_16}
+FORMS = {
+    "0.15": OBSERVER_0_15,
+    "0.15 + level": OBSERVER_0_15 | {"level": True},
+    "0.15 + level + predictor": OBSERVER_0_15 | {"level": True, "thrust_model": True, "actuator_delay": None},
+    "0.16": OBSERVER_0_16,
+}
 #: the episode seeds' first (the cells use FIRST_SEED, FIRST_SEED + 1, ...)
 FIRST_SEED = 21
 
@@ -57,7 +64,7 @@ CONDITIONS: dict[str, dict[str, Any]] = {
     "0.4 m/s towards 0°": {"current": towards(0.4, 0)},
     "0.4 m/s towards 180°": {"current": towards(0.4, 180)},
     "0.5 m/s towards 0°": {"current": towards(0.5, 0)},
-    "0.5 m/s towards 180° (beyond top speed)": {"current": towards(0.5, 180)},
+    "0.5 m/s towards 180°": {"current": towards(0.5, 180)},
     "noise 2 cm / 0.01 rad / 0.02 m/s": {"noise_position": 0.02, "noise_attitude": 0.01, "noise_velocity": 0.02},
     "noise 5 cm / 0.01 rad / 0.02 m/s (robustness level)": {
         "noise_position": 0.05, "noise_attitude": 0.01, "noise_velocity": 0.02,
@@ -161,6 +168,35 @@ def targets_markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: the summary's columns: label -> the conditions it spans (both presets)
+SUMMARY: dict[str, list[str]] = {
+    "still water": ["still water"],
+    "0.3 m/s, 8 headings": HEADINGS,
+    "+ 0.05 m/s Gauss-Markov": ["0.3 m/s towards 0° + 0.05 m/s Gauss-Markov (10 s)"],
+    "noise 2 cm": ["noise 2 cm / 0.01 rad / 0.02 m/s"],
+    "actuator delay 40 ms": ["actuator delay 40 ms"],
+    "actuator delay 100 ms": ["actuator delay 100 ms"],
+}
+
+
+def summary_markdown(rows: list[dict[str, Any]]) -> str:
+    """Per law and form, over both presets: the worst steady RMS of each :data:`SUMMARY` column and the
+    runs lost there (``worst m (lost/runs)``)."""
+    out = []
+    for law in LAWS:
+        for form in FORMS:
+            cells = []
+            for conds in SUMMARY.values():
+                got = [r for r in rows if r["law"] == law and r["form"] == form and r["condition"] in conds]
+                runs = sum(len(r["seeds"]) for r in got)
+                lost = sum(sum(r["lost"].values()) for r in got)
+                worst = max((max(r["rms"]) for r in got if r["rms"]), default=float("nan"))
+                shown = "—" if worst != worst else f"{worst:.3f}"  # (none survived)
+                cells.append(f"{shown} ({lost}/{runs} lost)" if runs else "—")
+            out.append((f"{law}, {form}", cells))
+    return _row_table("controller, observer form", list(SUMMARY), out)
+
+
 def _row_table(first: str, columns: list[str], rows: list[tuple[str, list[str]]]) -> str:
     """A markdown table: a header of ``first`` and ``columns``, then each (label, cells) row."""
     lines = [f"| {first} | " + " | ".join(columns) + " |", "|---|" + "---|" * len(columns)]
@@ -200,11 +236,15 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--presets", nargs="+", default=list(PRESETS), choices=PRESETS)
     ap.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS), metavar="NAME")
     ap.add_argument("--jobs", type=int, default=1, help="cells run in this many processes (one core each)")
+    ap.add_argument("--report", action="store_true", help="only rewrite the tables from OUT/real_vehicle.json")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     for name, text in (("lead", lead_gains()), ("modes", modes_markdown())):
         (args.out / f"{name}.md").write_text(text)
         write_blocks(f"real_vehicle_{name}", text)
+    if args.report:
+        report(json.loads((args.out / "real_vehicle.json").read_text())["rows"], args.out)
+        return
     seeds = list(range(FIRST_SEED, FIRST_SEED + args.seeds))
     start = time.perf_counter()
     jobs = [(p, law, f, c, seeds) for p in args.presets for c in args.conditions for law in LAWS for f in FORMS]
@@ -224,8 +264,17 @@ def main(argv: list[str] | None = None) -> None:
         )
 
     rows = table_study(args.out, "real_vehicle", cells, markdown, note)
-    (args.out / "targets.md").write_text(targets_markdown(rows))
-    write_blocks("real_vehicle_targets", targets_markdown(rows))
+    report(rows, args.out)
+
+
+def report(rows: list[dict[str, Any]], out: Path) -> None:
+    """The checklist and the summary from the cells' rows, into ``out`` and the pages' blocks."""
+    for name, text in (("targets", targets_markdown(rows)), ("summary", summary_markdown(rows))):
+        (out / f"{name}.md").write_text(text)
+        write_blocks(f"real_vehicle_{name}", text)
+    table = out / "real_vehicle.md"
+    if table.exists():  # (the cells' table under its note line)
+        table.write_text(table.read_text().split("\n\n", 1)[0] + "\n\n" + markdown(rows))
 
 
 if __name__ == "__main__":
