@@ -107,13 +107,15 @@ def gains_text(gains: dict[str, Any]) -> str:
 #: (:class:`~agents.observer.LeadFilter`; None: the 0.15 lead, ``lag_lead``); ``thrust_model``: the
 #: applied force through the vehicle's own allocation and thruster lags (:class:`~agents.observer.AppliedForce`); ``actuator_delay`` [s]: the known
 #: actuator delay (rounded to control periods) the model holds the commands for and the predictor looks
-#: ahead by (None: the scenario's own ``conditions.actuator_delay``, the delay its engineer measured).
+#: ahead by (None: the scenario's own ``conditions.actuator_delay``, the delay its engineer measured);
+#: ``ramp`` [s]: the errors the feedback acts on grow from 0 to their full size over the first ``ramp``
+#: seconds of an episode (a start that does not meet the current at full error).
 OBSERVER_0_15: dict[str, Any] = {
-    "level": False, "lead_fraction": None, "thrust_model": False, "actuator_delay": 0.0,
+    "level": False, "lead_fraction": None, "thrust_model": False, "actuator_delay": 0.0, "ramp": 0.0,
 }  # fmt: skip
 #: the observer form of 0.16 (docs/controllers.md, "The observer form on the real vehicle")
 OBSERVER_0_16: dict[str, Any] = {
-    "level": True, "lead_fraction": 1 / 3, "thrust_model": True, "actuator_delay": None,
+    "level": True, "lead_fraction": 1 / 3, "thrust_model": True, "actuator_delay": None, "ramp": 0.0,
 }  # fmt: skip
 
 
@@ -136,7 +138,8 @@ def _observer_form(form: dict[str, Any] | None, observer: bool, scenario: Any) -
     if out["actuator_delay"] is None:  # (the scenario's own, known to whoever commissions the fleet)
         out["actuator_delay"] = float(scenario.conditions.actuator_delay)
     out["actuator_delay"] = check_real(out["actuator_delay"], "form.actuator_delay", minimum=0.0, maximum=10.0)
-    if not observer and any(out[k] != v for k, v in OBSERVER_0_15.items() if k != "level"):
+    out["ramp"] = check_real(out["ramp"], "form.ramp", minimum=0.0, maximum=1e3)
+    if not observer and any(out[k] != v for k, v in OBSERVER_0_15.items() if k not in ("level", "ramp")):
         raise ValueError("form: the lead, thrust model and delay are parts of the observer form (observer=True)")
     if out["level"]:
         t = np.arange(0.0, scenario.duration + scenario.dt, scenario.dt)
@@ -207,6 +210,7 @@ class _ConsensusSMCBase:
         self.form = _observer_form(form, observer, scenario)
         self.level = self.form["level"]
         self.lead: LeadFilter | None = None
+        self._elapsed: dict[str, np.ndarray] = {}  # control periods since each fleet's reset (the ramp)
         if observer:
             lags = [t.time_constant for v in nominal for t in v.thrusters]
             lag = max(lags, default=0.0)
@@ -229,6 +233,10 @@ class _ConsensusSMCBase:
             self.observer.reset(env_ids)
         if getattr(self, "lead", None) is not None:
             self.lead.reset(None if env_ids is None else "batch", env_ids)
+        if env_ids is None or "batch" not in getattr(self, "_elapsed", {}):
+            self._elapsed = {}
+        else:
+            self._elapsed["batch"][np.asarray(env_ids)] = 0
 
     def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Map the ParallelEnv's observation dict to an action dict (float32, in [-1, 1])."""
@@ -258,6 +266,10 @@ class _ConsensusSMCBase:
         deg = w.sum(axis=-1)
         sum_e1j = np.einsum("...k,...kj->...j", w, nbrs["e1"])
         e1, e1_dot = p["e1"], p["e1_dot"]
+        if self.form["ramp"] > 0:  # the errors pulled on grow in over the first ramp seconds
+            e1, e1_dot, sum_e1j = self._ramped(e1, e1_dot, sum_e1j, agent_ids)
+            p = dict(p)
+            p["e1"], p["e1_dot"] = e1, e1_dot
         if self.observer is not None and self.observer.applied.delay:  # when the command reaches the actuators
             p, e1, e1_dot = self._predicted(p, deg + p["pinning"], agent_ids)
         s = self.k1 * ((deg + p["pinning"])[..., None] * e1 - sum_e1j) + e1_dot
@@ -303,6 +315,21 @@ class _ConsensusSMCBase:
             tau = tau + self.lag_lead * (tau - st.get("lagged", st["tau"]))
         self.observer.commanded(key, tau, agent_ids)
         return np.clip(tau / self.tau_max, -1.0, 1.0)
+
+    def _ramped(
+        self, e1: np.ndarray, e1_dot: np.ndarray, sum_e1j: np.ndarray, ids: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The errors scaled by r = min(1, t / ramp) (t since the fleet's reset): the feedback grows in
+        from nothing (the feed-forward of the reference and the model acts from the start)."""
+        key = "agents" if ids.ndim == 1 else "batch"
+        shape = ids.shape[:1] if key == "batch" else ()
+        k = self._elapsed.get(key)
+        if k is None or k.shape != shape:
+            k = self._elapsed[key] = np.zeros(shape, dtype=np.int64)
+        r = np.minimum(1.0, k * self.dt / self.form["ramp"])
+        r = np.reshape(r, np.shape(r) + (1,) * (e1.ndim - np.ndim(r)))
+        self._elapsed[key] = k + 1
+        return r * e1, r * e1_dot, r * sum_e1j
 
     def _predicted(self, p: dict[str, Any], weight: np.ndarray, ids: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray]:
         """A predictor for the known actuator delay (Smith's idea): the vehicle's own pose and velocity

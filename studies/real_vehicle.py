@@ -1,7 +1,8 @@
 """Both reference controllers' observer forms on the BlueROV2 presets as a marine engineer would test them:
 currents from eight headings and varying, measurement noise, actuator and neighbour delays.
 
-    python -m studies.real_vehicle --seeds 3 --out docs/results/real_vehicle
+    python -m studies.real_vehicle --seeds 3 --jobs 2 --out docs/results/real_vehicle
+    python -m studies.real_vehicle --start    # the start-up check: a reference that ramps in (start.md)
 
 Each cell flies a preset (the presets' gains, 50 Hz, through the 8 lagged thrusters) with one law in one
 observer form: 0.11-0.15's (``agents.smc.OBSERVER_0_15``), the same with roll and pitch held level by
@@ -229,6 +230,42 @@ def modes_markdown(speeds: tuple[float, ...] = (0.1, 0.25, 0.5, 0.7, 0.9)) -> st
     ])  # fmt: skip
 
 
+#: the start-up check (``--start``): 0.15's form, without level, with a reference that ramps in over
+#: these many seconds (``form["ramp"]``), into a current against the survey's first leg
+RAMPS = (0.0, 5.0, 10.0)
+START_CURRENTS = {"0.3 m/s towards 180°": towards(0.3, 180), "0.4 m/s towards 180°": towards(0.4, 180)}
+
+
+def start_study(seeds: list[int], out: Path) -> None:
+    """Whether a start that ramps in keeps 0.15's form upright where the current from behind pitches it
+    over: both laws on the survey, each ramp of :data:`RAMPS`."""
+    preset = PRESETS[0]
+    rows = []
+    lines = ["| controller | ramp [s] | current | formation RMS [m] | lost |", "|---|---|---|---|---|"]
+    for law in LAWS:
+        for ramp in RAMPS:
+            for name, current in START_CURRENTS.items():
+                form = OBSERVER_0_15 | {"ramp": ramp}
+                eps = rollout_batch(
+                    preset, lambda env, f=form, law=law: LAWS[law](env, observer=True, form=dict(f)), seeds,
+                    conditions={"current": current},
+                )  # fmt: skip
+                ok = [episode_metrics(ep)["formation_pos_rms"] for ep in eps if ep.termination_reason is None]
+                lost = Counter(ep.termination_reason for ep in eps if ep.termination_reason is not None)
+                rows.append({"law": law, "ramp": ramp, "current": name, "rms": ok, "lost": dict(lost)})
+                why = ", ".join(f"{n} {k}" for k, n in sorted(lost.items()))
+                lines.append(
+                    f"| {law} | {ramp:g} | {name} | {median_range(ok, '.3f')} | {sum(lost.values())}/{len(seeds)}"
+                    f"{f' ({why})' if why else ''} |"
+                )
+                print(lines[-1], flush=True)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "start.json").write_text(json.dumps({"rows": rows, "preset": preset, "seeds": seeds}, indent=1) + "\n")
+    text = "\n".join(lines) + "\n"
+    (out / "start.md").write_text(text)
+    write_blocks("real_vehicle_start", text)
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = command_parser("python -m studies.real_vehicle", __doc__)
     ap.add_argument("--seeds", type=int, default=3, help="episodes per cell (seeds 21, 22, ...)")
@@ -237,6 +274,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=list(CONDITIONS), metavar="NAME")
     ap.add_argument("--jobs", type=int, default=1, help="cells run in this many processes (one core each)")
     ap.add_argument("--report", action="store_true", help="only rewrite the tables from OUT/real_vehicle.json")
+    ap.add_argument("--start", action="store_true", help="only the start-up check: 0.15's form with a ramp (start.md)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     for name, text in (("lead", lead_gains()), ("modes", modes_markdown())):
@@ -244,6 +282,9 @@ def main(argv: list[str] | None = None) -> None:
         write_blocks(f"real_vehicle_{name}", text)
     if args.report:
         report(json.loads((args.out / "real_vehicle.json").read_text())["rows"], args.out)
+        return
+    if args.start:
+        start_study(list(range(FIRST_SEED, FIRST_SEED + args.seeds)), args.out)
         return
     seeds = list(range(FIRST_SEED, FIRST_SEED + args.seeds))
     start = time.perf_counter()

@@ -163,3 +163,28 @@ def test_form_options_are_checked_and_named():
     known = ConventionalSMC(parallel_env("square4_bluerov2_lawnmower", conditions={"actuator_delay": 0.1}),
                             observer=True, form=dict(OBSERVER_0_16))  # fmt: skip
     assert known.form["actuator_delay"] == 0.1 and known.observer.applied.delay == 5
+
+
+def test_a_ramped_start_pulls_less_at_first_and_is_the_law_once_ramped_in():
+    """``ramp``: at the first period the feedback acts on no error (the feed-forward alone); once ramped
+    in it is the plain law (bit for bit for the stateless conventional law; the bioinspired neuron's
+    memory of the ramp fades within seconds); a batched reset restarts the ramp for those fleets."""
+    env = parallel_env("square4_bluerov2_lawnmower")
+    obs, _ = env.reset(seed=4)
+    o = np.stack([obs[a] for a in env.possible_agents])
+    periods = int(4.0 / env.unwrapped.scenario.dt)
+    for law in (ConventionalSMC, BioinspiredSMC):
+        ramped, plain = law(env, form={"ramp": 1.0}), law(env)
+        first = ramped.act(o)
+        assert np.abs(first).sum() < 0.5 * np.abs(plain.act(o)).sum()
+        for _ in range(periods):
+            late, want = ramped.act(o), plain.act(o)
+        np.testing.assert_allclose(late, want, rtol=0, atol=0 if law is ConventionalSMC else 1e-6)
+        batch = np.stack([o, o])
+        ramped.reset()
+        for _ in range(60):
+            ramped.act(batch)
+        ramped.reset(env_ids=np.array([1]))
+        out = ramped.act(batch)
+        np.testing.assert_array_equal(out[1], first)
+        assert not np.allclose(out[0], first)
