@@ -188,3 +188,24 @@ def test_a_ramped_start_pulls_less_at_first_and_is_the_law_once_ramped_in():
         out = ramped.act(batch)
         np.testing.assert_array_equal(out[1], first)
         assert not np.allclose(out[0], first)
+
+
+def test_the_level_form_holds_noise_and_delay_on_the_survey():
+    """Locks two of docs/controllers.md's findings on a 40 s survey (seed 21; steady second half): the
+    bioinspired law with ``level`` keeps its accuracy under 2 cm / 0.01 rad / 0.02 m/s of noise (within
+    2x of still water) and holds a 40 ms actuator delay within 0.15 m; the conventional law under the
+    same noise does not (its boundary layer switches on the graph-amplified position noise)."""
+    from auv_formation_env.metrics import episode_metrics
+
+    noise = {"noise_position": 0.02, "noise_attitude": 0.01, "noise_velocity": 0.02}
+
+    def rms(law, conditions):  # noqa: ANN001, ANN202
+        ep = rollout_batch("square4_bluerov2_lawnmower", lambda env: law(env, observer=True, form={"level": True}),
+                           [21], conditions=conditions, duration=40.0)[0]  # fmt: skip
+        assert ep.termination_reason is None
+        return episode_metrics(ep)["formation_pos_rms"]
+
+    still = rms(BioinspiredSMC, {})
+    assert rms(BioinspiredSMC, noise) < 2 * still
+    assert rms(BioinspiredSMC, {"actuator_delay": 0.04}) < 0.15
+    assert rms(ConventionalSMC, noise) > 10 * rms(ConventionalSMC, {})
