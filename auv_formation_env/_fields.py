@@ -237,19 +237,25 @@ def real_array(
                 return False
         return True
 
-    if not _flat(value):
+    # (a flat list of plain numbers, what a scenario's vectors are, needs no walk)
+    plain = type(value) in (list, tuple) and len(value) <= 64 and all(type(x) in (float, int) for x in value)
+    if not plain and not _flat(value):
         raise FieldError(f"{where}: expected numbers, got {_describe(value)}")
     try:
-        with np.errstate(over="ignore"):
+        if plain:  # (Python numbers convert without a numpy overflow warning; an int too large raises)
             arr = np.array(value, dtype=float)
+        else:
+            with np.errstate(over="ignore"):
+                arr = np.array(value, dtype=float)
     except (ValueError, OverflowError):  # ragged rows, an int beyond float range
         raise ValueError(f"{where}: expected a regular array of numbers, got {_describe(value)}") from None
     if shape is not None and arr.shape != shape:
         raise ValueError(f"{where} must have shape {list(shape)}, got {list(arr.shape)}")
-    if not np.all(np.isfinite(arr)):
+    top = float(np.abs(arr).max()) if arr.size else 0.0  # (one reduction: NaN and inf are not finite)
+    if not np.isfinite(top):
         raise ValueError(f"{where} must be finite, got {_describe(value)}")
-    if arr.size and np.abs(arr).max() > bound:
-        raise ValueError(f"{where}: a value {np.abs(arr).max():g} is beyond the limit {bound:g}")
+    if top > bound:
+        raise ValueError(f"{where}: a value {top:g} is beyond the limit {bound:g}")
     return arr
 
 

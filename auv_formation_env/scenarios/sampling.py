@@ -200,11 +200,13 @@ class ScenarioDistribution:
         """One scenario drawn from ``rng``."""
         return Scenario.from_dict(self.sample_dict(rng, name))
 
-    def sample_many(self, count: int, seed: int, prefix: str = "sampled") -> list[Scenario]:
-        """``count`` scenarios from one seed, named ``{prefix}_{seed}_{k}`` (the same list on every machine)."""
+    def sample_many(self, count: int, seed: int, prefix: str = "sampled", label: int | None = None) -> list[Scenario]:
+        """``count`` scenarios from one seed, named ``{prefix}_{label}_{k}`` (``label`` defaults to the seed;
+        the same list on every machine)."""
         if isinstance(count, bool) or not isinstance(count, int) or not 0 <= count <= 10_000:
             raise ValueError(
                 f"ScenarioDistribution.sample_many: count must be an integer in [0, 10000], got {short(count)}"
             )
         rng = np.random.default_rng(seed)
-        return [self.sample(rng, f"{prefix}_{seed}_{k}") for k in range(count)]
+        tag = seed if label is None else label
+        return [self.sample(rng, f"{prefix}_{tag}_{k}") for k in range(count)]

@@ -83,6 +83,5 @@ def task_split(name: str, n: int, seed: int = 0) -> list[Scenario]:
     if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n <= 10_000:
         raise ValueError(f"task_split: n must be an integer in [0, 10000], got {short(n)}")
     dist, base = SPLITS[name]
-    scenarios = dist.sample_many(n, base + seed, prefix=name)
-    # names by the user's seed, not the stream's
-    return [sc.replace(name=f"{name}_{seed}_{k}") for k, sc in enumerate(scenarios)]
+    # named by the user's seed, not the stream's (each scenario is built and checked once)
+    return dist.sample_many(n, base + seed, prefix=name, label=seed)
