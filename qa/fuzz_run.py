@@ -76,10 +76,36 @@ def _child(family: str, seed: int, start: int, cases: int, conn: Any) -> None:
     conn.send(("end",))
 
 
+def warm_up() -> float:
+    """Compile, untimed and before the children fork, the kernels every fuzzed preset uses (seconds).
+
+    A fresh install compiles each kernel configuration once (15 s to minutes). Inside a 10 s case that
+    reads as a ``hang``, and the child is stopped before the compiled kernel is cached, so every later
+    case of that configuration would hang too. Forked children inherit what the parent compiled."""
+    from auv_formation_env import parallel_env
+    from auv_formation_env.scenarios.scenario import Scenario
+
+    from .fuzz import preset_dicts
+
+    t0 = time.perf_counter()
+    for data in preset_dicts().values():
+        env = parallel_env(Scenario.from_dict(data))
+        env.reset(seed=0)
+        for _ in range(2):
+            env.step({a: np.zeros(env.action_space(a).shape, dtype=np.float32) for a in env.agents})
+    return time.perf_counter() - t0
+
+
 def run_family(family: str, cases: int, seed: int = 0, quiet: bool = False) -> dict[str, Any]:
     """Run ``cases`` cases of ``family`` in a guarded child process (restarted after a case that killed
-    it, which counts as ``memory`` if the child died of its memory cap, else ``crash``)."""
+    it, which counts as ``memory`` if the child died of its memory cap, else ``crash``), after
+    :func:`warm_up` where the family builds envs."""
     import multiprocessing as mp
+
+    if family in ("scenario", "file", "lifecycle"):
+        warm = warm_up()
+        if not quiet:
+            print(f"  {family}: kernels compiled in {warm:.0f} s (before the timed cases)", file=sys.stderr)
 
     ctx = mp.get_context("fork")
     counts: Counter[str] = Counter()
