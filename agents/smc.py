@@ -109,13 +109,17 @@ def gains_text(gains: dict[str, Any]) -> str:
 #: actuator delay (rounded to control periods) the model holds the commands for and the predictor looks
 #: ahead by (None: the scenario's own ``conditions.actuator_delay``, the delay its engineer measured);
 #: ``ramp`` [s]: the errors the feedback acts on grow from 0 to their full size over the first ``ramp``
-#: seconds of an episode (a start that does not meet the current at full error).
+#: seconds of an episode (a start that does not meet the current at full error); ``switching_filter``
+#: [s]: the robust term sees the sliding variable through a first-order low-pass of this time constant
+#: (0: none), so measurement noise that the graph spreads into ``s`` does not drive the switching.
 OBSERVER_0_15: dict[str, Any] = {
     "level": False, "lead_fraction": None, "thrust_model": False, "actuator_delay": 0.0, "ramp": 0.0,
+    "switching_filter": 0.0,
 }  # fmt: skip
 #: the observer form of 0.16 (docs/controllers.md, "The observer form on the real vehicle")
 OBSERVER_0_16: dict[str, Any] = {
     "level": True, "lead_fraction": 1 / 3, "thrust_model": True, "actuator_delay": None, "ramp": 0.0,
+    "switching_filter": 0.0,
 }  # fmt: skip
 
 
@@ -139,7 +143,10 @@ def _observer_form(form: dict[str, Any] | None, observer: bool, scenario: Any) -
         out["actuator_delay"] = float(scenario.conditions.actuator_delay)
     out["actuator_delay"] = check_real(out["actuator_delay"], "form.actuator_delay", minimum=0.0, maximum=10.0)
     out["ramp"] = check_real(out["ramp"], "form.ramp", minimum=0.0, maximum=1e3)
-    if not observer and any(out[k] != v for k, v in OBSERVER_0_15.items() if k not in ("level", "ramp")):
+    out["switching_filter"] = check_real(out["switching_filter"], "form.switching_filter", minimum=0.0, maximum=1e3)
+    if not observer and any(
+        out[k] != v for k, v in OBSERVER_0_15.items() if k not in ("level", "ramp", "switching_filter")
+    ):
         raise ValueError("form: the lead, thrust model and delay are parts of the observer form (observer=True)")
     if out["level"]:
         t = np.arange(0.0, scenario.duration + scenario.dt, scenario.dt)
@@ -233,10 +240,15 @@ class _ConsensusSMCBase:
             self.observer.reset(env_ids)
         if getattr(self, "lead", None) is not None:
             self.lead.reset(None if env_ids is None else "batch", env_ids)
-        if env_ids is None or "batch" not in getattr(self, "_elapsed", {}):
+        elapsed = getattr(self, "_elapsed", {})
+        if env_ids is None or not any(k.startswith("batch") for k in elapsed):
             self._elapsed = {}
         else:
-            self._elapsed["batch"][np.asarray(env_ids)] = 0
+            if "batch" in elapsed:
+                elapsed["batch"][np.asarray(env_ids)] = 0
+            if "batch.s" in elapsed:
+                fresh = elapsed.setdefault("batch.fresh", np.zeros(elapsed["batch.s"].shape[0], dtype=bool))
+                fresh[np.asarray(env_ids)] = True
 
     def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Map the ParallelEnv's observation dict to an action dict (float32, in [-1, 1])."""
@@ -278,7 +290,7 @@ class _ConsensusSMCBase:
             e1_dot = e1_dot.copy()
             e1_dot[..., 3:5] = rates
             s[..., 3:5] = np.broadcast_to(self.k1, (6,))[3:5] * p["eta"][..., 3:5] + rates
-        robust = self._robust(s, agent_ids)
+        robust = self._robust(self._switching(s, agent_ids) if self.form["switching_filter"] else s, agent_ids)
         if self.degree_limit is None:  # the paper's laws
             tau_prime = -self.k1 * e1_dot + p["ref_acc"] - self.beta0 * robust
         else:  # a hub's loop gain grows with its degree: scale its feedback down
@@ -315,6 +327,23 @@ class _ConsensusSMCBase:
             tau = tau + self.lag_lead * (tau - st.get("lagged", st["tau"]))
         self.observer.commanded(key, tau, agent_ids)
         return np.clip(tau / self.tau_max, -1.0, 1.0)
+
+    def _switching(self, s: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        """The sliding variable through the first-order low-pass ``switching_filter`` (exact for a held
+        input); it starts at the first value after each reset."""
+        key = "agents" if ids.ndim == 1 else "batch"
+        gain = -np.expm1(-self.dt / self.form["switching_filter"])
+        x = self._elapsed.get(key + ".s")
+        if x is None or x.shape != s.shape:
+            x = s.copy()
+        elif key == "batch":  # (fleets reset since: start again at their own value)
+            fresh = self._elapsed.get("batch.fresh")
+            if fresh is not None and fresh.any():
+                x[fresh] = s[fresh]
+                fresh[...] = False
+        x = x + gain * (s - x)
+        self._elapsed[key + ".s"] = x
+        return x
 
     def _ramped(
         self, e1: np.ndarray, e1_dot: np.ndarray, sum_e1j: np.ndarray, ids: np.ndarray

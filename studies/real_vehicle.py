@@ -7,7 +7,7 @@ currents from eight headings and varying, measurement noise, actuator and neighb
 Each cell flies a preset (the presets' gains, 50 Hz, through the 8 lagged thrusters) with one law in one
 observer form: 0.11-0.15's (``agents.smc.OBSERVER_0_15``), the same with roll and pitch held level by
 each vehicle (``level``), that with the thrust model and the delay predictor (its lead still 0.15's),
-and 0.16's (``OBSERVER_0_16``: level, the lead bounded, the applied force
+that with the sliding variable low-passed (0.2 s) before the switching, and 0.16's (``OBSERVER_0_16``: level, the lead bounded, the applied force
 through the vehicle's own allocation, a predictor for the known actuator delay; docs/controllers.md). Per cell, over episode seeds 21, 22, ...:
 the steady formation RMS (second half of the 90 s), the achieved force TV, the share of steps with a
 saturated thruster, and the lost runs with their termination reasons; each target of the commissioning
@@ -39,6 +39,8 @@ FORMS = {
     "0.15": OBSERVER_0_15,
     "0.15 + level": OBSERVER_0_15 | {"level": True},
     "0.15 + level + predictor": OBSERVER_0_15 | {"level": True, "thrust_model": True, "actuator_delay": None},
+    "0.15 + level + predictor + filtered s": OBSERVER_0_15
+    | {"level": True, "thrust_model": True, "actuator_delay": None, "switching_filter": 0.2},
     "0.16": OBSERVER_0_16,
 }
 #: the episode seeds' first (the cells use FIRST_SEED, FIRST_SEED + 1, ...)

@@ -200,7 +200,8 @@ def test_the_level_form_holds_noise_and_delay_on_the_survey():
     noise = {"noise_position": 0.02, "noise_attitude": 0.01, "noise_velocity": 0.02}
 
     def rms(law, conditions):  # noqa: ANN001, ANN202
-        ep = rollout_batch("square4_bluerov2_lawnmower", lambda env: law(env, observer=True, form={"level": True}),
+        f = {"level": True}
+        ep = rollout_batch("square4_bluerov2_lawnmower", lambda env: law(env, observer=True, form=f),
                            [21], conditions=conditions, duration=40.0)[0]  # fmt: skip
         assert ep.termination_reason is None
         return episode_metrics(ep)["formation_pos_rms"]
@@ -209,3 +210,16 @@ def test_the_level_form_holds_noise_and_delay_on_the_survey():
     assert rms(BioinspiredSMC, noise) < 2 * still
     assert rms(BioinspiredSMC, {"actuator_delay": 0.04}) < 0.15
     assert rms(ConventionalSMC, noise) > 10 * rms(ConventionalSMC, {})
+
+
+def test_the_switching_filter_is_a_first_order_low_pass_restarted_by_a_reset():
+    env = parallel_env("square4_bluerov2_lawnmower")
+    ctrl = ConventionalSMC(env, form={"switching_filter": 0.2})
+    ids = np.broadcast_to(np.arange(4), (2, 4))
+    s0, s1 = np.zeros((2, 4, 6)), np.ones((2, 4, 6))
+    ctrl._switching(s0, ids)
+    out = [ctrl._switching(s1, ids)[0, 0, 0] for _ in range(10)]
+    np.testing.assert_allclose(out, 1 - np.exp(-env.unwrapped.scenario.dt * np.arange(1, 11) / 0.2), rtol=1e-12)
+    ctrl.reset(env_ids=np.array([1]))
+    after = ctrl._switching(s0, ids)
+    assert after[1].max() == 0.0 and after[0].min() > 0.5  # fleet 1 starts again at its own value
