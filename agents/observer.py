@@ -109,7 +109,11 @@ class AppliedForce:
         """The vehicle's allocation of ``tau`` [..., 6] to its thrusters (rows flattened for the kernel)."""
         flat_ids = np.broadcast_to(ids, tau.shape[:-1]).reshape(-1)
         rows = np.ascontiguousarray(tau.reshape(1, -1, 6))
-        alloc, weighted, pinv, hess, lo, hi = (np.ascontiguousarray(a[flat_ids]) for a in self.arrays)
+        key = flat_ids.tobytes()  # (the rows' vehicles rarely change: gathered once for them)
+        if getattr(self, "_gathered_key", None) != key:
+            self._gathered = tuple(np.ascontiguousarray(a[flat_ids]) for a in self.arrays)
+            self._gathered_key = key
+        alloc, weighted, pinv, hess, lo, hi = self._gathered
         command = np.empty((1, rows.shape[1], alloc.shape[-1]))
         unmet = np.empty((1, rows.shape[1], 6), dtype=bool)
         allocate(rows, alloc, weighted, pinv, hess, lo, hi, command, unmet)
@@ -134,18 +138,16 @@ class LeadFilter:
         self.state: dict[str, np.ndarray] = {}
 
     def reset(self, key: str | None = None, rows: Any = None) -> None:
+        """Forget every state, or (batched use) that of the fleets ``rows`` of ``key``: each starts again
+        at its next input."""
         if key is None:
             self.state = {}
         elif key in self.state and rows is not None:
-            self.state[key + ".fresh"] = np.asarray(rows)
+            self.state[key][np.asarray(rows)] = np.nan
 
     def __call__(self, key: str, u: np.ndarray) -> np.ndarray:
         x = self.state.get(key)
-        if x is None or x.shape != u.shape:
-            x = u.copy()
-        fresh = self.state.pop(key + ".fresh", None)
-        if fresh is not None:
-            x[fresh] = u[fresh]
+        x = u.copy() if x is None or x.shape != u.shape else np.where(np.isnan(x), u, x)
         y = x + self.ratio * (u - x)
         self.state[key] = x + self.g_f * (u - x)
         return y

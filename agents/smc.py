@@ -218,6 +218,10 @@ class _ConsensusSMCBase:
         self.level = self.form["level"]
         self.lead: LeadFilter | None = None
         self._elapsed: dict[str, np.ndarray] = {}  # control periods since each fleet's reset (the ramp)
+        # the sliding variable's low-pass before the switching (None: off), its state per key
+        sf = self.form["switching_filter"]
+        self._s_gain = -np.expm1(-self.dt / sf) if sf else None
+        self._s_low: dict[str, np.ndarray] = {}
         if observer:
             lags = [t.time_constant for v in nominal for t in v.thrusters]
             lag = max(lags, default=0.0)
@@ -240,15 +244,13 @@ class _ConsensusSMCBase:
             self.observer.reset(env_ids)
         if getattr(self, "lead", None) is not None:
             self.lead.reset(None if env_ids is None else "batch", env_ids)
-        elapsed = getattr(self, "_elapsed", {})
-        if env_ids is None or not any(k.startswith("batch") for k in elapsed):
-            self._elapsed = {}
-        else:
-            if "batch" in elapsed:
-                elapsed["batch"][np.asarray(env_ids)] = 0
-            if "batch.s" in elapsed:
-                fresh = elapsed.setdefault("batch.fresh", np.zeros(elapsed["batch.s"].shape[0], dtype=bool))
-                fresh[np.asarray(env_ids)] = True
+        if env_ids is None:
+            self._elapsed, self._s_low = {}, {}
+        else:  # (batched: those fleets start again; NaN marks a low-pass state to restart at its input)
+            if "batch" in getattr(self, "_elapsed", {}):
+                self._elapsed["batch"][np.asarray(env_ids)] = 0
+            if "batch" in getattr(self, "_s_low", {}):
+                self._s_low["batch"][np.asarray(env_ids)] = np.nan
 
     def __call__(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Map the ParallelEnv's observation dict to an action dict (float32, in [-1, 1])."""
@@ -290,7 +292,7 @@ class _ConsensusSMCBase:
             e1_dot = e1_dot.copy()
             e1_dot[..., 3:5] = rates
             s[..., 3:5] = np.broadcast_to(self.k1, (6,))[3:5] * p["eta"][..., 3:5] + rates
-        robust = self._robust(self._switching(s, agent_ids) if self.form["switching_filter"] else s, agent_ids)
+        robust = self._robust(s if self._s_gain is None else self._switching(s, agent_ids), agent_ids)
         if self.degree_limit is None:  # the paper's laws
             tau_prime = -self.k1 * e1_dot + p["ref_acc"] - self.beta0 * robust
         else:  # a hub's loop gain grows with its degree: scale its feedback down
@@ -330,19 +332,12 @@ class _ConsensusSMCBase:
 
     def _switching(self, s: np.ndarray, ids: np.ndarray) -> np.ndarray:
         """The sliding variable through the first-order low-pass ``switching_filter`` (exact for a held
-        input); it starts at the first value after each reset."""
+        input); each fleet's starts at its first value after a reset."""
         key = "agents" if ids.ndim == 1 else "batch"
-        gain = -np.expm1(-self.dt / self.form["switching_filter"])
-        x = self._elapsed.get(key + ".s")
-        if x is None or x.shape != s.shape:
-            x = s.copy()
-        elif key == "batch":  # (fleets reset since: start again at their own value)
-            fresh = self._elapsed.get("batch.fresh")
-            if fresh is not None and fresh.any():
-                x[fresh] = s[fresh]
-                fresh[...] = False
-        x = x + gain * (s - x)
-        self._elapsed[key + ".s"] = x
+        x = self._s_low.get(key)
+        x = s.copy() if x is None or x.shape != s.shape else np.where(np.isnan(x), s, x)
+        x = x + self._s_gain * (s - x)
+        self._s_low[key] = x
         return x
 
     def _ramped(

@@ -22,7 +22,7 @@ from auv_formation_env.envs.rollout import rollout_batch
 from auv_formation_env.metrics import episode_metrics
 from baselines.helptext import command_parser
 
-from .reporting import median_range, table_study
+from .reporting import lost_cell, median_range, table_study
 
 PRESETS = ("square4_bluerov2_lawnmower", "ring6_bluerov2_helix")
 LAWS = {"smc": ConventionalSMC, "bioinspired": BioinspiredSMC}
@@ -67,11 +67,9 @@ def run_cell(
 
 
 def _metric_cells(r: dict[str, Any]) -> str:
-    lost = sum(r["lost"].values())
-    why = ", ".join(f"{n} {k}" for k, n in sorted(r["lost"].items()))
     return (
         f"{median_range(r['rms'], '.3f')} | {median_range(r['attitude'], '.3f')} | {median_range(r['achieved_tv'], '.1f')} | "
-        f"{lost}/{len(r['seeds'])}{f' ({why})' if why else ''} |"
+        f"{lost_cell(r['lost'], len(r['seeds']))} |"
     )
 
 

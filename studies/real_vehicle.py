@@ -31,7 +31,7 @@ from auv_formation_env.envs.rollout import rollout_batch
 from auv_formation_env.metrics import episode_metrics
 from baselines.helptext import command_parser
 
-from .reporting import median_range, table_study, write_blocks
+from .reporting import lost_cell, median_range, table_study, write_blocks
 
 PRESETS = ("square4_bluerov2_lawnmower", "ring6_bluerov2_helix")
 LAWS = {"smc": ConventionalSMC, "bioinspired": BioinspiredSMC}
@@ -89,22 +89,25 @@ TARGETS: tuple[tuple[str, list[str], dict[str, float | None]], ...] = (
 )  # fmt: skip
 
 
-def run_cell(preset: str, law: str, form: str, condition: str, seeds: list[int]) -> dict[str, Any]:
-    """One (preset, law, observer form, condition) cell over ``seeds``."""
-    options = FORMS[form]
+def _fly(preset: str, law: str, form: dict[str, Any], conditions: dict[str, Any], seeds: list[int]) -> dict[str, Any]:
+    """``law``'s observer form ``form`` on ``preset`` under ``conditions``, one episode per seed: the
+    surviving runs' steady RMS and achieved force TV, every run's saturated share, the runs lost."""
     eps = rollout_batch(
-        preset, lambda env: LAWS[law](env, observer=True, form=dict(options)), seeds,
-        conditions=CONDITIONS[condition],
+        preset, lambda env: LAWS[law](env, observer=True, form=dict(form)), seeds, conditions=conditions
     )  # fmt: skip
-    ok = [ep for ep in eps if ep.termination_reason is None]
-    ms = [episode_metrics(ep) for ep in ok]
+    ms = [episode_metrics(ep) for ep in eps if ep.termination_reason is None]
     return {
-        "preset": preset, "law": law, "form": form, "condition": condition, "seeds": seeds,
         "rms": [m["formation_pos_rms"] for m in ms],
         "achieved_tv": [m.get("achieved_force_tv", m["force_tv"]) for m in ms],
         "saturated": [float(ep.saturated.any(axis=-1).mean()) for ep in eps],
         "lost": dict(Counter(ep.termination_reason for ep in eps if ep.termination_reason is not None)),
-    }  # fmt: skip
+    }
+
+
+def run_cell(preset: str, law: str, form: str, condition: str, seeds: list[int]) -> dict[str, Any]:
+    """One (preset, law, observer form, condition) cell over ``seeds``."""
+    cell = {"preset": preset, "law": law, "form": form, "condition": condition, "seeds": seeds}
+    return cell | _fly(preset, law, FORMS[form], CONDITIONS[condition], seeds)
 
 
 def _run_job(job: tuple[Any, ...]) -> dict[str, Any]:
@@ -117,12 +120,10 @@ def markdown(rows: list[dict[str, Any]]) -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        lost = sum(r["lost"].values())
-        why = ", ".join(f"{n} {k}" for k, n in sorted(r["lost"].items()))
         lines.append(
             f"| `{r['preset']}` | {r['law']} | {r['form']} | {r['condition']} | {median_range(r['rms'], '.3f')} | "
             f"{median_range(r['achieved_tv'], '.1f')} | {100 * float(np.mean(r['saturated'])):.0f} % | "
-            f"{lost}/{len(r['seeds'])}{f' ({why})' if why else ''} |"
+            f"{lost_cell(r['lost'], len(r['seeds']))} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -247,18 +248,11 @@ def start_study(seeds: list[int], out: Path) -> None:
     for law in LAWS:
         for ramp in RAMPS:
             for name, current in START_CURRENTS.items():
-                form = OBSERVER_0_15 | {"ramp": ramp}
-                eps = rollout_batch(
-                    preset, lambda env, f=form, law=law: LAWS[law](env, observer=True, form=dict(f)), seeds,
-                    conditions={"current": current},
-                )  # fmt: skip
-                ok = [episode_metrics(ep)["formation_pos_rms"] for ep in eps if ep.termination_reason is None]
-                lost = Counter(ep.termination_reason for ep in eps if ep.termination_reason is not None)
-                rows.append({"law": law, "ramp": ramp, "current": name, "rms": ok, "lost": dict(lost)})
-                why = ", ".join(f"{n} {k}" for k, n in sorted(lost.items()))
+                flown = _fly(preset, law, OBSERVER_0_15 | {"ramp": ramp}, {"current": current}, seeds)
+                rows.append({"law": law, "ramp": ramp, "current": name, "rms": flown["rms"], "lost": flown["lost"]})
                 lines.append(
-                    f"| {law} | {ramp:g} | {name} | {median_range(ok, '.3f')} | {sum(lost.values())}/{len(seeds)}"
-                    f"{f' ({why})' if why else ''} |"
+                    f"| {law} | {ramp:g} | {name} | {median_range(flown['rms'], '.3f')} | "
+                    f"{lost_cell(flown['lost'], len(seeds))} |"
                 )
                 print(lines[-1], flush=True)
     out.mkdir(parents=True, exist_ok=True)

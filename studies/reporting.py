@@ -80,6 +80,12 @@ def write_blocks(name: str, text: str) -> list[Path]:
     return written
 
 
+def lost_cell(lost: dict[str, int], runs: int) -> str:
+    """A table cell of the runs lost: ``lost/runs``, and the termination reasons where any were lost."""
+    why = ", ".join(f"{n} {k}" for k, n in sorted(lost.items()))
+    return f"{sum(lost.values())}/{runs}{f' ({why})' if why else ''}"
+
+
 def median_range(values: list[float], fmt: str, empty: str = "—") -> str:
     """A table cell of per-seed values: ``median [min, max]``, or ``empty`` where none survived."""
     if not values:
