@@ -264,6 +264,8 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
 
 #: the interface options a checkpoint's meta.json may fix (``env_options``), compared with the env's task
 _INTERFACE = tuple(k for k in INTERFACE_OPTIONS if k != "substeps")
+#: what a checkpoint's ``env_options`` may hold: its interface and the env version it was trained on
+_RECORDED = (*INTERFACE_OPTIONS, "env_version")
 _REAL = ("dt", "action_rate", "action_tau")
 
 
@@ -273,17 +275,22 @@ def _is_real(x: Any) -> bool:
 
 def _checked_options(name: Any, required: Any) -> dict[str, Any]:
     """``meta.json``'s ``env_options`` with every value of its JSON type (a number is a number, not a bool
-    or a list; ``accel_max`` six of them; ``observe_action`` true or false) and no unknown key."""
+    or a list; ``accel_max`` six of them; ``observe_action`` true or false; ``env_version`` a registered
+    version) and no unknown key."""
+    from auv_formation_env.envs.options import ENV_VERSIONS
+
     if not isinstance(required, dict):
         raise CheckpointError(f"policy {short(name)}: meta.json env_options must be a table, got {short(required)}")
-    unknown = sorted(str(k) for k in required if k not in INTERFACE_OPTIONS)
+    unknown = sorted(str(k) for k in required if k not in _RECORDED)
     if unknown:
         raise CheckpointError(
             f"policy {short(name)}: meta.json env_options has unknown key(s) {short(unknown)}; known are "
-            f"{list(INTERFACE_OPTIONS)}"
+            f"{list(_RECORDED)}"
         )
     for key, value in required.items():
-        if key in _REAL:
+        if key == "env_version":
+            ok = isinstance(value, int) and not isinstance(value, bool) and value in ENV_VERSIONS
+        elif key in _REAL:
             ok = _is_real(value) and value > 0
         elif key == "substeps":
             ok = isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= 10_000
@@ -296,11 +303,20 @@ def _checked_options(name: Any, required: Any) -> dict[str, Any]:
         if not ok:
             what = {"accel_max": "a list of 6 positive numbers", "observe_action": "true or false",
                     "substeps": "an integer from 1 to 10000", "action_type": "a string",
-                    "action_mode": "a string"}.get(key, "a positive number")  # fmt: skip
+                    "action_mode": "a string", "env_version": f"one of {list(ENV_VERSIONS)}",
+                    }.get(key, "a positive number")  # fmt: skip
             raise CheckpointError(
                 f"policy {short(name)}: meta.json env_options.{key} must be {what}, got {short(value)}"
             )
     return required
+
+
+def recorded_version(meta: dict[str, Any]) -> Any:
+    """The env version a checkpoint was trained on: its ``meta.json``'s ``env_version`` (also in its
+    ``env_options`` from 0.17), or None for a checkpoint that records none."""
+    options = meta.get("env_options")
+    inner = options.get("env_version") if isinstance(options, dict) else None
+    return meta.get("env_version", inner)
 
 
 def env_mismatches(meta: dict[str, Any], task: Any, name: Any = "policy") -> list[str]:
@@ -315,7 +331,7 @@ def env_mismatches(meta: dict[str, Any], task: Any, name: Any = "policy") -> lis
             raise CheckpointError(f"policy {short(name)}: meta.json accel_max_required must be 6 positive numbers")
         if not np.allclose(task.accel_max, scale):
             out.append(f"accel_max = {short(scale)} (this env: {short(task.accel_max.tolist())})")
-    version = meta.get("env_version")
+    version = recorded_version(meta)
     if version is not None:  # (versions 0-2 differ in the reward only; 3 wraps and bounds the raw observation)
         from auv_formation_env.envs.observation import WRAPPED_VERSION
 
@@ -328,7 +344,10 @@ def env_mismatches(meta: dict[str, Any], task: Any, name: Any = "policy") -> lis
                 f"env_version = {version} (this env: {task.env_version}; before {WRAPPED_VERSION} and from it the "
                 "raw observation differs)"
             )
-    if required is None:
+    if required is None:  # (an earlier checkpoint: its action level is all it records of the interface)
+        level = meta.get("action_type")
+        if isinstance(level, str) and level != getattr(task, "action_type", level):
+            out.insert(0, f"action_type = {short(level)} (this env: {short(task.action_type)})")
         return out
     required = _checked_options(name, required)
     have = task.interface_options()

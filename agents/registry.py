@@ -26,18 +26,30 @@ def action_level(name: str) -> str:
 
 
 def policy_env_options(name: str) -> dict[str, Any]:
-    """The env options a named policy must act in: the force level for the reference controllers, a
-    checkpoint's recorded interface (its meta.json ``env_options``) otherwise. A ladder checkpoint from
-    before those were recorded (``scratch/<rung>``) acts at its rung's interface; an older one at its
-    action level and scale."""
+    """The env options a named policy must act in: the force level for the reference controllers (at the
+    latest env version: they read either), a checkpoint's recorded interface (its meta.json
+    ``env_options``) and the env version it was trained on otherwise. A ladder checkpoint from before
+    those were recorded (``scratch/<rung>``) acts at its rung's interface; an older one at its action
+    level and scale."""
     if name in REFERENCE:
         return {"action_type": "force"}
+    from .policy import checkpoint_meta, recorded_version
+
+    meta = checkpoint_meta(name)
+    opts = _interface(name, meta)
+    version = recorded_version(meta)
+    if version is not None:  # (checked by load_policy's env check, which names it)
+        opts["env_version"] = version
+    return opts
+
+
+def _interface(name: str, meta: dict[str, Any]) -> dict[str, Any]:
+    """The interface options a checkpoint's meta.json records (or implies, for the earliest ones)."""
     from auv_formation_env.envs.ladder import LADDER_NAMES, rung
     from auv_formation_env.envs.options import INTERFACE_OPTIONS
 
-    from .policy import _checked_options, checkpoint_meta
+    from .policy import _checked_options
 
-    meta = checkpoint_meta(name)
     recorded = meta.get("env_options") or {}
     if recorded:
         recorded = _checked_options(name, recorded)
@@ -46,10 +58,10 @@ def policy_env_options(name: str) -> dict[str, Any]:
     if label.startswith("scratch/") and label.split("/", 1)[1] in LADDER_NAMES:
         opts = rung(label.split("/", 1)[1]).env_options
         return {k: opts[k] for k in INTERFACE_OPTIONS if k in opts}
-    opts: dict[str, Any] = {"action_type": meta.get("action_type", "force")}
+    out: dict[str, Any] = {"action_type": meta.get("action_type", "force")}
     if meta.get("accel_max_required") is not None:
-        opts["accel_max"] = meta["accel_max_required"]
-    return opts
+        out["accel_max"] = meta["accel_max_required"]
+    return out
 
 
 def policy_env(name: str, scenario: Any = None, **changes: Any) -> Any:
@@ -62,14 +74,11 @@ def policy_env(name: str, scenario: Any = None, **changes: Any) -> Any:
     ``load_policy(name, policy_env(name, "ring6_hexagon_helix"))`` always loads."""
     from auv_formation_env import parallel_env
 
-    from .policy import checkpoint_meta, checkpoint_path, load_policy
+    from .policy import checkpoint_path, load_policy
 
     if name not in REFERENCE and not checkpoint_path(name).exists():
         load_policy(name, None)  # (raises the FileNotFoundError that lists every name)
     options = policy_env_options(name)
-    version = None if name in REFERENCE else checkpoint_meta(name).get("env_version")
-    if version is not None:
-        options["env_version"] = version
     clash = sorted(k for k in changes if k in options)
     if clash:
         raise ValueError(

@@ -24,7 +24,7 @@ from .scenarios.scenario import PRESETS, Scenario, make_scenario
 from .scenarios.splits import SPLIT_NAMES, task_split
 from .scenarios.trajectory import Circle, Helix, Lawnmower, PaperTrajectory, StraightLine, Trajectory, WaypointPath
 
-__version__ = "0.16.0"
+__version__ = "0.17.0"
 
 __all__ = [
     "ACTION_TYPES",
@@ -82,17 +82,19 @@ for _version in ENV_VERSIONS:
             kwargs={"env_version": _version},
         )
 
-# the task ladder's rungs (version-2 reward, 20 Hz; the acceleration level, then the BlueROV2 thrusters), easiest first
+# the task ladder's rungs (version-2 reward, 20 Hz; the acceleration level, then the BlueROV2 thrusters), easiest
+# first: the latest version under gym_id, version 2 (what the ladder's checkpoints were trained on) under -v2
 for _rung in LADDER:
-    if _rung.gym_id not in registry:
-        register(
-            id=_rung.gym_id,
-            entry_point="auv_formation_env.envs.gym_env:make_env",
-            vector_entry_point="auv_formation_env.envs.gym_env:make_vector_env",
-            max_episode_steps=None,
-            disable_env_checker=True,
-            kwargs={"scenario": _rung.scenario, **_rung.env_options},
-        )
+    for _id, _extra in {_rung.gym_id: {}, **_rung.earlier_gym_ids}.items():
+        if _id not in registry:
+            register(
+                id=_id,
+                entry_point="auv_formation_env.envs.gym_env:make_env",
+                vector_entry_point="auv_formation_env.envs.gym_env:make_vector_env",
+                max_episode_steps=None,
+                disable_env_checker=True,
+                kwargs={"scenario": _rung.scenario, **_rung.env_options, **_extra},
+            )
 
 from . import _moved, auv_formation_v0, auv_formation_v1, auv_formation_v2, auv_formation_v3  # noqa: E402 (PettingZoo's versioned modules)
 

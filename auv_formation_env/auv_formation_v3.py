@@ -1,4 +1,4 @@
-"""Version 3 in PettingZoo's module convention: ``env()``, ``parallel_env()``, ``raw_env()``.
+"""Version 3 (the latest and the default) in PettingZoo's module convention: ``env()``, ``parallel_env()``, ``raw_env()``.
 
 Each takes the options of :class:`~auv_formation_env.envs.parallel_env.AUVFormationParallelEnv`. The reward
 is version 2's; the raw observation wraps its angles into (-pi, pi] and declares the bounds the

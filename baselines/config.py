@@ -21,8 +21,11 @@ from . import marl
 from .mixed import MixedVecEnv
 
 #: Env options that define the policy's interface: the evaluation env and the expert share them (the
-#: decision period and the physics substeps come from a rung or the evaluation scenario).
-INTERFACE_KEYS = ("action_type", "accel_max", "action_mode", "action_rate", "action_tau", "observe_action")
+#: decision period and the physics substeps come from a rung or the evaluation scenario), and the env
+#: version (each config pins the one its checkpoints were trained on).
+INTERFACE_KEYS = (
+    "action_type", "accel_max", "action_mode", "action_rate", "action_tau", "observe_action", "env_version",
+)  # fmt: skip
 
 
 def eval_env(cfg: dict[str, Any]) -> Any:

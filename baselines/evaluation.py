@@ -57,7 +57,8 @@ class Validation:
             opts = env_options(cfg, "start", "duration", "start_time_range")
             scenarios = sampled_scenarios(cfg, "validation")
             self.envs = [parallel_env(sc, **opts) for sc in scenarios]
-            references = [parallel_env(sc) for sc in scenarios]
+            version = {k: opts[k] for k in ("env_version",) if k in opts}  # (the controller on the policy's version)
+            references = [parallel_env(sc, **version) for sc in scenarios]
         else:
             level = {k: cfg.get("env", {})[k] for k in INTERFACE_KEYS if k in cfg.get("env", {})}
             duration = cfg["scenarios"].get("eval_duration", 20.0)

@@ -114,6 +114,13 @@ def training_conditions(cfg: dict[str, Any]) -> list[tuple[str, Conditions]]:
     return out
 
 
+def _version(cfg: dict[str, Any]) -> int:
+    """The env version of the rollouts (the config pins the one its checkpoints were trained on)."""
+    from auv_formation_env.envs.options import ENV_VERSION, check_env_version
+
+    return int(check_env_version(cfg.get("env_version", ENV_VERSION)))
+
+
 def _scenario(cfg: dict[str, Any]) -> Any:
     sc = make_scenario(cfg.get("scenario", "paper"))
     return sc.replace(init_pos_noise=cfg.get("init_pos_noise", 1.0), init_att_noise=cfg.get("init_att_noise", 0.05))
@@ -130,6 +137,7 @@ def validate(actor: Any, cfg: dict[str, Any]) -> dict[str, float]:
             lambda env: MemoryPolicy(actor, env, cfg["stack"], inputs=tuple(cfg.get("inputs", ()))),
             seeds,
             action_type="acceleration",
+            env_version=_version(cfg),
         )
         vals = [steady_metrics(ep, t0=sc.duration / 2)["formation_pos_rms"] for ep in eps]  # inf if lost
         out[f"val_{name}"] = float(np.mean(vals))
@@ -154,6 +162,7 @@ def train(cfg: dict[str, Any], seed: int, out: Path) -> dict[str, Any]:
             action_type="acceleration",
             start=start,
             threads=1,
+            env_version=_version(cfg),
         )
         for k, (_, c) in enumerate(conds)
     ]
@@ -248,6 +257,7 @@ def main(argv: list[str] | None = None) -> int:
         "algo": "dagger",
         "teacher": "bioinspired SMC on ideal observations (privileged)",
         "action_type": "acceleration",
+        "env_version": _version(cfg),
         "feature_version": FEATURE_VERSION,
         "residual": False,
         "stack": int(cfg["stack"]),

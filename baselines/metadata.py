@@ -40,7 +40,7 @@ def _meta(cfg: dict[str, Any], task: Any, model: Any, cb: EvalCallback, **fields
         "feature_version": FEATURE_VERSION,
         # every env option the policy's actions and observations mean something under: load_policy refuses an
         # env that differs in any, and parallel_env(scenario, **env_options) builds one that does not
-        "env_options": task.interface_options(),
+        "env_options": {**task.interface_options(), "env_version": task.env_version},
         "env_version": task.env_version,
         "reward_weights": dataclasses.asdict(task.reward_weights),
         "start": dataclasses.asdict(task.start),

@@ -63,12 +63,17 @@ def pettingzoo_rate(env, action_width: int, low: float, steps: int, repeats: int
     return timed(run, repeats)
 
 
+#: the env version every row steps (``--env-version``): 2, on which docs/speed.md's tables were measured and
+#: which the speed targets name; the package's default is 3 (``benchmarks/step_by_version.py`` compares them)
+VERSION = {"env_version": 2}
+
+
 def bench_parallel_env(steps: int, repeats: int) -> float:
-    return pettingzoo_rate(parallel_env("paper"), 6, -1.0, steps, repeats)
+    return pettingzoo_rate(parallel_env("paper", **VERSION), 6, -1.0, steps, repeats)
 
 
 def bench_task(sc: Scenario, B: int, steps: int, repeats: int, threads: int = 1, amplitude: float = 0.2) -> float:
-    task = FormationTask(sc, num_envs=B, autoreset=True, threads=threads)
+    task = FormationTask(sc, num_envs=B, autoreset=True, threads=threads, **VERSION)
     task.reset(seeds=list(range(B)))
     rng = np.random.default_rng(0)
     acts = rng.uniform(-amplitude, amplitude, (4, B, sc.n_agents, 6))
@@ -130,7 +135,7 @@ def thread_scaling(rep: int, scale: float) -> None:
     counts = list(range(1, numba.config.NUMBA_NUM_THREADS + 1))
     tasks, acts = {}, np.random.default_rng(0).uniform(-0.2, 0.2, (4, 4096, 4, 6))
     for k in counts:
-        tasks[k] = FormationTask(paper, num_envs=4096, autoreset=True, threads=k)
+        tasks[k] = FormationTask(paper, num_envs=4096, autoreset=True, threads=k, **VERSION)
         tasks[k].reset(seeds=list(range(4096)))
         for j in range(5):  # warm-up (compilation)
             tasks[k].step(acts[j % 4])
@@ -195,7 +200,9 @@ def main() -> None:
     ap.add_argument("--no-peers", action="store_true", help="skip VMAS and MPE2 (the bench extra)")
     ap.add_argument("--threads-only", action="store_true", help="only the thread scaling at B = 4096")
     ap.add_argument("--thrusters-only", action="store_true", help="only the thrusters / ideal ratio at B = 4096")
+    ap.add_argument("--env-version", type=int, default=2, help="the env version the rows step (default 2)")
     args = ap.parse_args()
+    VERSION["env_version"] = args.env_version
     rep = 3 if args.quick else 5
     scale = 0.25 if args.quick else 1.0
     print(

@@ -30,6 +30,7 @@ from auv_formation_env.envs.rollout import rollout, rollout_batch  # noqa: E402
 from auv_formation_env.metrics import episode_metrics  # noqa: E402
 from auv_formation_env.scenarios.scenario import make_scenario  # noqa: E402
 from studies.robustness import CONDITION_LEVELS  # noqa: E402
+from studies.study_runs import RESULTS_VERSION, results_options  # noqa: E402
 
 
 def _scenario(cond: str):  # noqa: ANN202
@@ -44,7 +45,7 @@ def one_at_a_time(policies: list[str], conditions: list[str], seeds: int) -> dic
     out = {}
     for c in conditions:
         for p in policies:
-            env = parallel_env(_scenario(c), action_type=action_level(p))
+            env = parallel_env(_scenario(c), **results_options({"action_type": action_level(p)}))
             for s in range(seeds):
                 out[(c, p, s)] = _rms(rollout(env, make_policy(p, env), seed=s))
     return out
@@ -55,8 +56,9 @@ def batched(policies: list[str], conditions: list[str], seeds: int) -> dict[tupl
     for c in conditions:
         for p in policies:
             eps = rollout_batch(
-                _scenario(c), lambda env, p=p: make_policy(p, env), list(range(seeds)), action_type=action_level(p)
-            )
+                _scenario(c), lambda env, p=p: make_policy(p, env), list(range(seeds)),
+                **results_options({"action_type": action_level(p)}),
+            )  # fmt: skip
             for s, ep in enumerate(eps):
                 out[(c, p, s)] = _rms(ep)
     return out
@@ -87,12 +89,12 @@ def main() -> None:
         print(f"  differ: {differ[:5]}")
     t = time.perf_counter()
     for p in ("bioinspired", "smc"):
-        env = parallel_env("paper")
+        env = parallel_env("paper", env_version=RESULTS_VERSION)
         rollout(env, make_policy(p, env), seed=0)
     t_main_one = time.perf_counter() - t
     t = time.perf_counter()
     for p in ("bioinspired", "smc"):
-        rollout_batch("paper", lambda env, p=p: make_policy(p, env), [0])
+        rollout_batch("paper", lambda env, p=p: make_policy(p, env), [0], env_version=RESULTS_VERSION)
     t_main_batch = time.perf_counter() - t
     print("main job's simulation (paper episode, both controllers; compiled)")
     print(f"  one at a time           {t_main_one:8.2f} s")

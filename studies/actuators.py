@@ -31,6 +31,7 @@ from auv_formation_env.scenarios.scenario import make_scenario
 from baselines.helptext import command_parser
 
 from .reporting import median_range, table_study
+from .study_runs import RESULTS_VERSION
 
 PRESETS = ("square4_bluerov2_lawnmower", "ring6_bluerov2_helix")
 LAWS = {
@@ -80,9 +81,9 @@ def with_voltage(preset: str, voltage: float) -> Any:
 def run_cell(preset: str, law: str, actuator: str, seeds: list[int], vehicle: Any = None) -> dict[str, Any]:
     """One batched rollout (a fleet per seed) of ``law`` on ``preset`` with ``actuator`` (or ``vehicle``)."""
     vehicle = actuator_variants(preset)[actuator] if vehicle is None else vehicle
-    env = parallel_env(preset, vehicles=vehicle)
+    env = parallel_env(preset, vehicles=vehicle, env_version=RESULTS_VERSION)
     policy = LAWS[law](env)
-    task = FormationTask(env.scenario, num_envs=len(seeds))
+    task = FormationTask(env.scenario, num_envs=len(seeds), env_version=RESULTS_VERSION)
     obs = task.reset(seeds=seeds)
     policy.reset()
     steps, dt = task.max_steps, task.scenario.dt

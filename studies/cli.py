@@ -28,6 +28,7 @@ from auv_formation_env.envs.rollout import rollout, rollout_batch
 from auv_formation_env.metrics import episode_metrics
 
 from .reporting import Progress, fmt
+from .study_runs import RESULTS_VERSION
 
 TABLE_COLUMNS = [
     ("formation_pos_final", "final formation error, worst AUV [m]"),
@@ -64,7 +65,7 @@ def reproduce(
     from .figures import signal_figure, trajectory_figure
 
     out.mkdir(parents=True, exist_ok=True)
-    env = parallel_env("paper", dt=dt)
+    env = parallel_env("paper", dt=dt, env_version=RESULTS_VERSION)  # (the version docs/results was flown on)
     sc = env.unwrapped.scenario
     controllers = {
         "bioinspired": (BioinspiredSMC(env), 3, "bioinspired SMC"),
@@ -105,7 +106,7 @@ def sweep(out: Path, phis: list[float], hs: list[float], t0: float = 10.0, quiet
     err_smc = np.zeros_like(smc)
     err_bio = np.zeros_like(bio)
     for r, h in enumerate(hs):
-        env = parallel_env("paper", dt=h)
+        env = parallel_env("paper", dt=h, env_version=RESULTS_VERSION)
         for c, phi in enumerate(phis):
             m = episode_metrics(rollout(env, ConventionalSMC(env, phi=phi)), t0=t0)
             smc[r, c], err_smc[r, c] = m["force_tv"], m["formation_pos_rms"]
@@ -159,10 +160,11 @@ def gallery(out: Path, presets: list[str] | None = None, quiet: bool = False) ->
         "|---|---|---|---|---|---|---|---|",
     ]
     for name in presets or [p for p in PRESETS if p != "paper"]:
-        env = parallel_env(name)
+        env = parallel_env(name, env_version=RESULTS_VERSION)
         sc = env.unwrapped.scenario
         start = time.perf_counter()
-        ep = rollout_batch(name, BioinspiredSMC, [0], progress=None if quiet else Progress(name))[0]
+        progress = None if quiet else Progress(name)
+        ep = rollout_batch(name, BioinspiredSMC, [0], progress=progress, env_version=RESULTS_VERSION)[0]
         m = episode_metrics(ep, t0=sc.duration / 2)
         m["wall_s"] = time.perf_counter() - start
         rows[name] = m

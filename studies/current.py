@@ -23,6 +23,7 @@ from auv_formation_env.metrics import episode_metrics
 from baselines.helptext import command_parser
 
 from .reporting import lost_cell, median_range, table_study
+from .study_runs import RESULTS_VERSION
 
 PRESETS = ("square4_bluerov2_lawnmower", "ring6_bluerov2_helix")
 LAWS = {"smc": ConventionalSMC, "bioinspired": BioinspiredSMC}
@@ -48,7 +49,7 @@ def run_cell(
     options = {"lag_lead": lead} if observer else {}
     eps = rollout_batch(
         preset, lambda env: LAWS[law](env, observer=observer, **options), seeds,
-        conditions={"current": CURRENTS[current]} if conditions is None else conditions,
+        conditions={"current": CURRENTS[current]} if conditions is None else conditions, env_version=RESULTS_VERSION,
     )  # fmt: skip
     ok = [ep for ep in eps if ep.termination_reason is None]
     ms = [episode_metrics(ep) for ep in ok]

@@ -23,6 +23,7 @@ from auv_formation_env.metrics import episode_metrics
 from baselines.helptext import command_parser
 
 from .reporting import fmt, pyplot, save_figure
+from .study_runs import results_options
 
 COLUMNS = [
     ("formation_pos_rms", "steady formation RMS [m]"),
@@ -63,8 +64,9 @@ def run(out: Path, names: list[str], n_random: int = 4, t0: float = 15.0) -> dic
         make = lambda env, policy=policy: make_policy(policy, env)  # noqa: E731
         # the paper episode, then every randomised start in one batched rollout (the same episodes as one
         # at a time)
-        episodes = rollout_batch("paper", make, [0], action_type=level) + rollout_batch(
-            "paper", make, [seed for _, _, seed in cases[1:]], action_type=level, **RANDOM_INIT
+        opts = results_options({"action_type": level})
+        episodes = rollout_batch("paper", make, [0], **opts) + rollout_batch(
+            "paper", make, [seed for _, _, seed in cases[1:]], **opts, **RANDOM_INIT
         )
         for (case, _, _), ep in zip(cases, episodes, strict=True):
             if ep.termination_reason is not None:  # ended early: no steady window

@@ -37,6 +37,7 @@ from auv_formation_env.scenarios.scenario import PRESETS, Scenario
 from baselines.helptext import command_parser
 
 from .reporting import pyplot, save_figure, write_blocks
+from .study_runs import results_options
 
 NAME = "generalist"
 EPISODE_SEEDS = (0, 1, 2)
@@ -64,7 +65,7 @@ def _cell(preset: str, level: str, make: Any, seeds: tuple[int, ...]) -> dict[st
     """Mean over the episode seeds (nan if any episode was lost) and the number lost; every seed's
     episode in one batched rollout (the same episodes as one at a time)."""
     rms, tv = [], []
-    for ep in rollout_batch(preset, make, list(seeds), action_type=level):
+    for ep in rollout_batch(preset, make, list(seeds), **results_options({"action_type": level})):
         if ep.termination_reason is not None:
             rms.append(float("nan"))
             tv.append(float("nan"))

@@ -33,7 +33,7 @@ import numpy as np
 
 from baselines.helptext import command_parser
 
-from .study_runs import ROOT, read_meta
+from .study_runs import ROOT, read_meta, results_options
 
 CHECKPOINTS = ROOT / "baselines" / "checkpoints"
 RESULTS = ROOT / "docs" / "results" / "inputs"
@@ -80,7 +80,7 @@ def _controller_env(rung_name: str) -> tuple[str, dict[str, Any]]:
 
     r = rung(rung_name)
     fields = {k: v for k, v in r.options.items() if k.startswith("init_")}  # (the rung's seeded starts)
-    return r.scenario, fields
+    return r.scenario, results_options(fields)
 
 
 def _make_controller(name: str, rung_name: str) -> Any:
@@ -133,7 +133,7 @@ def run_row(rung_name: str, row: str, seed: int | None) -> list[dict[str, float]
         r = rung(rung_name)
         # the rung's scenario and starts at the policy's own interface (scratch_force: the force level,
         # filtered; the thrusters rungs' are the policy's)
-        options = r.env_options | read_meta(folder)["env_options"]
+        options = results_options(r.env_options | read_meta(folder)["env_options"])
         eps = rollout_batch(r.scenario, lambda env: load_policy(folder, env), seeds, **options)
     return [episode_metrics_row(ep, STEADY_FROM[rung_name]) for ep in eps]
 

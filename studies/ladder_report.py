@@ -22,12 +22,12 @@ from .reporting import (
     write_between_markers,  # noqa: F401  (re-exported)
     write_blocks,
 )
-from .study_runs import read_meta
+from .study_runs import read_meta, results_options, rung_options
 
 
 def _episodes(scenario: str, make: Any, options: dict[str, Any]) -> dict[str, Any]:
     """Steady metrics (last quarter of each episode) of one policy on the held-out episodes."""
-    eps = rollout_batch(scenario, make, list(HELD_OUT), **options)
+    eps = rollout_batch(scenario, make, list(HELD_OUT), **results_options(options))
     rms, tv, survived = [], [], []
     for ep in eps:
         lost = ep.termination_reason is not None
@@ -72,7 +72,7 @@ def evaluate_rung(name: str) -> dict[str, Any]:
     """Every finished seed of a rung: its selected and final policy on the held-out episodes, and the
     bioinspired controller on the same episodes (at the rung's level, and at 100 Hz at the force level)."""
     r = get_rung(name)
-    opts = r.env_options
+    opts = rung_options(name)
     runs = []
     for folder in sorted((CHECKPOINTS / name).glob("seed_*")):
         meta = read_meta(folder)

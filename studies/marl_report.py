@@ -30,6 +30,7 @@ from .marl_runs import CRITICS, HELD_OUT, RECIPES, SCENARIOS, run_dir
 from .report import HELD_OUT as PAPER_HELD_OUT
 from .reporting import write_blocks
 from .stats import iqm_ci, probability_of_improvement
+from .study_runs import RESULTS_VERSION, results_options
 
 #: an evaluation that lost a vehicle counts as this steady RMS [m] in the aggregates (and is reported)
 FAILED_RMS = 10.0
@@ -58,8 +59,10 @@ def _steady(ep: Any, duration: float) -> dict[str, float]:
 
 def env_options(recipe: str) -> dict[str, Any]:
     """The env options of a recipe's evaluations: the acceleration level (cloned), or the ladder's rung
-    defaults (scratch: 20 Hz, 4 m/s^2 and 1 rad/s^2, version 2)."""
-    return {"action_type": "acceleration"} if recipe == "cloned" else dict(RUNG_OPTIONS)
+    defaults (scratch: 20 Hz, 4 m/s^2 and 1 rad/s^2), at the results' version 2."""
+    if recipe == "cloned":
+        return results_options({"action_type": "acceleration"})
+    return {**RUNG_OPTIONS, "env_version": RESULTS_VERSION}
 
 
 def held_out(make: Any, scenario: str, recipe: str = "cloned") -> list[dict[str, float]]:
@@ -89,7 +92,7 @@ def report(scenarios: list[str], out: Path, reps: int = 2000, recipe: str = "clo
             refs["start (generalist actor)"] = held_out(lambda env: load_policy("generalist", env), name)
         else:  # the controller at its own rate (100 Hz) and the actuator's full range, on the same poses
             refs["bioinspired, 100 Hz, full actuator range"] = held_out(lambda env: BioinspiredSMC(env), name)
-        env0 = parallel_env(name, action_type="acceleration")  # (the controller at its own 100 Hz, full range)
+        env0 = parallel_env(name, **env_options("cloned"))  # (the controller at its own 100 Hz, full range)
         bio_curve = _steady(rollout(env0, BioinspiredSMC(env0), seed=0), duration)["formation_pos_rms"]
         per_algo: dict[str, dict[str, Any]] = {}
         for algo in CRITICS:

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .study_runs import ROOT, read_meta  # noqa: F401  (ROOT: the repository, for the modules above)
+from .study_runs import ROOT, read_meta, results_options  # noqa: F401  (ROOT: the repository, for the modules above)
 
 CHECKPOINTS = ROOT / "baselines" / "checkpoints"
 RESULTS = ROOT / "docs" / "results" / "benchmark"
@@ -223,7 +223,7 @@ def controller_label(name: str) -> str:
     row = CONTROLLERS[name]
     if name not in _LABELS:
         _LABELS[name] = (
-            f"{row.law.capitalize()} SMC ({row.note}: {gains_text(controller(name, parallel_env('paper')).gains)})"
+            f"{row.law.capitalize()} SMC ({row.note}: {gains_text(controller(name, parallel_env('paper', **results_options())).gains)})"
         )
     return _LABELS[name]
 
@@ -276,14 +276,14 @@ def _evaluate(job: tuple[str, int | None, str, int]) -> tuple[str, int | None, s
     row, seed, split, k = job
     scenario = task_split(split, SPLIT_SIZES[split])[k]
     if row in CONTROLLERS:
-        options: dict[str, Any] = {}
+        options = results_options()
 
         def make(env: Any) -> Any:
             return controller(row, env)
     else:
         m = METHODS[row]
         folder = str(m.run_dir(int(seed)))  # type: ignore[arg-type]
-        options = m.options or checkpoint_meta(folder)["env_options"]
+        options = results_options(m.options or checkpoint_meta(folder)["env_options"])
 
         def make(env: Any) -> Any:
             return load_policy(folder, env)

@@ -32,6 +32,7 @@ from auv_formation_env.metrics import episode_metrics
 from baselines.helptext import command_parser
 
 from .reporting import lost_cell, median_range, table_study, write_blocks
+from .study_runs import RESULTS_VERSION
 
 PRESETS = ("square4_bluerov2_lawnmower", "ring6_bluerov2_helix")
 LAWS = {"smc": ConventionalSMC, "bioinspired": BioinspiredSMC}
@@ -93,7 +94,8 @@ def _fly(preset: str, law: str, form: dict[str, Any], conditions: dict[str, Any]
     """``law``'s observer form ``form`` on ``preset`` under ``conditions``, one episode per seed: the
     surviving runs' steady RMS and achieved force TV, every run's saturated share, the runs lost."""
     eps = rollout_batch(
-        preset, lambda env: LAWS[law](env, observer=True, form=dict(form)), seeds, conditions=conditions
+        preset, lambda env: LAWS[law](env, observer=True, form=dict(form)), seeds, conditions=conditions,
+        env_version=RESULTS_VERSION,
     )  # fmt: skip
     ms = [episode_metrics(ep) for ep in eps if ep.termination_reason is None]
     return {

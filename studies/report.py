@@ -34,6 +34,7 @@ from auv_formation_env.metrics import episode_metrics
 from baselines.helptext import command_parser
 
 from .reporting import pyplot, save_figure
+from .study_runs import results_options
 
 NAMES = ("pure_acceleration", "pure_force")
 T0 = 15.0
@@ -55,7 +56,7 @@ def _metrics(env: Any, policy: Any, seed: int = 0) -> dict[str, float]:
 
 def _held_out(level: str, make: Any) -> dict[str, float]:
     """Mean steady RMS over the held-out episodes (NaN if any episode lost a vehicle) and the failures."""
-    env = parallel_env("paper", action_type=level, **HELD_OUT)
+    env = parallel_env("paper", **results_options({"action_type": level}), **HELD_OUT)
     rows = [_metrics(env, make(env), seed=s) for s in HELD_OUT_SEEDS]
     rms = [r["formation_pos_rms"] for r in rows]
     return {"formation_pos_rms": float(np.mean(rms)), "failed": int(np.sum(~np.isfinite(rms)))}
@@ -79,7 +80,7 @@ def run(out: Path) -> dict[str, Any]:
         if not runs:
             continue
         level = json.loads((runs[0] / "meta.json").read_text()).get("action_type", "force")
-        env = parallel_env("paper", action_type=level)
+        env = parallel_env("paper", **results_options({"action_type": level}))
         ref = _metrics(env, BioinspiredSMC(env))
         ref["held_out_rms"] = _held_out(level, BioinspiredSMC)["formation_pos_rms"]
         seeds = []

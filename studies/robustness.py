@@ -25,6 +25,7 @@ from agents.registry import policy_env_options
 from auv_formation_env.scenarios.conditions import Conditions
 
 from .reporting import fmt_pm, pyplot, save_figure
+from .study_runs import results_options
 
 #: named condition levels of the robustness table (each switches one imperfection on)
 CONDITION_LEVELS: dict[str, tuple[str, Conditions]] = {
@@ -92,7 +93,7 @@ def _run_cell(job: tuple[Any, ...]) -> list[dict[str, Any]]:
     start = time.perf_counter()
     # each policy at its own interface (action level and scale, decision period, smoothness options); a
     # communication delay is a time: at another decision period it is the same time in that period's steps
-    opts = policy_env_options(policy)
+    opts = results_options(policy_env_options(policy))
     if "dt" in opts and cond.delay_steps and not np.isclose(opts["dt"], sc.dt):
         sc = sc.replace(
             conditions=dataclasses.replace(cond, delay_steps=max(1, round(cond.delay_steps * sc.dt / opts["dt"])))

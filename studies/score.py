@@ -36,6 +36,7 @@ from typing import Any
 
 from . import leaderboard as lb
 from . import protocol as bm
+from .study_runs import results_options
 
 #: the interface options a submission may declare (the others are the task's own)
 OPTION_KEYS = ("dt", "substeps", "action_type", "accel_max", "action_mode", "action_rate", "action_tau",
@@ -75,7 +76,9 @@ def kind(spec: str) -> str:
 
 def env_options(spec: str, given: dict[str, Any] | None) -> dict[str, Any]:
     """The env options ``spec``'s policy acts in: a checkpoint's recorded ones, a factory's declared ones,
-    a zip's neighbouring meta.json, else ``given`` (``--options``); unknown keys are refused."""
+    a zip's neighbouring meta.json, else ``given`` (``--options``); unknown keys are refused. Without an
+    ``env_version`` (or with one before 3: the same observation) the episodes are flown on version 2, as
+    every row of the leaderboard (:func:`studies.study_runs.results_options`)."""
     from agents.policy import checkpoint_meta
 
     found: dict[str, Any] | None = None
@@ -88,9 +91,12 @@ def env_options(spec: str, given: dict[str, Any] | None) -> dict[str, Any]:
                 f"score: no checkpoint {spec!r} (a folder with actor.json, a shipped policy's name, an SB3 .zip, "
                 "or module:function)"
             )
-        found = checkpoint_meta(spec).get("env_options")
+        meta = checkpoint_meta(spec)
+        found = meta.get("env_options")
         if found is None:
             raise ValueError(f"score: checkpoint {spec!r} has no env_options in its meta.json (give --options)")
+        if meta.get("env_version") is not None:  # (the version it was trained on; load_policy checks it)
+            found = {**found, "env_version": meta["env_version"]}
     elif k == "factory":
         fn = _factory(spec)
         found = getattr(fn, "env_options", None) or getattr(sys.modules.get(fn.__module__), "ENV_OPTIONS", None)
@@ -132,7 +138,7 @@ def _episode(job: tuple[str, str, bool, str, int]) -> tuple[str, str, int, dict[
 
     spec, options, trust, split, k = job
     scenario = task_split(split, bm.SPLIT_SIZES[split])[k]
-    env = parallel_env(scenario, **json.loads(options))
+    env = parallel_env(scenario, **results_options(json.loads(options)))
     return spec, split, k, bm.episode_row(rollout(env, make_policy(spec, env, trust), seed=0), scenario.duration)
 
 

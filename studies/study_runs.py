@@ -14,6 +14,32 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 
+#: The env version every shipped result was flown on. The package builds the latest version by default
+#: (3: wrapped angles, a bounded raw observation), on which the controllers fly the same trajectories to
+#: about 1e-9 but a chaotic run can end differently in its last bits; the studies keep version 2 so that
+#: their tables reproduce bit for bit (docs/usage.md, "Which version").
+RESULTS_VERSION = 2
+
+
+def results_options(options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """``options`` (e.g. a policy's :func:`agents.registry.policy_env_options`) at :data:`RESULTS_VERSION`.
+    Versions 0-2 observe the same and differ in the reward only, so a checkpoint trained on 0 or 1 was
+    scored on 2 like every other row; one trained on version 3 or later keeps its own."""
+    from auv_formation_env.envs.observation import WRAPPED_VERSION
+
+    opts = dict(options or {})
+    if int(opts.get("env_version", RESULTS_VERSION)) < WRAPPED_VERSION:
+        opts["env_version"] = RESULTS_VERSION
+    return opts
+
+
+def rung_options(name: str) -> dict[str, Any]:
+    """Ladder rung ``name``'s env options at :data:`RESULTS_VERSION` (its checkpoints' and its tables'; the
+    rung itself builds the latest version)."""
+    from auv_formation_env.envs.ladder import rung
+
+    return {**rung(name).env_options, "env_version": RESULTS_VERSION}
+
 
 def read_meta(folder: Path) -> dict[str, Any]:
     """A run's meta.json (``{}`` if it has none yet)."""

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from .protocol import RESULTS, SPLIT_SIZES, episode_row
+from .study_runs import results_options
 
 _CONVENTIONAL = {"k1": (5.0, 10.0, 20.0), "beta0": (10.0, 30.0, 100.0), "phi": (3.0, 10.0, 30.0)}
 _BIOINSPIRED = {"k1": (5.0, 10.0, 20.0, 30.0), "beta0": (10.0, 30.0, 60.0)}
@@ -65,7 +66,7 @@ def _episode(job: tuple[str, tuple[tuple[str, float], ...], int]) -> dict[str, f
 
     law, gains, k = job
     scenario = task_split(SPLIT, SPLIT_SIZES[SPLIT])[k]
-    env = parallel_env(scenario)
+    env = parallel_env(scenario, **results_options())
     return episode_row(rollout(env, build(law, dict(gains), env), seed=0), scenario.duration)
 
 

@@ -177,12 +177,24 @@ def test_reward_override_keeps_the_version_defaults():
 
 # --- versions ----------------------------------------------------------------------
 def test_versions_are_registered_and_keep_their_defaults():
-    assert auv_formation_env.ENV_VERSION == 2
+    assert auv_formation_env.ENV_VERSION == 3 == max(auv_formation_env.ENV_VERSIONS)  # the latest, by default
+    from auv_formation_env import make_scenario
+    from auv_formation_env.envs.task import FormationTask
+
+    with pytest.warns(UserWarning, match="latest versioned environment `AUVFormation-v3`"):
+        unversioned = gym.make("AUVFormation").unwrapped.task
+    for built in (
+        parallel_env().task,
+        unversioned,
+        FormationTask(make_scenario("paper"), 2),
+        auv_formation_env.rung("paper").parallel_env().task,
+    ):
+        assert built.env_version == 3  # every front end builds the latest
     with pytest.warns(DeprecationWarning, match="out of date"):  # Gymnasium's word for an older version
         assert gym.make("AUVFormation-v0").unwrapped.task.reward_weights == RewardWeights.v0()
     with pytest.warns(DeprecationWarning, match="out of date"):
         assert gym.make("AUVFormation-v1").unwrapped.task.reward_weights == RewardWeights.v1() == RewardWeights()
-    with pytest.warns(DeprecationWarning, match="out of date"):  # v3 is registered: v2 is the default, not the latest
+    with pytest.warns(DeprecationWarning, match="out of date"):  # v3 is the latest and the default
         assert gym.make("AUVFormation-v2").unwrapped.task.reward_weights == RewardWeights.v2()
     v3 = gym.make("AUVFormation-v3").unwrapped.task
     assert v3.reward_weights == RewardWeights.v2() and v3.env_version == 3

@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from agents import ZeroPolicy  # noqa: E402
+from agents import ZeroPolicy, policy_env  # noqa: E402
 from auv_formation_env import parallel_env  # noqa: E402
 from auv_formation_env.envs.rollout import rollout  # noqa: E402
 from baselines import CHECKPOINTS, load_policy  # noqa: E402
@@ -80,10 +80,11 @@ def test_smoke_training_and_resume(tmp_path, name, algo, residual, bc):
     assert meta2["agent_steps"] > meta["agent_steps"]
     # the policy the run ended with is kept beside the selected one (resumable zip, pickle-free actor)
     assert (out / "last_model.zip").is_file() and (out / "final" / "actor.json").is_file()
-    final = load_policy(str(out / "final"), parallel_env())
-    assert set(final(parallel_env().reset(seed=0)[0])) == set(parallel_env().possible_agents)
-    pol = load_policy(str(out), parallel_env())
-    obs, _ = parallel_env().reset(seed=0)
+    env = policy_env(str(out))  # (the config's interface and env version)
+    final = load_policy(str(out / "final"), env)
+    assert set(final(env.reset(seed=0)[0])) == set(env.possible_agents)
+    pol = load_policy(str(out), env)
+    obs, _ = env.reset(seed=0)
     acts = pol(obs)
     assert set(acts) == set(obs) and all(a.shape == (6,) and np.all(np.abs(a) <= 1) for a in acts.values())
 
@@ -113,7 +114,7 @@ def zero_final():
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_checkpoint_runs_an_episode(name, zero_final):
-    env = parallel_env()
+    env = policy_env(name)
     pol = load_policy(name, env)
     ep = rollout(env, pol, seed=0)
     assert ep.termination_reason is None and len(ep.t) == 2000
@@ -124,7 +125,7 @@ def test_shipped_checkpoint_runs_an_episode(name, zero_final):
 def test_shipped_ppo_learned(zero_final):
     if "ppo" not in SHIPPED:
         pytest.fail("the PPO checkpoint is not shipped")
-    env = parallel_env()
+    env = policy_env("ppo")
     ep = rollout(env, load_policy("ppo", env), seed=0)
     final = np.linalg.norm(ep.formation_error[-1, :, :3], axis=-1).max()
     # zero action ends ~113 m away (README); the learned policy must be far closer
@@ -138,7 +139,7 @@ def test_shipped_residual_beats_bioinspired():
     from agents import BioinspiredSMC
     from auv_formation_env.metrics import episode_metrics
 
-    env = parallel_env()
+    env = policy_env("residual")
     mr = episode_metrics(rollout(env, load_policy("residual", env), seed=0), t0=15)
     mb = episode_metrics(rollout(env, BioinspiredSMC(env), seed=0), t0=15)
     assert mr["formation_pos_rms"] < 0.95 * mb["formation_pos_rms"]
@@ -167,7 +168,7 @@ def test_scratch_config_trains_on_its_rung(tmp_path, rung_name):
     ev = eval_env(tomllib.loads(cfg.read_text()))  # the selection's episode: the rung's own env
     assert ev.scenario.name == r.parallel_env().scenario.name and ev.scenario.max_steps == 400
     assert ev.task.accel_max.tolist() == [4, 4, 4, 1, 1, 1] and ev.task.start == r.parallel_env().task.start
-    pol = load_policy(str(out), r.parallel_env())
+    pol = load_policy(str(out), r.parallel_env(env_version=2))  # (the config's version)
     assert pol.name == f"scratch/{rung_name}"
     # the same action level at another scale would mean other accelerations: refused
     with pytest.raises(ValueError, match=r"trained on an env with .*accel_max = "):
@@ -208,7 +209,7 @@ def test_pure_checkpoints_refuse_another_action_level():
         if not (CHECKPOINTS / name / "selected.json").exists():
             pytest.fail(f"{name} has no shipped seed (run python -m studies.report)")
         other = "force" if level == "acceleration" else "acceleration"
-        with pytest.raises(ValueError, match=f"trained at the '{level}' action level"):
+        with pytest.raises(ValueError, match=f"trained on an env with action_type = '{level}'"):
             load_policy(name, parallel_env("paper", action_type=other))
         meta = json.loads(
             (
@@ -229,7 +230,7 @@ def test_pure_acceleration_shipped_result():
     as its report says (locks the committed checkpoint's behaviour; docs/results/rl/pure.json)."""
     from auv_formation_env.metrics import episode_metrics
 
-    env = parallel_env("paper", action_type="acceleration")
+    env = parallel_env("paper", action_type="acceleration", env_version=2)  # (the report's version)
     ep = rollout(env, load_policy("pure_acceleration", env), seed=0)
     assert ep.termination_reason is None
     m = episode_metrics(ep, t0=15)
@@ -253,9 +254,8 @@ def test_generalist_shipped_result():
     assert checkpoint_path("generalist").name == shipped
     row = report["presets"]["star5_wedge_line"]
     cell = next(c for c in row["generalist"] if f"seed_{c['seed']}" == shipped)
-    ep = rollout_batch("star5_wedge_line", lambda env: load_policy("generalist", env), [0], action_type="acceleration")[
-        0
-    ]
+    make = lambda env: load_policy("generalist", env)  # noqa: E731
+    ep = rollout_batch("star5_wedge_line", make, [0], action_type="acceleration", env_version=2)[0]
     assert ep.termination_reason is None
     m = episode_metrics(ep, t0=float(ep.t[-1]) / 2)
     assert m["formation_pos_rms"] == pytest.approx(cell["per_seed"][0], rel=1e-9)
@@ -334,7 +334,7 @@ def test_scratch_shipped_result():
     selected = json.loads((CHECKPOINTS / "scratch" / "selected.json").read_text())["seed_folder"]
     run = next(r for r in rep["runs"] if f"paper/seed_{r['seed']}" == selected)
     r = rung("paper")
-    got = _episodes(r.scenario, lambda env: load_policy("scratch", env), r.env_options)
+    got = _episodes(r.scenario, lambda env: load_policy("scratch", env), {**r.env_options, "env_version": 2})
     assert got["survived"] == len(HELD_OUT)
     np.testing.assert_allclose(got["episode_rms"], run["selected"]["episode_rms"], rtol=1e-6)
     meta = json.loads((CHECKPOINTS / "scratch" / selected / "meta.json").read_text())
@@ -349,7 +349,7 @@ def test_every_rung_ships_its_median_seed_and_final_policy(rung_name):
     from auv_formation_env import rung
 
     rep = _ladder_report()[rung_name]
-    env = rung(rung_name).parallel_env()
+    env = rung(rung_name).parallel_env(env_version=2)  # (the version its checkpoints were trained on)
     obs, _ = env.reset(seed=0)
     pol = load_policy(f"scratch/{rung_name}", env)
     assert set(pol(obs)) == set(env.possible_agents)
@@ -396,7 +396,7 @@ def test_generalist_envelope_shipped_result():
     row = report["presets"]["random8_cube_waypoints"]
     cell = next(c for c in row["generalist"] if f"seed_{c['seed']}" == report["shipped"])
     make = lambda env: load_policy("generalist_envelope", env)  # noqa: E731
-    ep = rollout_batch("random8_cube_waypoints", make, [0], action_type="acceleration")[0]
+    ep = rollout_batch("random8_cube_waypoints", make, [0], action_type="acceleration", env_version=2)[0]
     m = episode_metrics(ep, t0=float(ep.t[-1]) / 2)
     assert m["formation_pos_rms"] == pytest.approx(cell["per_seed"][0], rel=1e-9)
     with pytest.raises(ValueError, match=r"trained on an env with .*accel_max = "):

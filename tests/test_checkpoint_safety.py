@@ -86,9 +86,9 @@ def test_malicious_zip_is_refused_and_nothing_runs(tmp_path):
 @pytest.mark.parametrize("name", ["residual", "pure_acceleration", "pure_force", "generalist", "ppo", "sac"])
 def test_shipped_actor_equals_the_sb3_model(name):
     """Every shipped numpy actor gives its SB3 policy's deterministic action (float32 rounding apart: 1e-6)."""
-    from baselines.policy import checkpoint_meta
+    from agents import policy_env
 
-    env = parallel_env(action_type=checkpoint_meta(name).get("action_type", "force"))
+    env = policy_env(name)  # (its recorded interface and env version)
     safe, trusted = load_policy(name, env), load_policy(name, env, trusted=True)
     rng = np.random.default_rng(0)
     obs = rng.normal(0, 1, (3, 4, env.observation_space("auv_0").shape[0]))

@@ -170,18 +170,12 @@ sys.modules["stable_baselines3"] = None
 import numpy as np
 import auv_formation_env as afe
 from baselines import load_policy  # the published import keeps working
-from agents.policy import checkpoint_meta, shipped_checkpoints
+from agents import policy_env
+from agents.policy import shipped_checkpoints
 names = shipped_checkpoints()
 assert "memory" in names and "scratch/paper" in names, names
 for name in names:
-    meta = checkpoint_meta(name)
-    opts = dict(meta.get("env_options") or {"action_type": meta.get("action_type") or "force"})
-    if meta.get("accel_max_required") and not meta.get("env_options"):
-        opts["accel_max"] = meta["accel_max_required"]
-    if name == "memory":
-        opts["conditions"] = {"delay_steps": 5}
-    scenario = "square4_bluerov2_lawnmower" if opts.get("action_type") == "thrusters" else "paper"
-    env = afe.parallel_env(scenario, **opts)
+    env = policy_env(name, **({"conditions": {"delay_steps": 5}} if name == "memory" else {}))
     policy = load_policy(name, env)
     obs, _ = env.reset(seed=0)
     for _ in range(3):

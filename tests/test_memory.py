@@ -50,6 +50,10 @@ def test_ideal_observations_are_what_ideal_conditions_show_and_change_nothing(co
     assert np.abs(t.ideal_observations() - obs).max() > 1e-3  # the agents' own view differs
 
 
+#: the version the memory policy's results were flown on (it was trained on 1: the same observation)
+V = 2
+
+
 def test_history_stacks_oldest_first_and_refills_fresh_rows():
     h = History(3)
     f = lambda v: np.full((2, 1), float(v))  # noqa: E731 - two rows of one feature
@@ -63,7 +67,7 @@ def test_history_stacks_oldest_first_and_refills_fresh_rows():
 
 
 def test_shipped_memory_policy_loads_under_conditions_and_resets():
-    env = parallel_env("paper", action_type="acceleration", conditions=DELAY.to_dict())
+    env = parallel_env("paper", action_type="acceleration", conditions=DELAY.to_dict(), env_version=V)
     pol = load_policy("memory", env)
     assert isinstance(pol, MemoryPolicy) and pol.stack > 1
     obs, _ = env.reset(seed=0)
@@ -80,8 +84,8 @@ def test_shipped_memory_policy_loads_under_conditions_and_resets():
 
 def test_memory_policy_batched_is_one_at_a_time():
     sc = make_scenario("paper", duration=1.0, init_pos_noise=1.0).replace(conditions=NOISE)
-    eps = rollout_batch(sc, lambda env: load_policy("memory", env), [3, 4], action_type="acceleration")
-    env = parallel_env(sc, action_type="acceleration")
+    eps = rollout_batch(sc, lambda env: load_policy("memory", env), [3, 4], action_type="acceleration", env_version=V)
+    env = parallel_env(sc, action_type="acceleration", env_version=V)
     one = rollout(env, load_policy("memory", env), seed=4)
     np.testing.assert_array_equal(eps[1].tau, one.tau)
 
@@ -114,11 +118,11 @@ def test_memory_checkpoint_problems_are_named(tmp_path):
 def test_memory_policy_beats_the_bioinspired_controller_under_delay():
     """The result the memory policy is for, locked on one episode of the robustness study's setting."""
     sc = make_scenario("paper", init_pos_noise=1.0, init_att_noise=0.05).replace(conditions=DELAY)
-    env = parallel_env(sc, action_type="acceleration")
+    env = parallel_env(sc, action_type="acceleration", env_version=V)
     from agents import BioinspiredSMC
     from auv_formation_env.metrics import episode_metrics
 
-    bio_env = parallel_env(sc)
+    bio_env = parallel_env(sc, env_version=V)
     mem = episode_metrics(rollout(env, load_policy("memory", env), seed=0), t0=10.0)
     bio = episode_metrics(rollout(bio_env, BioinspiredSMC(bio_env), seed=0), t0=10.0)
     assert mem["formation_pos_rms"] < bio["formation_pos_rms"]

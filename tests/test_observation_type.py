@@ -97,10 +97,9 @@ def test_a_learned_policy_acts_the_same_on_a_body_env_as_on_a_raw_one():
     pytest.importorskip("safetensors")
     from baselines import load_policy
 
-    raw = parallel_env("paper", action_type="acceleration", accel_max=(4, 4, 4, 1, 1, 1), dt=0.05, substeps=5)
-    body = parallel_env(
-        "paper", action_type="acceleration", accel_max=(4, 4, 4, 1, 1, 1), dt=0.05, substeps=5, observation_type="body"
-    )
+    opts = {"action_type": "acceleration", "accel_max": (4, 4, 4, 1, 1, 1), "dt": 0.05, "substeps": 5, "env_version": 2}
+    raw = parallel_env("paper", **opts)
+    body = parallel_env("paper", **opts, observation_type="body")
     pr, pb = load_policy("scratch", raw), load_policy("scratch", body)
     o_r, _ = raw.reset(seed=5)
     o_b, _ = body.reset(seed=5)
@@ -111,7 +110,7 @@ def test_a_learned_policy_acts_the_same_on_a_body_env_as_on_a_raw_one():
         o_r, *_ = raw.step(a_r)
         o_b, *_ = body.step(a_b)
     with pytest.raises(ValueError, match="acts on the raw neighbour-local observation.*observation_type='raw'"):
-        load_policy("residual", parallel_env("paper", observation_type="body"))
+        load_policy("residual", parallel_env("paper", observation_type="body", env_version=0))
 
 
 def _body_features_numpy(obs: np.ndarray) -> np.ndarray:

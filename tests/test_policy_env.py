@@ -51,7 +51,8 @@ def test_the_wrong_env_error_names_every_mismatch_and_the_call_that_fixes_it():
         load_policy("scratch_general", parallel_env("paper"))
     msg = str(exc.value)
     for key in ("dt = 0.05", "action_type = 'acceleration'", "accel_max = ", "action_mode = 'filter'",
-                "observe_action = True", "policy_env('scratch_general', scenario)"):  # fmt: skip
+                "observe_action = True", "env_version = 2 (this env: 3;",
+                "policy_env('scratch_general', scenario)"):  # fmt: skip
         assert key in msg, (key, msg)
     # the version is part of what the policy was trained on
     with pytest.raises(
@@ -62,7 +63,7 @@ def test_the_wrong_env_error_names_every_mismatch_and_the_call_that_fixes_it():
 
 def _v3_env():
     opts = checkpoint_meta("scratch_general")["env_options"]
-    return parallel_env("paper", env_version=3, **opts)
+    return parallel_env("paper", **{**opts, "env_version": 3})
 
 
 def test_policy_env_keeps_the_policys_own_options_and_names_a_missing_policy():
@@ -106,7 +107,7 @@ def test_an_actor_that_observes_its_command_is_refused_an_env_that_does_not_show
     for key in ("observe_action", "action_mode", "action_tau"):  # (a meta.json that does not say it: the actor does)
         meta["env_options"].pop(key)
     (folder / "meta.json").write_text(json.dumps(meta))
-    opts = {k: v for k, v in meta["env_options"].items()}
+    opts = {**meta["env_options"], "env_version": meta["env_version"]}
     with pytest.raises(ValueError, match=r"observes its last command \(actor.json command_inputs = 6\)"):
         load_policy(str(folder), parallel_env("paper", **opts))
 

@@ -93,7 +93,7 @@ def test_the_ladder_is_ordered_registered_and_builds():
     assert [r.name for r in auv_formation_env.LADDER] == list(LADDER_NAMES)
     for r in LADDER:
         env = r.parallel_env()
-        assert env.task.env_version == 2 and env.task.action_type == r.action_type
+        assert env.task.env_version == 3 and env.task.action_type == r.action_type  # the latest version
         if r.action_type == "acceleration":
             assert env.scenario.max_steps == 400
         else:  # the BlueROV2 rungs: 8 filtered thruster commands per agent, observed; no acceleration scale
@@ -105,7 +105,11 @@ def test_the_ladder_is_ordered_registered_and_builds():
         obs, _ = genv.reset(seed=0)
         command = env.task.action_dim if env.task.observe_action else 0  # (the observed command follows)
         assert obs.shape == (env.scenario.n_agents * (env.task.obs_dim + command),)
-        assert genv.unwrapped.task.scenario.name == env.scenario.name
+        assert genv.unwrapped.task.scenario.name == env.scenario.name and genv.unwrapped.task.env_version == 3
+        assert r.gym_id.endswith("-v3") and list(r.earlier_gym_ids) == [r.gym_id.removesuffix("-v3") + "-v2"]
+        with pytest.warns(DeprecationWarning, match="out of date"):  # the ladder checkpoints' version, kept
+            earlier = gym.make(*r.earlier_gym_ids).unwrapped.task
+        assert earlier.env_version == 2 and earlier.scenario.name == env.scenario.name
     assert rung("paper").env_options["init_pos_noise"] == 3.0
     with pytest.raises(ValueError, match="unknown ladder rung 'papr'; the rungs are single_line"):
         rung("papr")

@@ -40,7 +40,8 @@ def test_batch_equals_one_at_a_time(make, options):
 def test_a_failed_fleet_stops_the_others_go_on():
     """The conventional SMC (phi = 1) on rate-limited actuators (6000 N/s) loses the fleet at different
     times for different seeds and survives one: each batched episode ends where its own run ends."""
-    options = {"conditions": {"rate_limit": 6000.0}, "init_pos_noise": 1.0}
+    # (on version 2, where these seeds end at four different steps; version 3 ends two of them together)
+    options = {"conditions": {"rate_limit": 6000.0}, "init_pos_noise": 1.0, "env_version": 2}
     make = lambda env: ConventionalSMC(env, phi=1.0)  # noqa: E731
     seeds = [0, 1, 2, 3]
     batch = rollout_batch("paper", make, seeds, **options)
@@ -58,7 +59,7 @@ def test_learned_policy_batches_bit_for_bit():
     from baselines import load_policy
 
     make = lambda env: load_policy("pure_acceleration", env)  # noqa: E731
-    options = {"init_pos_noise": 1.0, "action_type": "acceleration"}
+    options = {"init_pos_noise": 1.0, "action_type": "acceleration", "env_version": 1}  # (its recorded version)
     batch = rollout_batch("paper", make, [1, 2], max_steps=300, **options)
     env = parallel_env("paper", **options)
     for ep, seed in zip(batch, (1, 2), strict=True):
@@ -70,8 +71,8 @@ def test_residual_policy_batches_bit_for_bit():
     from baselines import load_policy
 
     make = lambda env: load_policy("residual", env)  # noqa: E731
-    batch = rollout_batch("paper", make, [1, 2], max_steps=300, init_pos_noise=1.0)
-    env = parallel_env("paper", init_pos_noise=1.0)
+    batch = rollout_batch("paper", make, [1, 2], max_steps=300, init_pos_noise=1.0, env_version=0)
+    env = parallel_env("paper", init_pos_noise=1.0, env_version=0)
     for ep, seed in zip(batch, (1, 2), strict=True):
         _same(ep, rollout(env, make(env), seed=seed, max_steps=300))
 

@@ -122,7 +122,7 @@ def _residual_checkpoint(tmp_path, prior):
 def test_a_residual_checkpoint_rebuilds_its_prior_with_its_gains(tmp_path):
     from agents import load_policy
 
-    env = parallel_env("paper")
+    env = parallel_env("paper", env_version=0)  # (the copied checkpoint's, the shipped residual's)
     pol = load_policy(
         str(_residual_checkpoint(tmp_path, {"law": "bioinspired", "gains": {"k1": 20.0, "beta0": 30.0}})), env
     )

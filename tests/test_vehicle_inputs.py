@@ -16,7 +16,9 @@ from auv_formation_env import parallel_env, rung  # noqa: E402
 from auv_formation_env.envs.rollout import rollout  # noqa: E402
 from auv_formation_env.metrics import episode_metrics  # noqa: E402
 
-FORCE_ENV = {"action_type": "force", "action_mode": "filter", "action_tau": 0.2}
+#: the shipped policies were trained on version 2; the rungs build the latest version (3) by default
+V2 = {"env_version": 2}
+FORCE_ENV = {"action_type": "force", "action_mode": "filter", "action_tau": 0.2, **V2}
 
 
 def test_the_metadata_names_every_interface_option():
@@ -29,7 +31,7 @@ def test_the_metadata_names_every_interface_option():
 
 @pytest.mark.parametrize("name", ["bluerov2_lawnmower", "bluerov2_helix"])
 def test_scratch_thrusters_flies_both_rungs_through_eight_thrusters(name):
-    env = rung(name).parallel_env()
+    env = rung(name).parallel_env(**V2)
     policy = load_policy("scratch_thrusters", env)
     obs, _ = env.reset(seed=1001)
     actions = policy(obs)
@@ -52,7 +54,7 @@ def test_scratch_force_acts_at_the_force_level_of_the_paper_rung():
     ep = rollout(env, load_policy("scratch_force", env), seed=1001)
     assert ep.termination_reason is None
     with pytest.raises(ValueError, match=r"action_type = 'force' \(this env: 'acceleration'\)"):
-        load_policy("scratch_force", rung("paper").parallel_env())  # the rung's own acceleration level
+        load_policy("scratch_force", rung("paper").parallel_env(**V2))  # the rung's own acceleration level
 
 
 def test_golden_first_seconds_of_both_policies():
@@ -61,7 +63,7 @@ def test_golden_first_seconds_of_both_policies():
     env = rung("paper").parallel_env(**FORCE_ENV)
     ep = rollout(env, load_policy("scratch_force", env), seed=1001, max_steps=100)
     force_rms = episode_metrics(ep, t0=0.0)["formation_pos_rms"]
-    env = rung("bluerov2_lawnmower").parallel_env()
+    env = rung("bluerov2_lawnmower").parallel_env(**V2)
     ep = rollout(env, load_policy("scratch_thrusters", env), seed=1001, max_steps=100)
     thrusters_rms = episode_metrics(ep, t0=0.0)["formation_pos_rms"]
     assert (force_rms, thrusters_rms) == pytest.approx(GOLDEN, rel=1e-6)

@@ -35,7 +35,7 @@ from .task import FormationTask
 
 
 class AUVFormationEnv(gym.Env):
-    """Centralised view of the formation task (``gymnasium.make("AUVFormation-v2")``).
+    """Centralised view of the formation task (``gymnasium.make("AUVFormation-v3")``).
 
     ## Description
     The same task as the PettingZoo env
@@ -75,12 +75,14 @@ class AUVFormationEnv(gym.Env):
     thrusters level).
 
     ## Arguments
-    ``gymnasium.make("AUVFormation-v2", scenario="paper", render_mode=None, **options)``
+    ``gymnasium.make("AUVFormation-v3", scenario="paper", render_mode=None, **options)``
     with the options of the PettingZoo env (``reward_weights``, ``pitch_limit``,
     ``start_time_range``, ``start``, ``action_type``, ``accel_max``, ``observation_type``,
     ``action_mode``, ``action_rate``, ``action_tau``, ``observe_action``, ``threads``, scenario fields).
 
     ## Version History
+    * v3, package 0.11.0 (the default from 0.17.0): angles wrapped into (-pi, pi] and the declared
+      bounds the episode's limits guarantee; reward and dynamics as v2 (docs/usage.md).
     * v2, package 0.9.0 (default behaviour unchanged): the smoothness options ``action_mode``
       ("rate": the action changes the command; "filter": a first-order lag), ``observe_action``
       (each agent's command follows its observation).

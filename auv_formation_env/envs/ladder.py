@@ -1,10 +1,12 @@
 """The task ladder: rungs an algorithm can be scored on, from one vehicle on a line to the paper in rough sea.
 
 Each rung is a scenario preset plus the env options that make it learnable from the reward alone
-(version-2 reward, 20 Hz decisions, the acceleration action level at a task-sized scale) and the
+(the version-2 reward, 20 Hz decisions, the acceleration action level at a task-sized scale) and the
 training-start mix that covers its evaluation states. The evaluation episode of a rung is the env that
 :meth:`Rung.parallel_env` builds (the scenario's own start, with its seeded spread); the training env
-adds :attr:`Rung.train_start`. Every rung is registered for ``gymnasium.make`` under :attr:`Rung.gym_id`.
+adds :attr:`Rung.train_start`. Every rung is registered for ``gymnasium.make`` under :attr:`Rung.gym_id`
+(the latest env version, 3) and under :attr:`Rung.earlier_gym_ids` (version 2, on which the ladder's
+shipped policies were trained: ``AUVFormationPaper20Hz-v2`` and the like).
 
 ``LADDER`` lists the rungs from easiest to hardest at the acceleration level, then the BlueROV2 fleets
 at the thrusters level; docs/rl.md gives the from-scratch recipe and results, docs/benchmark.md those
@@ -28,7 +30,7 @@ RUNG_OPTIONS: dict[str, Any] = {
     "substeps": 5,
     "action_type": "acceleration",
     "accel_max": (4.0, 4.0, 4.0, 1.0, 1.0, 1.0),
-    "env_version": 2,
+    "env_version": 3,
 }
 
 #: The BlueROV2 rungs: the vehicle's own inputs, one command per thruster (a fraction of its forward or
@@ -50,7 +52,7 @@ class Rung:
     Attributes:
         name: the rung's short name (``LADDER_NAMES``).
         scenario: the scenario preset it runs.
-        gym_id: its ``gymnasium.make`` id.
+        gym_id: its ``gymnasium.make`` id (the latest env version).
         target: the steady formation RMS [m] a from-scratch policy should reach on held-out episodes.
         description: one line for tables.
         options: env options over :data:`RUNG_OPTIONS` (scenario-field overrides included).
@@ -73,6 +75,12 @@ class Rung:
         return opts
 
     @property
+    def earlier_gym_ids(self) -> dict[str, dict[str, Any]]:
+        """The rung's ids of earlier env versions, each with the options it adds (``...-v2``: version 2, the
+        0.6-0.16 releases' rungs, which the ladder's shipped checkpoints were trained on)."""
+        return {self.gym_id.removesuffix("-v3") + "-v2": {"env_version": 2}}
+
+    @property
     def action_type(self) -> str:
         """The rung's action level (``"acceleration"``, or ``"thrusters"`` on the BlueROV2 rungs)."""
         return str(self.env_options["action_type"])
@@ -93,28 +101,28 @@ LADDER: tuple[Rung, ...] = (
     Rung(
         "single_line",
         "ladder1_single_line",
-        "AUVFormationSingleLine-v2",
+        "AUVFormationSingleLine-v3",
         0.1,
         "1 AUV holds its slot on a straight line at 1 m/s (2 m initial spread)",
     ),
     Rung(
         "single_paper",
         "ladder2_single_paper",
-        "AUVFormationSinglePaper-v2",
+        "AUVFormationSinglePaper-v3",
         0.1,
         "1 AUV on the paper's reference from the paper's first pose (3 m spread)",
     ),
     Rung(
         "square_line",
         "ladder3_square_line",
-        "AUVFormationSquareLine-v2",
+        "AUVFormationSquareLine-v3",
         0.3,
         "the paper's 4-AUV square and graph on a straight line at 1 m/s (2 m spread)",
     ),
     Rung(
         "paper",
         "paper",
-        "AUVFormationPaper20Hz-v2",
+        "AUVFormationPaper20Hz-v3",
         0.5,
         "the paper's scenario at 20 Hz, initial poses spread 3 m and 0.1 rad",
         {"init_pos_noise": 3.0, "init_att_noise": 0.1},
@@ -122,7 +130,7 @@ LADDER: tuple[Rung, ...] = (
     Rung(
         "paper_rough_sea",
         "paper_rough_sea",
-        "AUVFormationPaperRoughSea20Hz-v2",
+        "AUVFormationPaperRoughSea20Hz-v3",
         0.5,
         "the paper's scenario under every imperfect condition, at 20 Hz, 3 m spread",
         {"init_pos_noise": 3.0, "init_att_noise": 0.1},
@@ -130,7 +138,7 @@ LADDER: tuple[Rung, ...] = (
     Rung(
         "bluerov2_lawnmower",
         "square4_bluerov2_lawnmower",
-        "AUVFormationBlueROV2Lawnmower20Hz-v2",
+        "AUVFormationBlueROV2Lawnmower20Hz-v3",
         0.15,
         "4 BlueROV2 Heavy on a lawnmower survey, flown through their 8 thrusters each (0.15 s lag, limits)",
         THRUSTER_RUNG,
@@ -138,7 +146,7 @@ LADDER: tuple[Rung, ...] = (
     Rung(
         "bluerov2_helix",
         "ring6_bluerov2_helix",
-        "AUVFormationBlueROV2Helix20Hz-v2",
+        "AUVFormationBlueROV2Helix20Hz-v3",
         0.15,
         "6 BlueROV2 Heavy on a climbing helix, ring graph, flown through their 8 thrusters each",
         THRUSTER_RUNG,

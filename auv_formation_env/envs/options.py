@@ -15,9 +15,10 @@ from .._fields import check_keys, check_number, check_real, limit, short
 from ..scenarios.scenario import Scenario
 from .kernel import OBS_BOUND, WEIGHT_NAMES
 
-#: The default version of the envs (``AUVFormation-v2``, ``auv_formation_v2``); version 3 (``AUVFormation-v3``)
-#: has its reward and wraps and bounds the raw observation (docs/usage.md); see CHANGELOG.md.
-ENV_VERSION = 2
+#: The default version of every front end (``parallel_env``, ``AUVFormation-v3``, ``auv_formation_v3``, the
+#: ladder's rungs), the latest: version 2's reward, the raw observation wrapped and bounded (docs/usage.md).
+#: The shipped results keep the versions they were flown on (version 2; ``studies.study_runs.RESULTS_VERSION``).
+ENV_VERSION = 3
 ENV_VERSIONS = (0, 1, 2, 3)
 
 

@@ -99,7 +99,7 @@ class AUVFormationParallelEnv(ParallelEnv):
     slots hold the last received, possibly delayed, neighbour data.
 
     ## Rewards
-    Per agent (Python float), version 2 (the default):
+    Per agent (Python float), versions 2 and 3 (the default):
     ``track_pos K_pos(|xi_pos|) + track_att K_att(|xi_att|) + track_vel K_vel(|xi_dot|) + alive
     - effort mean(a^2) - smooth mean(da^2)``, minus ``termination_penalty`` once on
     termination. ``xi`` is the formation error the metrics report and ``K(x)`` the mean
@@ -139,7 +139,7 @@ class AUVFormationParallelEnv(ParallelEnv):
     ## Arguments
     ``parallel_env(scenario="paper", render_mode=None, reward_weights=None,
     pitch_limit=1.4, roll_limit=None, start_time_range=0.0, start=None, action_type="force",
-    accel_max=None, env_version=2, observation_type="raw", action_mode="absolute", action_rate=10.0,
+    accel_max=None, env_version=3, observation_type="raw", action_mode="absolute", action_rate=10.0,
     action_tau=0.2, observe_action=None, threads=1, **scenario_fields)``:
     ``scenario`` is a preset name (``auv_formation_env.PRESETS``), a
     ``.toml``/``.yaml`` scenario file, a dict or a :class:`Scenario`; extra
@@ -147,8 +147,8 @@ class AUVFormationParallelEnv(ParallelEnv):
     ``init_pos_noise``, ``conditions`` ...).
 
     ## Version History
-    * v3, package 0.11.0 (opt-in: ``AUVFormation-v3``, ``auv_formation_v3``, ``env_version=3``; the
-      default stays v2): the raw observation wraps roll, yaw and every attitude error and difference
+    * v3, the default from package 0.17.0 (``parallel_env``, ``AUVFormation-v3``, ``auv_formation_v3``, the
+      ladder's rungs; registered since 0.11.0): the raw observation wraps roll, yaw and every attitude error and difference
       into (-pi, pi] and declares the bounds the episode's limits guarantee (positions from
       ``position_limit`` and the reference's extent, velocities from ``velocity_limit``, 20 by default,
       pitch within pi/2), where the kernel clips. Reward, dynamics and everything else as v2.

@@ -71,12 +71,21 @@ def pages() -> dict[str, str]:
             + _demote(vec_doc)
             + "\n"
         )
-    for r in LADDER:
-        opts = ", ".join(f"`{k}={v!r}`" for k, v in r.env_options.items())
-        out[r.gym_id] = (
-            f"# {r.gym_id}\n\n{picture(r.scenario)}Rung `{r.name}` of the task ladder: {r.description.rstrip('.')}. Target: steady formation RMS "
+    ids = [(rung, i, e) for rung in LADDER for i, e in {rung.gym_id: {}, **rung.earlier_gym_ids}.items()]
+    for r, gid, extra in ids:
+        opts = ", ".join(f"`{k}={v!r}`" for k, v in {**r.env_options, **extra}.items())
+        out[gid] = (
+            f"# {gid}\n\n{picture(r.scenario)}Rung `{r.name}` of the task ladder: {r.description.rstrip('.')}. Target: steady formation RMS "
             f'below {r.target:g} m on held-out episodes. Registered with `scenario="{r.scenario}"` and {opts}; '
-            "everything else is the centralised view below.\n\n" + gym_doc.split("\n", 1)[1] + "\n"
+            + (
+                f"`{r.gym_id}` builds it on the latest version. "
+                if extra
+                else f"{' and '.join(f'`{i}`' for i in r.earlier_gym_ids)} builds the same rung on version 2 "
+                "(the version the ladder's checkpoints were trained on). "
+            )
+            + "Everything else is the centralised view below.\n\n"
+            + gym_doc.split("\n", 1)[1]
+            + "\n"
         )
     par = to_markdown(AUVFormationParallelEnv.__doc__ or "").split("\n", 1)[1]
     for version in auv_formation_env.ENV_VERSIONS:
