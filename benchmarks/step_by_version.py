@@ -1,8 +1,8 @@
 """Step rates by reward version: ``python benchmarks/step_by_version.py`` prints one JSON line.
 
 The batched task (B = 1024 and 4096 fleets of the paper scenario, one numba thread, autoreset) and the single
-PettingZoo env, each with the default env version and with ``env_version=1``, zero actions; each figure
-the median of five timed runs. To time a
+PettingZoo env, each with the default env version (3 from 0.17: labelled ``default``), with
+``env_version=2`` and with ``env_version=1``, zero actions; each figure the median of five timed runs. To time a
 change against an older commit, run it alternately on both trees, e.g.
 ``git worktree add /tmp/old <commit>`` then ``PYTHONPATH=/tmp/old python benchmarks/step_by_version.py``
 and ``python benchmarks/step_by_version.py``, three times each (the CHANGELOG's 0.6.0 figures).
@@ -24,7 +24,7 @@ REPEATS = 5
 
 def main() -> None:
     out = {}
-    for label, opts in (("default", {}), ("v1", {"env_version": 1})):
+    for label, opts in (("default", {}), ("v2", {"env_version": 2}), ("v1", {"env_version": 1})):
         for B, n in ((1024, 200), (4096, 60)):
             task = FormationTask.build("paper", B, autoreset=True, threads=1, **opts)
             task.reset(seeds=list(range(B)))

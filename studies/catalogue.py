@@ -68,8 +68,8 @@ def catalogue_rows() -> list[dict[str, str]]:
         note = _REFERENCE_NOTES.get(name, "")
         if gains:
             note += " (" + ", ".join(f"{k} = {v:g}" for k, v in gains.items()) + ")"
-        rows.append({"name": name, "kind": "controller", "level": "force", "rate": "100 Hz", "trained": note,
-                     "figure": "-", "seed": "-"})  # fmt: skip
+        rows.append({"name": name, "kind": "controller", "level": "force", "rate": "100 Hz", "version": "any",
+                     "trained": note, "figure": "-", "seed": "-"})  # fmt: skip
     for name in shipped_checkpoints():
         meta = checkpoint_meta(name)
         env = policy_env(name, duration=0.1)
@@ -82,6 +82,7 @@ def catalogue_rows() -> list[dict[str, str]]:
                 "kind": "hybrid" if meta.get("residual") else ("cloned" if meta.get("algo") == "dagger" else "learned"),
                 "level": level,
                 "rate": f"{1.0 / task.scenario.dt:g} Hz",
+                "version": str(task.env_version),
                 "trained": _trained_on(meta),
                 "figure": _figure(meta),
                 "seed": seed if seed.startswith("seed_") else "-",
@@ -95,7 +96,8 @@ PAGE_HEAD = """# Policies
 
 Every name `agents.make_policy(name, env)` takes. A checkpoint loads with `load_policy(name, env)`;
 `agents.policy_env(name, scenario)` builds the env it acts in on any scenario (its recorded version,
-decision rate, action level and smoothness options). The table is written by `auv-formation policies`
+decision rate, action level and smoothness options). The env version is the one the policy was
+trained on; the controllers read every version. The table is written by `auv-formation policies`
 from the checkpoints' metadata. The figure is the checkpoint's own selection episode (steady
 formation RMS); [benchmark.md](benchmark.md) compares them on held-out tasks.
 """
@@ -105,12 +107,13 @@ TABLE = "docs/results/policies/policies.md"
 def catalogue_markdown() -> str:
     """The catalogue's table (markdown)."""
     lines = [
-        "| name | kind | action level | decision rate | trained on | selection figure | shipped seed |",
-        "|---|---|---|---|---|---|---|",
+        "| name | kind | action level | decision rate | env version | trained on | selection figure | shipped seed |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in catalogue_rows():
         lines.append(
-            f"| `{r['name']}` | {r['kind']} | {r['level']} | {r['rate']} | {r['trained']} | {r['figure']} | {r['seed']} |"
+            f"| `{r['name']}` | {r['kind']} | {r['level']} | {r['rate']} | {r['version']} | {r['trained']} | {r['figure']} "
+            f"| {r['seed']} |"
         )
     return "\n".join(lines) + "\n"
 
