@@ -122,7 +122,10 @@ def test_the_policy_catalogue_lists_every_name_and_is_the_commands_output():
         assert f"| `{name}` |" in text, name
     assert "| `scratch_general` | learned | acceleration, filter mode | 20 Hz | 2 |" in text
     assert "| `residual_general` | hybrid | force | 100 Hz | 2 |" in text
-    assert "| `residual` | hybrid | force | 100 Hz | 0 |" in text and "| `bioinspired` | controller | force | 100 Hz | any |" in text
+    assert (
+        "| `residual` | hybrid | force | 100 Hz | 0 |" in text
+        and "| `bioinspired` | controller | force | 100 Hz | any |" in text
+    )
     root = CHECKPOINTS.parents[1]
     assert (root / "docs" / "results" / "policies" / "policies.md").read_text() == text, (
         "rerun: auv-formation policies --write"
