@@ -56,20 +56,49 @@ _BLUEROV2_GAINS: dict[str, dict[str, float]] = {
     "conventional": {"k1": 2.0, "beta0": 4.0, "phi": 0.5},
     "bioinspired": {"k1": 2.0, "beta0": 4.0, "A": 4.0, "B": 2.0, "D": 2.0},
 }
-#: gains for the scenario presets whose vehicles are not the paper's, by scenario name: the paper's
-#: (k1 = 10, beta0 = 100 or 10, B = D = 30) ask a 13.5 kg BlueROV2 Heavy for accelerations its thrusters
-#: cannot give, and it tumbles. How these were chosen and what they give: docs/controllers.md.
+#: gains for vehicles that are not the paper's, by vehicle preset: the paper's (k1 = 10, beta0 = 100 or
+#: 10, B = D = 30) ask a 13.5 kg BlueROV2 Heavy for accelerations its thrusters cannot give, and it
+#: tumbles. A scenario's vehicles are that preset's when their thrusters sit and push as the preset's
+#: do (:func:`vehicle_preset`): the same vehicle in sea water, at another voltage or with another mass
+#: keeps its gains. How these were chosen and what they give: docs/controllers.md.
+VEHICLE_GAINS: dict[str, dict[str, dict[str, float]]] = {"bluerov2_heavy": _BLUEROV2_GAINS}
+#: the same gains by scenario preset (the presets of those vehicles; kept for the names earlier code used)
 SCENARIO_GAINS: dict[str, dict[str, dict[str, float]]] = {
     "square4_bluerov2_lawnmower": _BLUEROV2_GAINS,
     "ring6_bluerov2_helix": _BLUEROV2_GAINS,
 }
 
 
+def _layout(vehicle: Any) -> tuple[tuple[tuple[float, ...], tuple[float, ...]], ...]:
+    return tuple((t.position, t.direction) for t in vehicle.thrusters)
+
+
+_LAYOUTS: dict[str, Any] = {}
+
+
+def vehicle_preset(scenario: Any) -> str | None:
+    """The preset of :data:`VEHICLE_GAINS` whose thruster layout (positions and directions) every vehicle
+    of ``scenario``'s nominal model has, or None (the paper's vehicle, or any other)."""
+    from auv_formation_env.physics.vehicle import VehicleParams
+
+    vehicles = getattr(scenario, "nominal", None) or ()
+    layouts = {_layout(v) for v in vehicles}
+    if len(layouts) != 1 or not next(iter(layouts)):
+        return None
+    layout = layouts.pop()
+    for name in VEHICLE_GAINS:
+        if name not in _LAYOUTS:
+            _LAYOUTS[name] = _layout(VehicleParams.preset(name))
+        if _LAYOUTS[name] == layout:
+            return name
+    return None
+
+
 def _gains(env: Any, law: str, given: dict[str, Any], paper: dict[str, float]) -> dict[str, float]:
-    """The gains a controller uses: those given, else its scenario preset's (:data:`SCENARIO_GAINS`), else
+    """The gains a controller uses: those given, else its vehicles' preset's (:data:`VEHICLE_GAINS`), else
     the paper's."""
     scenario = getattr(getattr(env, "unwrapped", env), "scenario", None)
-    preset = SCENARIO_GAINS.get(getattr(scenario, "name", ""), {}).get(law, {})
+    preset = VEHICLE_GAINS.get(vehicle_preset(scenario) or "", {}).get(law, {})
     return {k: (given[k] if given.get(k) is not None else preset.get(k, v)) for k, v in paper.items()}
 
 
@@ -410,8 +439,8 @@ class ConventionalSMC(_ConsensusSMCBase):
     (boundary layer ``phi``); ``phi=0`` (or ``switching="sign"``) gives the pure
     sign law. Defaults are the paper's gains ``k1 = 10, beta0 = 100``; the paper
     does not give phi (the reproduction uses ``phi = 1.0`` at ``h = 0.01 s``;
-    see the README's chattering map for other values). On a scenario preset of
-    :data:`SCENARIO_GAINS` (other vehicles) a gain not given is that preset's.
+    see the README's chattering map for other values). On another vehicle of
+    :data:`VEHICLE_GAINS` (the BlueROV2 Heavy) a gain not given is that vehicle's.
     """
 
     def __init__(
@@ -582,7 +611,7 @@ def controller(law: str, env: Any, gains: dict[str, Any] | None = None) -> Any:
 #: the reference policies by name (the studies' and make_policy's names)
 REFERENCE: dict[str, Any] = {
     "bioinspired": BioinspiredSMC,
-    "smc": ConventionalSMC,  # phi = 1.0: the paper's reproduction setting (or its preset's, SCENARIO_GAINS)
+    "smc": ConventionalSMC,  # phi = 1.0: the paper's reproduction setting (or its vehicle's, VEHICLE_GAINS)
     "smc_phi3": lambda env: ConventionalSMC(env, phi=3.0),
     # with each vehicle's current and disturbance observer (CurrentObserver; docs/controllers.md)
     "bioinspired_observer": lambda env: BioinspiredSMC(env, observer=True),

@@ -382,6 +382,29 @@ def test_gains_per_dof_and_per_preset() -> None:
         ConventionalSMC(env, k1=[1, 1, 1, 0, 1, 1])
 
 
+def test_the_gains_go_by_the_vehicle_not_the_scenarios_name() -> None:
+    """A BlueROV2 scenario of one's own (renamed, in sea water, at 14.8 V, heavier) flies the vehicle's
+    gains, not the paper's (which tumble it); the paper's vehicle and one with other thrusters keep the
+    paper's. Before 0.17 the gains went by the scenario's name."""
+    from agents.smc import VEHICLE_GAINS, BioinspiredSMC, ConventionalSMC, vehicle_preset
+
+    rov = VEHICLE_GAINS["bluerov2_heavy"]
+    own = make_scenario(PRESET).replace(name="my_survey")
+    sea = make_scenario("paper", vehicles={"preset": "bluerov2_heavy", "water": "sea", "voltage": 14.8}, tau_max=130.0)
+    heavy = VehicleParams.preset("bluerov2_heavy").scaled(1.2)
+    for sc in (own, sea, own.replace(vehicles=(heavy,) * own.n_agents)):
+        assert vehicle_preset(sc) == "bluerov2_heavy", sc.name
+        env = parallel_env(sc)
+        assert (
+            ConventionalSMC(env).phi == rov["conventional"]["phi"] and BioinspiredSMC(env).B == rov["bioinspired"]["B"]
+        )
+    moved = VehicleParams.preset("bluerov2_heavy")
+    moved = dataclasses.replace(moved, thrusters=(Thruster(position=(0.3, 0.0, 0.0)), *moved.thrusters[1:]))
+    for sc in (make_scenario("paper"), own.replace(vehicles=(moved,) * own.n_agents)):
+        assert vehicle_preset(sc) is None
+        assert ConventionalSMC(parallel_env(sc)).beta0 == 100.0  # the paper's
+
+
 def test_disturbance_by_name_as_a_keyword() -> None:
     """``disturbance="none"`` (or "paper", or a table) as an env keyword, as in a scenario file."""
     assert not np.any(parallel_env(PRESET, disturbance="none").scenario.disturbance.amplitude)

@@ -9,13 +9,14 @@ same scenarios on every machine (one ``numpy`` generator, draws in a fixed order
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
 from .._fields import check_int, check_keys, check_real, short
-from ..physics.vehicle import VehicleParams
+from ..physics.t200 import check_voltage
+from ..physics.vehicle import VEHICLE_PRESETS, WATER_DENSITY, VehicleParams
 from .formation import FORMATION_PRESETS
 from .graph import GRAPH_PRESETS
 from .scenario import Scenario
@@ -65,6 +66,22 @@ class ScenarioDistribution:
             principal inertia, drawn per vehicle (each vehicle's own model is the nominal one: the
             controllers know it). ``(1, 1)`` (the default) keeps the paper's vehicle and draws
             nothing, so the draws of a distribution without them are unchanged.
+        vehicle: the vehicle preset every vehicle is (``"paper"``, or a file of
+            ``physics/vehicles/``, e.g. ``"bluerov2_heavy"``).
+        voltage: (min, max) supply voltage [V] of each vehicle's T200 thrusters, drawn per vehicle
+            (a vehicle with thrusters; None: the preset's own).
+        water: the water every vehicle of a draw is in, one name drawn per scenario (``"fresh"``,
+            ``"sea"``; empty: the preset's own).
+        current: (min, max) speed [m/s] of a steady horizontal current from a uniformly drawn heading.
+        current_variation: (min, max) stationary standard deviation [m/s] of its Gauss-Markov variation.
+        model_uncertainty: (min, max) of ``conditions.model_uncertainty``: each plant's parameters
+            scaled at each reset, the vehicle kept trimmed (the controllers keep the nominal model).
+        max_water_speed: the reference's speed plus the current's at most this [m/s] (the vehicle's
+            envelope through the water): a faster reference is slowed to it; None: no cap.
+        fixed: scenario fields every draw takes as they are (e.g. ``dt``, ``tau_max``, ``disturbance``).
+
+        The draws of the last six come after every other draw, and only where a field is not its
+        default, so a distribution without them draws what it always drew.
     """
 
     n_agents: tuple[int, int] = (3, 8)
@@ -81,6 +98,14 @@ class ScenarioDistribution:
     duration: float = 40.0
     mass_scale: tuple[float, float] = (1.0, 1.0)
     inertia_scale: tuple[float, float] = (1.0, 1.0)
+    vehicle: str = "paper"
+    voltage: tuple[float, float] | None = None
+    water: tuple[str, ...] = ()
+    current: tuple[float, float] = (0.0, 0.0)
+    current_variation: tuple[float, float] = (0.0, 0.0)
+    model_uncertainty: tuple[float, float] = (0.0, 0.0)
+    max_water_speed: float | None = None
+    fixed: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = self.n_agents
@@ -108,9 +133,39 @@ class ScenarioDistribution:
             object.__setattr__(self, name, _pair(getattr(self, name), name))
         if self.init_att_noise[1] >= 1.0:
             raise ValueError("ScenarioDistribution: init_att_noise must stay below 1 rad (the pitch limit is 1.4)")
+        self._check_vehicle_fields()
         check_real(self.second_pin, "ScenarioDistribution: second_pin (a probability)", 0.0, 1.0)
         if check_real(self.duration, "ScenarioDistribution: duration", 0.0, 3600.0) == 0:
             raise ValueError("ScenarioDistribution: duration must be > 0 s")
+
+    def _check_vehicle_fields(self) -> None:
+        if not isinstance(self.vehicle, str) or self.vehicle not in VEHICLE_PRESETS:
+            raise ValueError(
+                f"ScenarioDistribution: vehicle must be a vehicle preset {sorted(VEHICLE_PRESETS)}, got {short(self.vehicle)}"
+            )
+        if self.vehicle != "paper" and (self.mass_scale != (1.0, 1.0) or self.inertia_scale != (1.0, 1.0)):
+            raise ValueError("ScenarioDistribution: mass_scale and inertia_scale scale the paper's vehicle only")
+        if self.voltage is not None:
+            lo, hi = _pair(self.voltage, "voltage")
+            object.__setattr__(self, "voltage", (check_voltage(lo, "ScenarioDistribution: voltage[0]"),
+                                                 check_voltage(hi, "ScenarioDistribution: voltage[1]")))  # fmt: skip
+            if not VehicleParams.preset(self.vehicle).n_thrusters:
+                raise ValueError(f"ScenarioDistribution: voltage needs a vehicle with thrusters, not {self.vehicle!r}")
+        if self.water:
+            object.__setattr__(self, "water", _names(self.water, WATER_DENSITY, "water"))
+        for name, top in (("current", 5.0), ("current_variation", 2.0), ("model_uncertainty", 0.5)):
+            lo, hi = _pair(getattr(self, name), name)
+            if hi > top:
+                raise ValueError(
+                    f"ScenarioDistribution: {name} must stay within [0, {top:g}], got {short(getattr(self, name))}"
+                )
+            object.__setattr__(self, name, (lo, hi))
+        if self.max_water_speed is not None:
+            top = check_real(self.max_water_speed, "ScenarioDistribution: max_water_speed", 0.0, 100.0)
+            if top <= self.current[1]:
+                raise ValueError(f"ScenarioDistribution: max_water_speed ({top:g}) must exceed the strongest current")
+        if not isinstance(self.fixed, dict):
+            raise ValueError(f"ScenarioDistribution: fixed must be a table of scenario fields, got {short(self.fixed)}")
 
     def _formations_for(self, n: int) -> list[str]:
         return [f for f in self.formations if _FIXED_N.get(f, n) == n and not (f in ("polygon", "circle") and n < 3)]
@@ -122,6 +177,45 @@ class ScenarioDistribution:
             raise ValueError(f"ScenarioDistribution: expected a table of fields, got {type(data).__name__}")
         check_keys(data, [f.name for f in fields(cls)], "ScenarioDistribution")
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+    def _vehicle_draws(self, rng: np.random.Generator, n: int, out: dict[str, Any]) -> None:
+        """The vehicle, its water and voltage, the current and the model uncertainty (drawn last)."""
+        if self.vehicle != "paper" or self.voltage is not None or self.water:
+            water = str(rng.choice(self.water)) if self.water else None
+            vehicles = []
+            for _ in range(n):
+                v: dict[str, Any] = {"preset": self.vehicle}
+                if water is not None:
+                    v["water"] = water
+                if self.voltage is not None:
+                    v["voltage"] = round(float(rng.uniform(*self.voltage)), 2)
+                vehicles.append(v)
+            out["vehicles"] = vehicles
+        conditions: dict[str, Any] = {}
+        if self.current != (0.0, 0.0):
+            speed, heading = float(rng.uniform(*self.current)), float(rng.uniform(-np.pi, np.pi))
+            conditions["current"] = [round(speed * np.cos(heading), 4), round(speed * np.sin(heading), 4), 0.0]
+        if self.current_variation != (0.0, 0.0):
+            conditions["current_variation"] = round(float(rng.uniform(*self.current_variation)), 4)
+        if self.model_uncertainty != (0.0, 0.0):
+            conditions["model_uncertainty"] = round(float(rng.uniform(*self.model_uncertainty)), 4)
+        if conditions:
+            out["conditions"] = conditions
+        if self.max_water_speed is not None:
+            self._cap_speed(
+                out["trajectory"], self.max_water_speed - float(np.linalg.norm(conditions.get("current", 0.0)))
+            )
+
+    @staticmethod
+    def _cap_speed(trajectory: dict[str, Any], top: float) -> None:
+        """Slow a drawn reference to ``top`` [m/s] (a line's velocity keeps its direction)."""
+        if trajectory["kind"] == "line":
+            v = np.asarray(trajectory["velocity"], dtype=float)
+            speed = float(np.linalg.norm(v))
+            if speed > top:
+                trajectory["velocity"] = [round(float(x), 4) for x in v * (top / speed)]
+        elif "speed" in trajectory and trajectory["speed"] > top:
+            trajectory["speed"] = round(top, 3)
 
     # ------------------------------------------------------------------
     def sample_dict(self, rng: np.random.Generator, name: str = "sampled") -> dict[str, Any]:
@@ -159,7 +253,8 @@ class ScenarioDistribution:
                 }
                 for _ in range(n)
             ]
-        return out
+        self._vehicle_draws(rng, n, out)
+        return {**out, **self.fixed}
 
     def _trajectory(self, rng: np.random.Generator) -> dict[str, Any]:
         kind = str(rng.choice(self.trajectories))

@@ -413,7 +413,7 @@ def unknown_keys(data: dict[str, Any]) -> list[str]:
         v = data.get(key)
         for k, table in enumerate(v if isinstance(v, list) else [v]):
             where = f"{key}[{k}]." if isinstance(v, list) else f"{key}."
-            out += _unknown_in(table, (*VehicleParams.__dataclass_fields__, "preset"), where)
+            out += _unknown_in(table, (*VehicleParams.__dataclass_fields__, "preset", "water", "voltage"), where)
     out += _unknown_in(data.get("disturbance"), SinusoidalDisturbance.__dataclass_fields__, "disturbance.")
     out += _unknown_in(data.get("conditions"), Conditions.__dataclass_fields__, "conditions.")
     return out
