@@ -221,12 +221,15 @@ PRIOR_GAINS = {
 
 
 def _check_prior(jpath: Path, prior: Any) -> None:
-    """A residual's controller prior (``{"law": ..., "gains": {...}}``), or none (an older residual: the
-    bioinspired SMC with its default gains): a known law and finite numbers for known gains."""
+    """A residual's controller prior (``{"law": ..., "gains": {...}}``, optionally ``"observer": true``), or
+    none (an older residual: the bioinspired SMC with its default gains): a known law and finite numbers
+    for known gains."""
     if prior is None:
         return
-    if not isinstance(prior, dict) or set(prior) != {"law", "gains"}:
-        raise _fail(jpath, f"prior must be a table with 'law' and 'gains', got {short(prior)}")
+    if not isinstance(prior, dict) or not {"law", "gains"} <= set(prior) <= {"law", "gains", "observer"}:
+        raise _fail(jpath, f"prior must be a table with 'law', 'gains' and optionally 'observer', got {short(prior)}")
+    if "observer" in prior and not (isinstance(prior["observer"], bool) or prior["observer"] == "0.16"):
+        raise _fail(jpath, f"prior.observer must be true, false or '0.16', got {short(prior['observer'])}")
     law, gains = prior["law"], prior["gains"]
     if not isinstance(law, str) or law not in PRIOR_GAINS:
         raise _fail(jpath, f"prior.law {short(law)} is not one of {sorted(PRIOR_GAINS)}")

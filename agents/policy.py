@@ -250,7 +250,7 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
         from .smc import controller
 
         spec = desc.get("prior") or {"law": "bioinspired", "gains": {}}  # (before 0.14: the paper's gains)
-        prior = controller(spec["law"], env, spec["gains"])
+        prior = controller(spec["law"], env, spec["gains"], spec.get("observer", False))
     return LearnedPolicy(
         model,
         env,

@@ -592,9 +592,15 @@ TUNED: dict[str, dict[str, float]] = {
 }
 
 
-def controller(law: str, env: Any, gains: dict[str, Any] | None = None) -> Any:
+#: a residual prior's observer forms (``prior.observer``): none, 0.15's (``true``), 0.16's (``"0.16"``)
+OBSERVER_FORMS: dict[Any, dict[str, Any] | None] = {False: None, True: OBSERVER_0_15, "0.16": OBSERVER_0_16}
+
+
+def controller(law: str, env: Any, gains: dict[str, Any] | None = None, observer: bool | str = False) -> Any:
     """The controller of ``law`` (``"conventional"`` or ``"bioinspired"``) on ``env`` with ``gains`` (the
-    others its defaults), the one constructor a residual's prior and the benchmark's rows share."""
+    others its defaults), in an observer form if asked (``observer=True``: 0.15's, :data:`OBSERVER_0_15`;
+    ``"0.16"``: :data:`OBSERVER_0_16`): the one constructor a residual's prior and the benchmark's rows
+    share."""
     if not isinstance(law, str) or law not in LAWS:
         raise ValueError(f"controller law must be one of {sorted(LAWS)}, got {short(law)}")
     gains = {} if gains is None else gains
@@ -605,7 +611,10 @@ def controller(law: str, env: Any, gains: dict[str, Any] | None = None) -> Any:
     unknown = sorted(str(k) for k in gains if k not in known)
     if unknown:
         raise ValueError(f"controller gains {unknown} are not gains of the {law} law (known: {list(known)})")
-    return LAWS[law](env, **gains)
+    if observer not in OBSERVER_FORMS:
+        raise ValueError(f"controller observer must be one of {list(OBSERVER_FORMS)}, got {short(observer)}")
+    form = OBSERVER_FORMS[observer]
+    return LAWS[law](env, **gains, **({} if form is None else {"observer": True, "form": dict(form)}))
 
 
 #: the reference policies by name (the studies' and make_policy's names)

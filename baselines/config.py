@@ -42,15 +42,23 @@ def eval_env(cfg: dict[str, Any]) -> Any:
 
 def prior_spec(cfg: dict[str, Any]) -> dict[str, Any] | None:
     """A residual run's controller prior, ``{"law": ..., "gains": {...}}`` (``[residual] controller`` and
-    ``gains``; default the bioinspired SMC with its own gains), or None for a run without one. What
-    ``actor.json`` records, so :func:`agents.load_policy` rebuilds the same controller."""
+    ``gains``; default the bioinspired SMC with its own gains), with ``"observer"`` for one of the law's
+    observer forms (``[residual] observer = true``: 0.15's; ``"0.16"``: 0.16's), or None for a run without
+    one. What ``actor.json``
+    records, so :func:`agents.load_policy` rebuilds the same controller."""
     residual = cfg.get("residual", {})
     if not residual.get("enabled"):
         return None
-    unknown = sorted(set(residual) - {"enabled", "scale", "controller", "gains"})
+    known = ["controller", "enabled", "gains", "observer", "scale"]
+    unknown = sorted(set(residual) - set(known))
     if unknown:
-        raise ValueError(f"[residual]: unknown key(s) {unknown}; known are ['controller', 'enabled', 'gains', 'scale']")
-    return {"law": residual.get("controller", "bioinspired"), "gains": dict(residual.get("gains", {}))}
+        raise ValueError(f"[residual]: unknown key(s) {unknown}; known are {known}")
+    spec = {"law": residual.get("controller", "bioinspired"), "gains": dict(residual.get("gains", {}))}
+    if residual.get("observer", False) is not False:
+        if residual["observer"] is not True and residual["observer"] != "0.16":
+            raise ValueError(f"[residual] observer must be true, false or '0.16', got {residual['observer']!r}")
+        spec["observer"] = residual["observer"]
+    return spec
 
 
 def residual_prior(cfg: dict[str, Any], scenario: Any) -> Any:
@@ -60,7 +68,7 @@ def residual_prior(cfg: dict[str, Any], scenario: Any) -> Any:
         return None
     opts = env_options(cfg)
     interface = {k: opts[k] for k in (*INTERFACE_KEYS, "dt", "substeps") if k in opts}
-    return controller(spec["law"], parallel_env(scenario, **interface), spec["gains"])
+    return controller(spec["law"], parallel_env(scenario, **interface), spec["gains"], spec.get("observer", False))
 
 
 def residual_scale(cfg: dict[str, Any]) -> float:
@@ -93,7 +101,7 @@ def sampled_scenarios(cfg: dict[str, Any], which: str) -> list[Any]:
                 "[scenarios] split = 'benchmark' has no cloning draw (the benchmark's methods learn from scratch)"
             )
         count, seed = (sc.get("count", 32), sc.get("seed", 0)) if which == "train" else (sc.get("eval_count", 8), 0)
-        return task_split(which, count, seed)
+        return task_split(which, count, seed, vehicle=sc.get("vehicle", "paper"))  # ([scenarios] vehicle)
     dist = ScenarioDistribution.from_dict(sc.get("distribution", {}))
     count, seed = {
         "train": (sc.get("count", 16), sc.get("seed", 0)),

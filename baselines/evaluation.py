@@ -40,6 +40,16 @@ def eval_actor(model: Any, cfg: dict[str, Any]) -> Any:
     return numpy_actor(model) if "critic" in cfg else model
 
 
+def _reference(name: Any, env: Any) -> Any:
+    """The controller the validation score is relative to: a name of ``agents.smc.REFERENCE`` (default
+    ``"bioinspired"``: the paper-gain bioinspired SMC, the benchmark's score reference)."""
+    from agents.smc import REFERENCE
+
+    if not isinstance(name, str) or name not in REFERENCE:
+        raise ValueError(f"[scenarios] reference must be a reference controller {sorted(REFERENCE)}, got {name!r}")
+    return BioinspiredSMC(env) if name == "bioinspired" else REFERENCE[name](env)
+
+
 class Validation:
     """The generalist's checkpoint selection: drawn validation scenarios (never the shipped presets).
 
@@ -67,7 +77,8 @@ class Validation:
             ]
             references = self.envs
         self.priors = [residual_prior(cfg, env.scenario) for env in self.envs]
-        ref = [steady_metrics(rollout(env, BioinspiredSMC(env), seed=0)) for env in references]
+        name = sc_cfg.get("reference", "bioinspired")  # ([scenarios] reference: the score's controller)
+        ref = [steady_metrics(rollout(env, _reference(name, env), seed=0)) for env in references]
         self.reference = [r["formation_pos_rms"] for r in ref]
         self.reference_tv = [(r["force_tv"], r["moment_tv"]) for r in ref]
 

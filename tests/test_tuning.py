@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from agents import BioinspiredSMC, ConventionalSMC
-from agents.smc import TUNED, controller, gains_text
+from agents.smc import OBSERVER_0_16, TUNED, controller, gains_text
 from auv_formation_env import parallel_env, task_split
 from auv_formation_env.envs.rollout import rollout
 from auv_formation_env.metrics import caps_smoothness
@@ -129,7 +129,16 @@ def test_a_residual_checkpoint_rebuilds_its_prior_with_its_gains(tmp_path):
     assert isinstance(pol.prior, BioinspiredSMC) and pol.prior.gains["k1"] == 20.0 and pol.prior.gains["beta0"] == 30.0
     shutil.rmtree(tmp_path / "ckpt")
     pol = load_policy(str(_residual_checkpoint(tmp_path, {"law": "conventional", "gains": {"phi": 10.0}})), env)
-    assert isinstance(pol.prior, ConventionalSMC) and pol.prior.phi == 10.0
+    assert isinstance(pol.prior, ConventionalSMC) and pol.prior.phi == 10.0 and pol.prior.observer is None
+    shutil.rmtree(tmp_path / "ckpt")
+    spec = {"law": "conventional", "gains": {}, "observer": True}  # (a residual on the observer form)
+    pol = load_policy(str(_residual_checkpoint(tmp_path, spec)), env)
+    assert isinstance(pol.prior, ConventionalSMC) and pol.prior.observer is not None
+    shutil.rmtree(tmp_path / "ckpt")
+    spec = {"law": "bioinspired", "gains": {}, "observer": "0.16"}
+    pol = load_policy(str(_residual_checkpoint(tmp_path, spec)), env)
+    keys = ("level", "lead_fraction", "thrust_model")  # 0.16's form (its delay: the scenario's own)
+    assert {k: pol.prior.form[k] for k in keys} == {k: OBSERVER_0_16[k] for k in keys}
     # an older residual names no prior: the bioinspired SMC with the paper's gains, as before
     assert load_policy("residual", env).prior.gains["k1"] == 10.0
 
@@ -138,7 +147,9 @@ def test_a_residual_checkpoint_rebuilds_its_prior_with_its_gains(tmp_path):
     "prior, match",
     [
         ({"law": "pid", "gains": {}}, "prior.law 'pid'"),
-        ({"law": "bioinspired"}, "prior must be a table with 'law' and 'gains'"),
+        ({"law": "bioinspired"}, "prior must be a table with 'law', 'gains' and optionally 'observer'"),
+        ({"law": "bioinspired", "gains": {}, "observer": 1}, "prior.observer must be true, false or '0.16'"),
+        ({"law": "bioinspired", "gains": {}, "lead": 1.0}, "prior must be a table with 'law', 'gains'"),
         ({"law": "bioinspired", "gains": {"phi": 3.0}}, "'phi' is not a gain of the bioinspired law"),
         ({"law": "conventional", "gains": {"phi": "3"}}, "prior.gains.phi must be a finite number"),
         ({"law": "conventional", "gains": {"k1": float("nan")}}, "prior.gains.k1 is NaN"),
