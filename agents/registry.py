@@ -69,12 +69,12 @@ def policy_env(name: str, scenario: Any = None, **changes: Any) -> Any:
     and every interface option its ``meta.json`` records (decision period, action level and scale,
     smoothness options; :func:`policy_env_options`), for a reference controller the force level; the
     scenario's fields and ``changes`` (e.g. ``conditions=...``, ``duration=...``) on top. Without a
-    ``scenario``: the paper's, or for a thrusters-level policy the BlueROV2 square
-    (``square4_bluerov2_lawnmower``).
+    ``scenario``: the paper's, or for a thrusters-level policy or one trained on the BlueROV2 task splits
+    the BlueROV2 square (``square4_bluerov2_lawnmower``).
     ``load_policy(name, policy_env(name, "ring6_hexagon_helix"))`` always loads."""
     from auv_formation_env import parallel_env
 
-    from .policy import checkpoint_path, load_policy
+    from .policy import checkpoint_meta, checkpoint_path, load_policy
 
     if name not in REFERENCE and not checkpoint_path(name).exists():
         load_policy(name, None)  # (raises the FileNotFoundError that lists every name)
@@ -85,6 +85,9 @@ def policy_env(name: str, scenario: Any = None, **changes: Any) -> Any:
             f"policy_env({name!r}): {clash} are the policy's own env options (what its actions and observations "
             "mean); pass scenario fields or conditions only"
         )
-    if scenario is None:
-        scenario = "square4_bluerov2_lawnmower" if options.get("action_type") == "thrusters" else "paper"
+    if scenario is None:  # (a policy for the BlueROV2: trained at its thrusters or on its task splits)
+        rov = options.get("action_type") == "thrusters" or (
+            name not in REFERENCE and (checkpoint_meta(name).get("scenarios") or {}).get("vehicle") == "bluerov2_heavy"
+        )
+        scenario = "square4_bluerov2_lawnmower" if rov else "paper"
     return parallel_env(scenario, **options, **changes)

@@ -37,6 +37,8 @@ _TUNED_OF = {
 
 def _trained_on(meta: dict[str, Any]) -> str:
     sc = meta.get("scenarios") or {}
+    if sc.get("split") == "benchmark" and sc.get("vehicle") == "bluerov2_heavy":
+        return f"the BlueROV2 train split ({sc.get('count')} tasks), selected on its validation split"
     if sc.get("split") == "benchmark":
         return f"the benchmark's train split ({sc.get('count')} tasks), selected on validation"
     if sc.get("presets"):

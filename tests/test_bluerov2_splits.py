@@ -10,13 +10,21 @@ from studies import bluerov2_splits as study
 RESULTS = study.OUT / "splits.json"
 
 
-def _rows():
+def _data():
     if not RESULTS.is_file():
         pytest.fail("docs/results/bluerov2_splits/splits.json is missing (python -m studies.bluerov2_splits)")
-    return json.loads(RESULTS.read_text())["rows"]
+    return json.loads(RESULTS.read_text())
 
 
-@pytest.mark.parametrize("job", [("bioinspired_observer_0_16", "test", 5), ("smc_observer", "test_extrapolation", 0)])
+def _rows():
+    return _data()["rows"]
+
+
+@pytest.mark.parametrize(
+    "job",
+    [("bioinspired_observer_0_16", "test", 5), ("smc_observer", "test_extrapolation", 0),
+     ("residual_thrusters/seed_0", "test", 3)],
+)  # fmt: skip
 def test_a_shipped_cell_reproduces(job):
     want = next(r for r in _rows() if (r["policy"], r["split"], r["task"]) == job)
     got = study.fly(job)
@@ -27,10 +35,25 @@ def test_a_shipped_cell_reproduces(job):
 
 
 def test_the_docs_table_is_the_commands_output():
-    text = study.markdown(_rows())
+    text = study.markdown(_rows(), _data()["shipped"])
     assert (study.OUT / "splits.md").read_text() == text
     page = (study.ROOT / "docs" / "benchmark.md").read_text()
     begin = page.index("<!-- bluerov2_splits: begin")
     block = page[page.index("-->", begin) + 3 : page.index("<!-- bluerov2_splits: end -->")].strip("\n")
     assert block == text.strip("\n")
-    assert {r["policy"] for r in _rows()} == set(study.POLICIES) and len(_rows()) == len(study.POLICIES) * 18
+    learned = [f"{study.LEARNED}/seed_{s}" for s in study.seeds()]
+    assert {r["policy"] for r in _rows()} == {*study.POLICIES, *learned}
+    assert len(_rows()) == (len(study.POLICIES) + len(learned)) * 18 and len(learned) >= 5
+
+
+def test_the_shipped_hybrid_is_the_median_seed_on_validation_and_loads_on_a_test_task():
+    from agents import load_policy, policy_env
+    from auv_formation_env import task_split
+
+    sel = json.loads((study.CHECKPOINTS / "selected.json").read_text())
+    scores = sel["validation_scores"]
+    order = sorted(scores, key=lambda k: (scores[k], int(k[5:])))
+    assert sel["seed_folder"] == order[(len(order) - 1) // 2] == _data()["shipped"]
+    sc = task_split("test", 1, vehicle="bluerov2_heavy")[0].replace(duration=0.2)
+    pol = load_policy("residual_thrusters", policy_env("residual_thrusters", sc))
+    assert pol.prior.form["level"] and pol.residual_scale == 0.01  # the 0.16 observer form, 1.3 N per DOF
