@@ -228,8 +228,13 @@ def _check_prior(jpath: Path, prior: Any) -> None:
         return
     if not isinstance(prior, dict) or not {"law", "gains"} <= set(prior) <= {"law", "gains", "observer"}:
         raise _fail(jpath, f"prior must be a table with 'law', 'gains' and optionally 'observer', got {short(prior)}")
-    if "observer" in prior and not (isinstance(prior["observer"], bool) or prior["observer"] == "0.16"):
-        raise _fail(jpath, f"prior.observer must be true, false or '0.16', got {short(prior['observer'])}")
+    if "observer" in prior:
+        from .smc import check_observer_form
+
+        try:
+            check_observer_form(prior["observer"], "prior.observer")
+        except ValueError as exc:
+            raise _fail(jpath, str(exc)) from None
     law, gains = prior["law"], prior["gains"]
     if not isinstance(law, str) or law not in PRIOR_GAINS:
         raise _fail(jpath, f"prior.law {short(law)} is not one of {sorted(PRIOR_GAINS)}")

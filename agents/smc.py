@@ -25,6 +25,7 @@ gain ``g = 1 - exp(-h / T)``, the command is ``tau + lag_lead (1 - g) / g (tau -
 
 from __future__ import annotations
 
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -73,25 +74,21 @@ def _layout(vehicle: Any) -> tuple[tuple[tuple[float, ...], tuple[float, ...]], 
     return tuple((t.position, t.direction) for t in vehicle.thrusters)
 
 
-_LAYOUTS: dict[str, Any] = {}
+@cache
+def _preset_layout(name: str) -> tuple[tuple[tuple[float, ...], tuple[float, ...]], ...]:
+    from auv_formation_env.physics.vehicle import VehicleParams
+
+    return _layout(VehicleParams.preset(name))
 
 
 def vehicle_preset(scenario: Any) -> str | None:
     """The preset of :data:`VEHICLE_GAINS` whose thruster layout (positions and directions) every vehicle
     of ``scenario``'s nominal model has, or None (the paper's vehicle, or any other)."""
-    from auv_formation_env.physics.vehicle import VehicleParams
-
-    vehicles = getattr(scenario, "nominal", None) or ()
-    layouts = {_layout(v) for v in vehicles}
+    layouts = {_layout(v) for v in getattr(scenario, "nominal", None) or ()}
     if len(layouts) != 1 or not next(iter(layouts)):
         return None
     layout = layouts.pop()
-    for name in VEHICLE_GAINS:
-        if name not in _LAYOUTS:
-            _LAYOUTS[name] = _layout(VehicleParams.preset(name))
-        if _LAYOUTS[name] == layout:
-            return name
-    return None
+    return next((name for name in VEHICLE_GAINS if _preset_layout(name) == layout), None)
 
 
 def _gains(env: Any, law: str, given: dict[str, Any], paper: dict[str, float]) -> dict[str, float]:
@@ -596,6 +593,13 @@ TUNED: dict[str, dict[str, float]] = {
 OBSERVER_FORMS: dict[Any, dict[str, Any] | None] = {False: None, True: OBSERVER_0_15, "0.16": OBSERVER_0_16}
 
 
+def check_observer_form(value: Any, where: str) -> bool | str:
+    """A key of :data:`OBSERVER_FORMS`: true, false or ``"0.16"`` (a 1 or 0 is refused, not read as a bool)."""
+    if not (isinstance(value, bool) or (isinstance(value, str) and value == "0.16")):
+        raise ValueError(f"{where} must be true, false or '0.16', got {short(value)}")
+    return value
+
+
 def controller(law: str, env: Any, gains: dict[str, Any] | None = None, observer: bool | str = False) -> Any:
     """The controller of ``law`` (``"conventional"`` or ``"bioinspired"``) on ``env`` with ``gains`` (the
     others its defaults), in an observer form if asked (``observer=True``: 0.15's, :data:`OBSERVER_0_15`;
@@ -611,9 +615,7 @@ def controller(law: str, env: Any, gains: dict[str, Any] | None = None, observer
     unknown = sorted(str(k) for k in gains if k not in known)
     if unknown:
         raise ValueError(f"controller gains {unknown} are not gains of the {law} law (known: {list(known)})")
-    if observer not in OBSERVER_FORMS:
-        raise ValueError(f"controller observer must be one of {list(OBSERVER_FORMS)}, got {short(observer)}")
-    form = OBSERVER_FORMS[observer]
+    form = OBSERVER_FORMS[check_observer_form(observer, "controller observer")]
     return LAWS[law](env, **gains, **({} if form is None else {"observer": True, "form": dict(form)}))
 
 

@@ -85,7 +85,7 @@ for _version in ENV_VERSIONS:
 # the task ladder's rungs (version-2 reward, 20 Hz; the acceleration level, then the BlueROV2 thrusters), easiest
 # first: the latest version under gym_id, version 2 (what the ladder's checkpoints were trained on) under -v2
 for _rung in LADDER:
-    for _id, _extra in {_rung.gym_id: {}, **_rung.earlier_gym_ids}.items():
+    for _id, _extra in _rung.gym_ids.items():
         if _id not in registry:
             register(
                 id=_id,

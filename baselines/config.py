@@ -10,7 +10,7 @@ try:
 except ImportError:  # Python 3.10
     import tomli as tomllib
 
-from agents.smc import controller
+from agents.smc import REFERENCE, check_observer_form, controller
 from auv_formation_env import parallel_env, rung
 from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 from auv_formation_env.scenarios.sampling import ScenarioDistribution
@@ -55,9 +55,7 @@ def prior_spec(cfg: dict[str, Any]) -> dict[str, Any] | None:
         raise ValueError(f"[residual]: unknown key(s) {unknown}; known are {known}")
     spec = {"law": residual.get("controller", "bioinspired"), "gains": dict(residual.get("gains", {}))}
     if residual.get("observer", False) is not False:
-        if residual["observer"] is not True and residual["observer"] != "0.16":
-            raise ValueError(f"[residual] observer must be true, false or '0.16', got {residual['observer']!r}")
-        spec["observer"] = residual["observer"]
+        spec["observer"] = check_observer_form(residual["observer"], "[residual] observer")
     return spec
 
 
@@ -69,6 +67,15 @@ def residual_prior(cfg: dict[str, Any], scenario: Any) -> Any:
     opts = env_options(cfg)
     interface = {k: opts[k] for k in (*INTERFACE_KEYS, "dt", "substeps") if k in opts}
     return controller(spec["law"], parallel_env(scenario, **interface), spec["gains"], spec.get("observer", False))
+
+
+def score_reference(cfg: dict[str, Any]) -> str:
+    """The reference controller of the validation score (``[scenarios] reference``, a name of
+    ``agents.smc.REFERENCE``; default ``"bioinspired"``, the paper-gain bioinspired SMC, the benchmark's)."""
+    name = (cfg.get("scenarios") or {}).get("reference", "bioinspired")
+    if not isinstance(name, str) or name not in REFERENCE:
+        raise ValueError(f"[scenarios] reference must be a reference controller {sorted(REFERENCE)}, got {name!r}")
+    return name
 
 
 def residual_scale(cfg: dict[str, Any]) -> float:

@@ -12,14 +12,23 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents import BioinspiredSMC
 from agents.policy import LearnedPolicy
+from agents.smc import REFERENCE
 from auv_formation_env import parallel_env
 from auv_formation_env.envs.rollout import rollout
 from auv_formation_env.metrics import episode_metrics
 
 from .actor import export_actor, numpy_actor
-from .config import INTERFACE_KEYS, env_options, eval_env, prior_spec, residual_prior, residual_scale, sampled_scenarios
+from .config import (
+    INTERFACE_KEYS,
+    env_options,
+    eval_env,
+    prior_spec,
+    residual_prior,
+    residual_scale,
+    sampled_scenarios,
+    score_reference,
+)
 from .features import FEATURE_VERSION
 
 
@@ -38,16 +47,6 @@ def eval_actor(model: Any, cfg: dict[str, Any]) -> Any:
     """What evaluations run: the model, or for a split-critic model (rows wider than the actor's
     features) its actor alone, as the exported checkpoint runs it."""
     return numpy_actor(model) if "critic" in cfg else model
-
-
-def _reference(name: Any, env: Any) -> Any:
-    """The controller the validation score is relative to: a name of ``agents.smc.REFERENCE`` (default
-    ``"bioinspired"``: the paper-gain bioinspired SMC, the benchmark's score reference)."""
-    from agents.smc import REFERENCE
-
-    if not isinstance(name, str) or name not in REFERENCE:
-        raise ValueError(f"[scenarios] reference must be a reference controller {sorted(REFERENCE)}, got {name!r}")
-    return BioinspiredSMC(env) if name == "bioinspired" else REFERENCE[name](env)
 
 
 class Validation:
@@ -77,8 +76,8 @@ class Validation:
             ]
             references = self.envs
         self.priors = [residual_prior(cfg, env.scenario) for env in self.envs]
-        name = sc_cfg.get("reference", "bioinspired")  # ([scenarios] reference: the score's controller)
-        ref = [steady_metrics(rollout(env, _reference(name, env), seed=0)) for env in references]
+        make = REFERENCE[score_reference(cfg)]  # (the paper-gain bioinspired SMC unless the config names one)
+        ref = [steady_metrics(rollout(env, make(env), seed=0)) for env in references]
         self.reference = [r["formation_pos_rms"] for r in ref]
         self.reference_tv = [(r["force_tv"], r["moment_tv"]) for r in ref]
 

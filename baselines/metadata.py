@@ -10,7 +10,7 @@ from typing import Any
 
 from auv_formation_env.envs.sb3_vec_env import FormationVecEnv
 
-from .config import env_options, prior_spec, residual_scale
+from .config import env_options, prior_spec, residual_scale, score_reference
 from .evaluation import EvalCallback
 from .features import FEATURE_VERSION
 from .mixed import MixedVecEnv
@@ -50,7 +50,10 @@ def _meta(cfg: dict[str, Any], task: Any, model: Any, cb: EvalCallback, **fields
         "normalize_reward": bool(cfg.get("normalize_reward")),
         "agent_steps": int(model.num_timesteps),
         "best_eval_score": cb.best,
-        "eval": f"validation scenarios (score: geometric mean of RMS / {_ref(cfg)}, times the TV beyond 2x its TV)"
+        "eval": (
+            f"validation scenarios (score: geometric mean of RMS / {score_reference(cfg)}, times the TV beyond 2x "
+            "its TV)"
+        )
         if "scenarios" in cfg
         else f"{cfg.get('eval_scenario', 'paper')} episode (score: steady formation RMS, last quarter)",
         "best_eval_agent_steps": cb.best_steps,
@@ -68,8 +71,3 @@ def _task(venv: Any) -> Any:
     while not isinstance(inner, (MixedVecEnv, FormationVecEnv)):
         inner = inner.venv
     return inner.parts[0].task if isinstance(inner, MixedVecEnv) else inner.task
-
-
-def _ref(cfg: dict[str, Any]) -> str:
-    """The validation score's reference controller (``[scenarios] reference``; the paper-gain bioinspired SMC)."""
-    return str((cfg.get("scenarios") or {}).get("reference", "bioinspired"))

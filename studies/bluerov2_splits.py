@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -92,6 +93,17 @@ def _row_names(rows: list[dict[str, Any]]) -> list[str]:
     return [*POLICIES, *learned]
 
 
+def _best_counts(here: list[dict[str, Any]], shipped: str | None) -> dict[str, int]:
+    """Per row: the tasks of one split on which it (a learned row: its ``shipped`` seed) had the lowest
+    steady RMS among every row's episode there (ties count for each)."""
+    contenders = [r for r in here if "/" not in r["policy"] or r["policy"] == f"{LEARNED}/{shipped}"]
+    lowest: dict[int, float] = {}
+    for r in contenders:
+        lowest[r["task"]] = min(lowest.get(r["task"], np.inf), r.get("rms", np.inf))
+    counts = Counter(r["policy"].split("/")[0] for r in contenders if r.get("rms", np.inf) <= lowest[r["task"]])
+    return dict(counts)
+
+
 def markdown(rows: list[dict[str, Any]], shipped: str | None = None) -> str:
     """Per split and row: the IQM of the steady RMS over its (seed, task) episodes with a 95 % bootstrap
     interval, the median [range] of each metric over them, the episodes lost, and on how many tasks the
@@ -101,17 +113,12 @@ def markdown(rows: list[dict[str, Any]], shipped: str | None = None) -> str:
         "thrust TV [N/s] | saturated steps | episodes lost | best RMS on |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for split in TASKS:
+    for split, n_tasks in TASKS.items():
         here = [r for r in rows if r["split"] == split]
+        best = _best_counts(here, shipped)
         for policy in _row_names(rows):
             mine = [r for r in here if r["policy"].split("/")[0] == policy]
             ok = [r for r in mine if r["lost"] is None]
-            one = [r for r in mine if "/" not in r["policy"] or r["policy"].endswith(f"/{shipped}")]
-            best = sum(
-                1 for r in one
-                if r.get("rms", np.inf) <= min(x.get("rms", np.inf) for x in here if x["task"] == r["task"]
-                                               and ("/" not in x["policy"] or x in one))
-            )  # fmt: skip
             rms = [r.get("rms", np.inf) for r in mine]
             mean, lo, hi = iqm_ci(np.array(rms), 2000) if np.all(np.isfinite(rms)) else (np.inf,) * 3
             cells = [median_range([r[key] for r in ok], f) for key, f in
@@ -119,7 +126,7 @@ def markdown(rows: list[dict[str, Any]], shipped: str | None = None) -> str:
             n_seeds = len({r["policy"] for r in mine})
             label = f"`{policy}` (hybrid, shipped {shipped})" if policy == LEARNED else f"`{policy}`"
             lines.append(f"| {split} | {label} | {n_seeds} | {mean:.3f} ({lo:.3f}-{hi:.3f}) | {' | '.join(cells)} | "
-                         f"{len(mine) - len(ok)}/{len(mine)} | {best}/{len(one)} |")  # fmt: skip
+                         f"{len(mine) - len(ok)}/{len(mine)} | {best.get(policy, 0)}/{n_tasks} |")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 

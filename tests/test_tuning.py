@@ -78,6 +78,9 @@ def test_a_controller_needs_an_env_and_known_gains():
         controller("bioinspired", parallel_env("paper"), {"phi": 3.0})
     with pytest.raises(ValueError, match="law must be one of"):
         controller("pid", parallel_env("paper"))
+    for bad in (1, "0.15", None):  # (a 1 is not read as true)
+        with pytest.raises(ValueError, match="controller observer must be true, false or '0.16'"):
+            controller("bioinspired", parallel_env("paper"), {}, bad)
     assert gains_text({"k1": 2.0, "beta0": np.arange(6.0)}) == "k1 = 2, beta0 = [0, 1, 2, 3, 4, 5]"
 
 

@@ -81,6 +81,11 @@ class Rung:
         return {self.gym_id.removesuffix("-v3") + "-v2": {"env_version": 2}}
 
     @property
+    def gym_ids(self) -> dict[str, dict[str, Any]]:
+        """Every id the rung is registered under, each with the options it adds to :attr:`env_options`."""
+        return {self.gym_id: {}, **self.earlier_gym_ids}
+
+    @property
     def action_type(self) -> str:
         """The rung's action level (``"acceleration"``, or ``"thrusters"`` on the BlueROV2 rungs)."""
         return str(self.env_options["action_type"])

@@ -118,24 +118,28 @@ BLUEROV2_EXTRAPOLATION = replace(
     max_water_speed=None,
 )
 
-#: Split name -> (distribution, base of its seed stream). The bases are far apart, so no split's draws
-#: overlap another's for any ``seed`` below 1,000,000.
-SPLITS: dict[str, tuple[ScenarioDistribution, int]] = {
-    "train": (IN_RANGE, 0),
-    "validation": (IN_RANGE, 1_000_000),
-    "test": (IN_RANGE, 2_000_000),
-    "test_extrapolation": (EXTRAPOLATION, 3_000_000),
-}
+
+def _streams(
+    in_range: ScenarioDistribution, extrapolation: ScenarioDistribution, base: int
+) -> dict[str, tuple[ScenarioDistribution, int]]:
+    """Split name -> (distribution, base of its seed stream): the three in-range splits and the
+    extrapolation split on streams 1,000,000 apart from ``base``, so that no split's draws overlap
+    another's for any ``seed`` below 1,000,000."""
+    return {
+        "train": (in_range, base),
+        "validation": (in_range, base + 1_000_000),
+        "test": (in_range, base + 2_000_000),
+        "test_extrapolation": (extrapolation, base + 3_000_000),
+    }
+
+
+#: The paper vehicle's splits (the benchmark's).
+SPLITS: dict[str, tuple[ScenarioDistribution, int]] = _streams(IN_RANGE, EXTRAPOLATION, 0)
 SPLIT_NAMES: tuple[str, ...] = tuple(SPLITS)
 #: The vehicles ``task_split`` draws for, each with its splits (the same names; other seed streams).
 VEHICLE_SPLITS: dict[str, dict[str, tuple[ScenarioDistribution, int]]] = {
     "paper": SPLITS,
-    "bluerov2_heavy": {
-        "train": (BLUEROV2_IN_RANGE, 4_000_000),
-        "validation": (BLUEROV2_IN_RANGE, 5_000_000),
-        "test": (BLUEROV2_IN_RANGE, 6_000_000),
-        "test_extrapolation": (BLUEROV2_EXTRAPOLATION, 7_000_000),
-    },
+    "bluerov2_heavy": _streams(BLUEROV2_IN_RANGE, BLUEROV2_EXTRAPOLATION, 4_000_000),
 }
 
 

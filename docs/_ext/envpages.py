@@ -71,7 +71,7 @@ def pages() -> dict[str, str]:
             + _demote(vec_doc)
             + "\n"
         )
-    ids = [(rung, i, e) for rung in LADDER for i, e in {rung.gym_id: {}, **rung.earlier_gym_ids}.items()]
+    ids = [(rung, i, e) for rung in LADDER for i, e in rung.gym_ids.items()]
     for r, gid, extra in ids:
         opts = ", ".join(f"`{k}={v!r}`" for k, v in {**r.env_options, **extra}.items())
         out[gid] = (
