@@ -57,3 +57,17 @@ def test_the_shipped_hybrid_is_the_median_seed_on_validation_and_loads_on_a_test
     sc = task_split("test", 1, vehicle="bluerov2_heavy")[0].replace(duration=0.2)
     pol = load_policy("residual_thrusters", policy_env("residual_thrusters", sc))
     assert pol.prior.form["level"] and pol.residual_scale == 0.01  # the 0.16 observer form, 1.3 N per DOF
+
+
+def test_the_paper_gain_law_loses_a_bluerov2_validation_fleet_the_scores_reference_keeps():
+    """Why residual_thrusters' validation score is relative to bioinspired_observer_0_16, not to the
+    benchmark's paper-gain bioinspired SMC: without an observer that law loses this 6-vehicle fleet in its
+    current (a roll-over), so an RMS ratio to it is undefined; the observer form keeps every vehicle."""
+    from agents import make_policy
+    from auv_formation_env import task_split
+    from auv_formation_env.envs.rollout import rollout_batch
+
+    sc = task_split("validation", 8, vehicle="bluerov2_heavy")[2]
+    lost = rollout_batch(sc, lambda env: make_policy("bioinspired", env), [0])[0]
+    kept = rollout_batch(sc, lambda env: make_policy("bioinspired_observer_0_16", env), [0])[0]
+    assert lost.termination_reason == "roll_limit" and kept.termination_reason is None
