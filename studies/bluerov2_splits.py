@@ -30,6 +30,7 @@ import numpy as np
 
 from baselines.helptext import command_parser
 
+from .protocol import episode_row
 from .reporting import median_range, write_blocks
 from .stats import iqm_ci
 from .study_runs import ROOT, read_meta, results_options
@@ -81,10 +82,11 @@ def fly(job: tuple[str, str, int]) -> dict[str, Any]:
     ep = rollout_batch(sc, lambda env: make_policy(name, env), [0], **options)[0]
     row: dict[str, Any] = {"policy": policy, "split": split, "task": k, "name": sc.name, "n_agents": sc.n_agents,
                            "lost": ep.termination_reason}  # fmt: skip
-    if ep.termination_reason is None:
+    if ep.termination_reason is None:  # the benchmark's metrics (steady window: the second half), and the thrusters'
         m = episode_metrics(ep, t0=sc.duration / 2)
-        row |= {"rms": float(m["formation_pos_rms"]), "achieved_tv": float(m["achieved_force_tv"]),
-                "thrust_tv": float(m["thrust_tv"]), "saturated": float(m["saturated_share"])}  # fmt: skip
+        row |= {key: episode_row(ep, sc.duration)[key] for key in ("rms", "moment_tv", "action_hf")}
+        row |= {"achieved_tv": float(m["achieved_force_tv"]), "thrust_tv": float(m["thrust_tv"]),
+                "saturated": float(m["saturated_share"])}  # fmt: skip
     return row
 
 
@@ -110,8 +112,8 @@ def markdown(rows: list[dict[str, Any]], shipped: str | None = None) -> str:
     row (a learned row: its ``shipped`` seed's episode) was the most accurate of the controllers and it."""
     lines = [
         "| split | row | seeds | steady RMS [m], IQM (95 % CI) | steady RMS [m] | achieved force TV [N/s] | "
-        "thrust TV [N/s] | saturated steps | episodes lost | best RMS on |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "moment TV [N m/s] | thrust TV [N/s] | raw action > 2 Hz | saturated steps | episodes lost | best RMS on |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for split, n_tasks in TASKS.items():
         here = [r for r in rows if r["split"] == split]
@@ -122,7 +124,8 @@ def markdown(rows: list[dict[str, Any]], shipped: str | None = None) -> str:
             rms = [r.get("rms", np.inf) for r in mine]
             mean, lo, hi = iqm_ci(np.array(rms), 2000) if np.all(np.isfinite(rms)) else (np.inf,) * 3
             cells = [median_range([r[key] for r in ok], f) for key, f in
-                     (("rms", ".3f"), ("achieved_tv", ".1f"), ("thrust_tv", ".1f"), ("saturated", ".2f"))]  # fmt: skip
+                     (("rms", ".3f"), ("achieved_tv", ".1f"), ("moment_tv", ".2f"), ("thrust_tv", ".1f"),
+                      ("action_hf", ".2f"), ("saturated", ".2f"))]  # fmt: skip
             n_seeds = len({r["policy"] for r in mine})
             label = f"`{policy}` (hybrid, shipped {shipped})" if policy == LEARNED else f"`{policy}`"
             lines.append(f"| {split} | {label} | {n_seeds} | {mean:.3f} ({lo:.3f}-{hi:.3f}) | {' | '.join(cells)} | "
