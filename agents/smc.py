@@ -589,6 +589,18 @@ TUNED: dict[str, dict[str, float]] = {
 }
 
 
+#: Both laws tuned for the BlueROV2 Heavy on its own validation split (``task_split("validation", 8,
+#: vehicle="bluerov2_heavy")``) under the same budget, against ``bioinspired_observer_0_16`` on the
+#: vehicle's preset gains, each in its better observer form there (docs/benchmark.md, "Tuned BlueROV2
+#: controllers"): ``python -m studies.tuning --vehicle bluerov2_heavy`` is the search, and
+#: tests/test_tuning.py checks these are its choice. By name: ``smc_observer_tuned_bluerov2`` and
+#: ``bioinspired_observer_tuned_bluerov2``, for BlueROV2 fleets (the gains are this vehicle's).
+TUNED_BLUEROV2: dict[str, dict[str, float]] = {
+    "conventional_observer": {"k1": 4.0, "beta0": 2.0, "phi": 0.5},  # 0.15's observer form
+    "bioinspired_observer_0_16": {"k1": 8.0, "beta0": 8.0},  # 0.16's observer form, the preset's A, B, D
+}
+
+
 #: a residual prior's observer forms (``prior.observer``): none, 0.15's (``true``), 0.16's (``"0.16"``)
 OBSERVER_FORMS: dict[Any, dict[str, Any] | None] = {False: None, True: OBSERVER_0_15, "0.16": OBSERVER_0_16}
 
@@ -635,5 +647,13 @@ REFERENCE: dict[str, Any] = {
     "smc_tuned": lambda env: ConventionalSMC(env, **TUNED["conventional"]),
     "bioinspired_scheduled": lambda env: BioinspiredSMC(env, **TUNED["bioinspired_scheduled"]),
     "smc_scheduled": lambda env: ConventionalSMC(env, **TUNED["conventional_scheduled"]),
+    # tuned for the BlueROV2 Heavy on its validation split (TUNED_BLUEROV2), in their observer forms
+    # (the tuning's own constructor: studies.tuning.build)
+    "smc_observer_tuned_bluerov2": lambda env: controller(
+        "conventional", env, TUNED_BLUEROV2["conventional_observer"], observer=True
+    ),
+    "bioinspired_observer_tuned_bluerov2": lambda env: controller(
+        "bioinspired", env, TUNED_BLUEROV2["bioinspired_observer_0_16"], observer="0.16"
+    ),
     "zero": ZeroPolicy,
 }

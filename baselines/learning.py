@@ -94,7 +94,7 @@ def _make_model(
     )
     fast_activations(model.policy)
     info: dict[str, Any] = {}
-    if "init_actor" in cfg:  # start from a shipped actor (its weights; the critic starts fresh)
+    if cfg.get("init_actor"):  # start from a shipped actor (its weights; the critic starts fresh); "" for none
         marl.load_actor_weights(model, Path(__file__).parent.parent / cfg["init_actor"])
         info["init_actor"] = cfg["init_actor"]
     if cfg.get("bc", {}).get("enabled"):

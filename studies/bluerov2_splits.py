@@ -4,14 +4,17 @@
 flown through their thrusters, in currents from any heading, at drawn voltages, in fresh or sea water,
 with a trimmed model uncertainty (docs/benchmark.md, "BlueROV2 task splits"). This command flies both
 observer SMCs of 0.16 (``bioinspired_observer_0_16``, ``smc_observer_0_16``: level hold, bounded lead,
-thrust model, delay predictor) and 0.15's forms (``bioinspired_observer``, ``smc_observer``) on the
-first tasks of the test and extrapolation splits, episode seed 0, each at the force level allocated to
-the thrusters, and reports per task: the steady formation RMS (second half of the 60 s), the achieved
-force TV, the thrust TV, the share of steps with a saturated thruster, and whether a vehicle was lost.
-It sets the controllers' bar for policies learned on these splits, and scores the learned row
-``residual_thrusters`` beside them: every trained seed of ``baselines/checkpoints/residual_thrusters``
-on the same tasks (the shipped seed, ``selected.json``, is the median of the seeds' validation scores,
-written here; no test task is used for it). Each row's steady RMS is also given as an IQM over its
+thrust model, delay predictor), 0.15's forms (``bioinspired_observer``, ``smc_observer``) and both laws
+tuned on this vehicle's validation split (``*_tuned_bluerov2``, ``python -m studies.tuning --vehicle
+bluerov2_heavy``) on the first tasks of the test and extrapolation splits, episode seed 0, each at the
+force level allocated to the thrusters, and reports per task: the steady formation RMS (second half of
+the 60 s), the achieved force TV, the thrust TV, the share of steps with a saturated thruster, and
+whether a vehicle was lost. It sets the controllers' bar for policies learned on these splits, and
+scores the learned rows (:data:`LEARNED_ROWS`) beside them: every trained seed of each on the same
+tasks. ``residual_thrusters`` was trained on the BlueROV2 train split, and its shipped seed
+(``selected.json``, written here) is the median of the seeds' validation scores there; no test task is
+used for it. ``scratch_thrusters`` was trained on the two BlueROV2 presets only: these tasks are new to
+it, and its shipped seed is its own selection's. Each row's steady RMS is also given as an IQM over its
 (seed, task) episodes with a 95 % bootstrap interval. It writes ``docs/results/bluerov2_splits/splits.json``
 and ``splits.md`` and the ``bluerov2_splits`` block of docs/benchmark.md, printing each task as it
 finishes (about 3 s an episode on one core).
@@ -35,25 +38,40 @@ from .reporting import median_range, write_blocks
 from .stats import iqm_ci
 from .study_runs import ROOT, read_meta, results_options
 
-#: the controllers: 0.16's observer forms first (the better of them is the bar), then 0.15's
-POLICIES = ("bioinspired_observer_0_16", "smc_observer_0_16", "bioinspired_observer", "smc_observer")
+#: the controllers: 0.16's observer forms, 0.15's, and both laws tuned for this vehicle
+POLICIES = ("bioinspired_observer_0_16", "smc_observer_0_16", "bioinspired_observer", "smc_observer",
+            # both laws tuned on the BlueROV2 validation split under the budget (agents.smc.TUNED_BLUEROV2)
+            "bioinspired_observer_tuned_bluerov2", "smc_observer_tuned_bluerov2")  # fmt: skip
 #: tasks per split (the first n of each: task_split is prefix-stable)
 TASKS = {"test": 12, "test_extrapolation": 6}
 OUT = ROOT / "docs" / "results" / "bluerov2_splits"
-#: the learned row: a hybrid on bioinspired_observer_0_16 (baselines/configs/residual_thrusters.toml)
+#: the learned rows, each trained on the BlueROV2 train split and selected on its validation split, and
+#: what kind of row it is (every table labels a hybrid as one)
+LEARNED_ROWS: dict[str, str] = {
+    "residual_thrusters": "hybrid",  # a correction on bioinspired_observer_0_16 (configs/residual_thrusters.toml)
+    "scratch_thrusters": "pure RL, trained on the two presets",  # configs/scratch_thrusters.toml: unseen tasks here
+}
+#: the learned rows trained and selected on the BlueROV2 splits: this command writes their selected.json (the
+#: others keep the one their own selection wrote)
+SELECTED_HERE = ("residual_thrusters",)
+#: the first learned row (the one earlier code and tests name)
 LEARNED = "residual_thrusters"
 CHECKPOINTS = ROOT / "baselines" / "checkpoints" / LEARNED
 
 
-def seeds() -> list[int]:
-    """The learned row's trained seeds (a finished run: its meta.json says done)."""
-    return sorted(int(p.name[5:]) for p in CHECKPOINTS.glob("seed_*") if read_meta(p).get("status") == "done")
+def _folder(name: str) -> Path:
+    return ROOT / "baselines" / "checkpoints" / name
 
 
-def write_selected() -> str | None:
-    """``selected.json``: the seed with the median validation score (each run's own, on the BlueROV2
-    validation split), never the best; the folder name, or None without a trained seed."""
-    scores = {s: float(read_meta(CHECKPOINTS / f"seed_{s}")["best_eval_score"]) for s in seeds()}
+def seeds(name: str = LEARNED) -> list[int]:
+    """A learned row's trained seeds (a finished run: its meta.json says done)."""
+    return sorted(int(p.name[5:]) for p in _folder(name).glob("seed_*") if read_meta(p).get("status") == "done")
+
+
+def write_selected(name: str = LEARNED) -> str | None:
+    """``selected.json`` of a learned row: the seed with the median validation score (each run's own, on
+    the BlueROV2 validation split), never the best; the folder name, or None without a trained seed."""
+    scores = {s: float(read_meta(_folder(name) / f"seed_{s}")["best_eval_score"]) for s in seeds(name)}
     if not scores:
         return None
     order = sorted(scores, key=lambda s: (scores[s], s))
@@ -62,13 +80,24 @@ def write_selected() -> str | None:
             "steady RMS / bioinspired_observer_0_16's, times the force and moment TV beyond twice its TV) among "
             "the seeds; no test task or held-out episode is used")  # fmt: skip
     body = {"seed_folder": chosen, "rule": rule, "validation_scores": {f"seed_{k}": v for k, v in scores.items()}}
-    (CHECKPOINTS / "selected.json").write_text(json.dumps(body, indent=2) + "\n")
+    (_folder(name) / "selected.json").write_text(json.dumps(body, indent=2) + "\n")
     return chosen
+
+
+def _selected(name: str) -> str | None:
+    """A learned row's shipped seed folder as its own selection wrote it (``selected.json``)."""
+    path = _folder(name) / "selected.json"
+    return json.loads(path.read_text())["seed_folder"] if path.is_file() else None
+
+
+def _learned(policy: str) -> bool:
+    return policy.split("/")[0] in LEARNED_ROWS
 
 
 def fly(job: tuple[str, str, int]) -> dict[str, Any]:
     """One (policy, split, task) episode's metrics (built from names: a worker process). ``policy`` is a
-    reference controller's name or ``residual_thrusters/seed_k``, flown in its recorded env."""
+    reference controller's name or a learned row's seed (``residual_thrusters/seed_k``), flown in its
+    recorded env."""
     from agents import make_policy
     from agents.registry import policy_env_options
     from auv_formation_env import task_split
@@ -77,8 +106,8 @@ def fly(job: tuple[str, str, int]) -> dict[str, Any]:
 
     policy, split, k = job
     sc = task_split(split, TASKS[split], vehicle="bluerov2_heavy")[k]
-    name = str(CHECKPOINTS.parent / policy) if policy.startswith(LEARNED) else policy
-    options = results_options(policy_env_options(name)) if policy.startswith(LEARNED) else results_options()
+    name = str(CHECKPOINTS.parent / policy) if _learned(policy) else policy
+    options = results_options(policy_env_options(name)) if _learned(policy) else results_options()
     ep = rollout_batch(sc, lambda env: make_policy(name, env), [0], **options)[0]
     row: dict[str, Any] = {"policy": policy, "split": split, "task": k, "name": sc.name, "n_agents": sc.n_agents,
                            "lost": ep.termination_reason}  # fmt: skip
@@ -91,14 +120,21 @@ def fly(job: tuple[str, str, int]) -> dict[str, Any]:
 
 
 def _row_names(rows: list[dict[str, Any]]) -> list[str]:
-    learned = sorted({r["policy"].split("/")[0] for r in rows if r["policy"].startswith(LEARNED)})
-    return [*POLICIES, *learned]
+    present = {r["policy"].split("/")[0] for r in rows}
+    return [*(p for p in POLICIES if p in present), *(n for n in LEARNED_ROWS if n in present)]
 
 
-def _best_counts(here: list[dict[str, Any]], shipped: str | None) -> dict[str, int]:
+def _shipped_map(shipped: str | dict[str, str | None] | None) -> dict[str, str | None]:
+    """Each learned row's shipped seed folder (an earlier splits.json holds one name: the hybrid's)."""
+    return shipped if isinstance(shipped, dict) else {LEARNED: shipped}
+
+
+def _best_counts(here: list[dict[str, Any]], shipped: str | dict[str, str | None] | None) -> dict[str, int]:
     """Per row: the tasks of one split on which it (a learned row: its ``shipped`` seed) had the lowest
     steady RMS among every row's episode there (ties count for each)."""
-    contenders = [r for r in here if "/" not in r["policy"] or r["policy"] == f"{LEARNED}/{shipped}"]
+    ship = _shipped_map(shipped)
+    contenders = [r for r in here if "/" not in r["policy"] or r["policy"] == f"{r['policy'].split('/')[0]}/"
+                  f"{ship.get(r['policy'].split('/')[0])}"]  # fmt: skip
     lowest: dict[int, float] = {}
     for r in contenders:
         lowest[r["task"]] = min(lowest.get(r["task"], np.inf), r.get("rms", np.inf))
@@ -106,7 +142,7 @@ def _best_counts(here: list[dict[str, Any]], shipped: str | None) -> dict[str, i
     return dict(counts)
 
 
-def markdown(rows: list[dict[str, Any]], shipped: str | None = None) -> str:
+def markdown(rows: list[dict[str, Any]], shipped: str | dict[str, str | None] | None = None) -> str:
     """Per split and row: the IQM of the steady RMS over its (seed, task) episodes with a 95 % bootstrap
     interval, the median [range] of each metric over them, the episodes lost, and on how many tasks the
     row (a learned row: its ``shipped`` seed's episode) was the most accurate of the controllers and it."""
@@ -127,24 +163,37 @@ def markdown(rows: list[dict[str, Any]], shipped: str | None = None) -> str:
                      (("rms", ".3f"), ("achieved_tv", ".1f"), ("moment_tv", ".2f"), ("thrust_tv", ".1f"),
                       ("action_hf", ".2f"), ("saturated", ".2f"))]  # fmt: skip
             n_seeds = len({r["policy"] for r in mine})
-            label = f"`{policy}` (hybrid, shipped {shipped})" if policy == LEARNED else f"`{policy}`"
+            ship = _shipped_map(shipped)
+            label = (
+                f"`{policy}` ({LEARNED_ROWS[policy]}, shipped {ship.get(policy)})"
+                if policy in LEARNED_ROWS
+                else f"`{policy}`"
+            )
             lines.append(f"| {split} | {label} | {n_seeds} | {mean:.3f} ({lo:.3f}-{hi:.3f}) | {' | '.join(cells)} | "
                          f"{len(mine) - len(ok)}/{len(mine)} | {best.get(policy, 0)}/{n_tasks} |")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
-def run(workers: int = 2, out: Path = OUT) -> list[dict[str, Any]]:
-    shipped = write_selected()
-    learned = [f"{LEARNED}/seed_{s}" for s in seeds()]
+def run(workers: int = 2, out: Path = OUT, reuse: bool = False) -> list[dict[str, Any]]:
+    """Fly every (row, split, task) episode and write the results. ``reuse``: keep the episodes that
+    ``out``'s splits.json already holds for a row and fly only the rows it lacks (the golden tests re-fly
+    a cell of each kind against it)."""
+    shipped = {name: write_selected(name) if name in SELECTED_HERE else _selected(name) for name in LEARNED_ROWS}
+    learned = [f"{name}/seed_{s}" for name in LEARNED_ROWS for s in seeds(name)]
+    old = json.loads((out / "splits.json").read_text())["rows"] if reuse and (out / "splits.json").is_file() else []
+    kept = {(r["policy"], r["split"], r["task"]): r for r in old}
     jobs = [(p, split, k) for split, n in TASKS.items() for k in range(n) for p in (*POLICIES, *learned)]
-    print(f"studies.bluerov2_splits: {len(jobs)} episodes on {workers} worker(s); writes {out}", flush=True)
+    todo = [j for j in jobs if j not in kept]
+    print(f"studies.bluerov2_splits: {len(todo)} episodes on {workers} worker(s) ({len(jobs) - len(todo)} kept); "
+          f"writes {out}", flush=True)  # fmt: skip
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    rows = []
+    flown: dict[tuple[str, str, int], dict[str, Any]] = {}
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        for r in pool.map(fly, jobs):
-            rows.append(r)
+        for j, r in zip(todo, pool.map(fly, todo), strict=True):
+            flown[j] = r
             what = f"lost ({r['lost']})" if r["lost"] else f"{r['rms']:.3f} m, thrust TV {r['thrust_tv']:.1f} N/s"
             print(f"  {r['name']} (N = {r['n_agents']}) {r['policy']}: {what}", flush=True)
+    rows = [kept.get(j) or flown[j] for j in jobs]
     out.mkdir(parents=True, exist_ok=True)
     data = {"tasks": TASKS, "episode_seed": 0, "shipped": shipped, "rows": rows}
     (out / "splits.json").write_text(json.dumps(data, indent=1) + "\n")
@@ -158,8 +207,10 @@ def run(workers: int = 2, out: Path = OUT) -> list[dict[str, Any]]:
 def main(argv: list[str] | None = None) -> None:
     ap = command_parser("python -m studies.bluerov2_splits", __doc__)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--reuse", action="store_true", help="keep the episodes splits.json holds; fly only the "
+                    "rows it lacks")  # fmt: skip
     args = ap.parse_args(argv)
-    run(args.workers)
+    run(args.workers, reuse=args.reuse)
 
 
 if __name__ == "__main__":

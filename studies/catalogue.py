@@ -10,7 +10,7 @@ from typing import Any
 
 from agents.policy import checkpoint_meta, checkpoint_path, shipped_checkpoints
 from agents.registry import policy_env
-from agents.smc import REFERENCE, TUNED
+from agents.smc import REFERENCE, TUNED, TUNED_BLUEROV2
 
 _REFERENCE_NOTES = {
     "bioinspired": "the paper's gains",
@@ -25,6 +25,8 @@ _REFERENCE_NOTES = {
     "smc_tuned": "tuned on the benchmark's validation split",
     "bioinspired_scheduled": "tuned on validation, feedback scheduled on each vehicle's degree",
     "smc_scheduled": "tuned on validation, feedback scheduled on each vehicle's degree",
+    "smc_observer_tuned_bluerov2": "0.15's observer form, tuned on the BlueROV2 validation split",
+    "bioinspired_observer_tuned_bluerov2": "0.16's observer form, tuned on the BlueROV2 validation split",
     "zero": "no action (a floor)",
 }
 _TUNED_OF = {
@@ -32,6 +34,8 @@ _TUNED_OF = {
     "smc_tuned": "conventional",
     "bioinspired_scheduled": "bioinspired_scheduled",
     "smc_scheduled": "conventional_scheduled",
+    "smc_observer_tuned_bluerov2": "bluerov2:conventional_observer",
+    "bioinspired_observer_tuned_bluerov2": "bluerov2:bioinspired_observer_0_16",
 }
 
 
@@ -66,7 +70,8 @@ def catalogue_rows() -> list[dict[str, str]]:
     """One row per policy name that ``agents.make_policy`` and ``load_policy`` take."""
     rows = []
     for name in sorted(REFERENCE):
-        gains = TUNED.get(_TUNED_OF.get(name, ""), None)
+        of = _TUNED_OF.get(name, "")
+        gains = TUNED_BLUEROV2.get(of[9:]) if of.startswith("bluerov2:") else TUNED.get(of)
         note = _REFERENCE_NOTES.get(name, "")
         if gains:
             note += " (" + ", ".join(f"{k} = {v:g}" for k, v in gains.items()) + ")"

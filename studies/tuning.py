@@ -10,6 +10,14 @@ controller's TV on the task. The lowest score of each law is its tuned gains. No
 It writes ``docs/results/benchmark/tuning.json`` (every candidate's per-task metrics and score) and
 ``tuning.md`` (the table), and prints the table; :data:`agents.smc.TUNED` holds the chosen gains, and
 ``tests/test_tuning.py`` checks that they are this command's choice. About 5 minutes on two cores.
+
+``--vehicle bluerov2_heavy`` does the same for the BlueROV2 Heavy on its own validation split
+(``task_split("validation", 8, vehicle="bluerov2_heavy")``, 60 s at 50 Hz, at the force level allocated
+to the thrusters): each law in its better observer form (:data:`BLUEROV2_FORMS`) over a grid around the
+vehicle's preset gains (:data:`BLUEROV2_GRID`), against ``bioinspired_observer_0_16`` on the vehicle's
+preset gains, which sets the budget (the paper-gain law loses fleets there). It writes
+``docs/results/bluerov2_splits/tuning.json`` and ``tuning.md`` and the ``bluerov2_tuning`` block;
+:data:`agents.smc.TUNED_BLUEROV2` holds the choice. About 15 minutes on two cores.
 """
 
 from __future__ import annotations
@@ -20,13 +28,14 @@ import json
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .protocol import RESULTS, SPLIT_SIZES, episode_row
-from .study_runs import results_options
+from .study_runs import ROOT, results_options
 
 _CONVENTIONAL = {"k1": (5.0, 10.0, 20.0), "beta0": (10.0, 30.0, 100.0), "phi": (3.0, 10.0, 30.0)}
 _BIOINSPIRED = {"k1": (5.0, 10.0, 20.0, 30.0), "beta0": (10.0, 30.0, 60.0)}
@@ -44,28 +53,62 @@ SPLIT = "validation"
 #: the reference every candidate's score is relative to, and whose TV sets the budget
 REFERENCE = ("bioinspired", {})
 
+#: the BlueROV2 Heavy's laws, each in its better observer form on that vehicle (docs/benchmark.md,
+#: "BlueROV2 task splits"): 0.15's conventional form, the most accurate there, and 0.16's bioinspired form,
+#: the smooth one (``agents.smc.controller``'s ``observer``)
+BLUEROV2_FORMS: dict[str, bool | str] = {"conventional_observer": True, "bioinspired_observer_0_16": "0.16"}
+#: a grid around the vehicle's preset gains (k1 = 2, beta0 = 4, phi = 0.5; the bioinspired law keeps the
+#: preset's A = 4, B = D = 2): half and twice each gain, and a step further where the first grid's best
+#: lay on its edge (k1 up to 8 for the conventional law, 16 for the bioinspired one)
+BLUEROV2_GRID: dict[str, dict[str, tuple[float, ...]]] = {
+    "conventional_observer": {"k1": (1.0, 2.0, 4.0, 8.0), "beta0": (1.0, 2.0, 4.0, 8.0), "phi": (0.25, 0.5, 1.0)},
+    "bioinspired_observer_0_16": {"k1": (1.0, 2.0, 4.0, 8.0, 16.0), "beta0": (2.0, 4.0, 8.0, 16.0)},
+}
 
-def candidates(law: str) -> list[dict[str, float]]:
+
+@dataclass(frozen=True)
+class Target:
+    """What one tuning run tunes: the vehicle's split (task_split's ``vehicle``), the laws' grids, the
+    reference (a law of the grid's naming with its gains; {}: the vehicle's own), where it writes."""
+
+    vehicle: str
+    grid: dict[str, dict[str, tuple[float, ...]]]
+    reference: tuple[str, dict[str, float]]
+    reference_label: str
+    out: Path
+    block: str
+
+
+TARGETS: dict[str, Target] = {
+    "paper": Target("paper", GRID, REFERENCE, "the paper-gain bioinspired SMC", RESULTS, "tuning"),
+    "bluerov2_heavy": Target("bluerov2_heavy", BLUEROV2_GRID, ("bioinspired_observer_0_16", {}),
+                             "bioinspired_observer_0_16 on the vehicle's preset gains",
+                             ROOT / "docs" / "results" / "bluerov2_splits", "bluerov2_tuning"),
+}  # fmt: skip
+
+
+def candidates(law: str, grid: dict[str, dict[str, tuple[float, ...]]] = GRID) -> list[dict[str, float]]:
     """Every gain set of ``law``'s grid, in grid order."""
-    keys = list(GRID[law])
-    return [dict(zip(keys, values, strict=True)) for values in itertools.product(*GRID[law].values())]
+    keys = list(grid[law])
+    return [dict(zip(keys, values, strict=True)) for values in itertools.product(*grid[law].values())]
 
 
 def build(law: str, gains: dict[str, float], env: Any) -> Any:
-    """The controller of ``law`` (or a variant of it, ``law_scheduled``) with ``gains`` (the others the
-    class's defaults) on ``env``."""
+    """The controller of ``law`` (or a variant of it: ``law_scheduled``, or a form of
+    :data:`BLUEROV2_FORMS`) with ``gains`` (the others the class's, or the vehicle's, defaults) on ``env``."""
     from agents.smc import controller
 
-    return controller(law.split("_")[0], env, gains)
+    return controller(law.split("_")[0], env, gains, observer=BLUEROV2_FORMS.get(law, False))
 
 
-def _episode(job: tuple[str, tuple[tuple[str, float], ...], int]) -> dict[str, float]:
-    """One (law, gains, validation task) episode's benchmark metrics (built from names: a worker process)."""
+def _episode(job: tuple[Any, ...]) -> dict[str, float]:
+    """One (law, gains, validation task[, vehicle]) episode's benchmark metrics (built from names: a worker
+    process; the vehicle's split, by default the paper's)."""
     from auv_formation_env import parallel_env, task_split
     from auv_formation_env.envs.rollout import rollout
 
-    law, gains, k = job
-    scenario = task_split(SPLIT, SPLIT_SIZES[SPLIT])[k]
+    law, gains, k, *rest = job
+    scenario = task_split(SPLIT, SPLIT_SIZES[SPLIT], vehicle=rest[0] if rest else "paper")[k]
     env = parallel_env(scenario, **results_options())
     return episode_row(rollout(env, build(law, dict(gains), env), seed=0), scenario.duration)
 
@@ -87,20 +130,28 @@ def score(rows: list[dict[str, float]], ref: list[dict[str, float]]) -> float:
     )
 
 
-def tune(workers: int = 2, out: Path = RESULTS, fresh: bool = False) -> dict[str, Any]:
-    """Fly every candidate on the validation tasks, score them, write tuning.json / .md; the result. A law
-    already in ``out``'s tuning.json with the same candidates is kept (unless ``fresh``)."""
+def tune(workers: int = 2, out: Path | None = None, fresh: bool = False, target: str = "paper") -> dict[str, Any]:
+    """Fly every candidate on the validation tasks of ``target``'s vehicle (:data:`TARGETS`), score them,
+    write tuning.json / .md (in ``out``, by default the target's folder); the result. A gain set that
+    tuning.json already holds (and the reference, if the same) keeps its episodes unless ``fresh``: a
+    grid that grows flies only its new candidates."""
+    tg = TARGETS[target]
+    out = tg.out if out is None else out
+    grid = tg.grid
     n = SPLIT_SIZES[SPLIT]
     path = out / "tuning.json"
     old = json.loads(path.read_text()) if path.is_file() and not fresh else {"laws": {}}
-    keep = {
-        law for law, entry in old["laws"].items()
-        if law in GRID and [c["gains"] for c in entry["candidates"]] == candidates(law)
+    flown = {
+        (law, tuple(sorted(c["gains"].items()))): c["episodes"]
+        for law, entry in old["laws"].items() for c in entry["candidates"]
     }  # fmt: skip
-    units = [REFERENCE] + [(law, g) for law in GRID if law not in keep for g in candidates(law)]
-    jobs = [(law, tuple(sorted(g.items())), k) for law, g in units for k in range(n)]
-    print(f"studies.tuning: {len(units)} gain sets x {n} validation tasks = {len(jobs)} episodes "
-          f"on {workers} worker(s); writes {out / 'tuning.json'} and tuning.md", flush=True)  # fmt: skip
+    if old.get("reference", {}).get("law") == tg.reference[0] and old.get("vehicle", "paper") == tg.vehicle:
+        flown[(tg.reference[0], tuple(sorted(tg.reference[1].items())))] = old["reference"]["episodes"]
+    units = [tg.reference] + [(law, g) for law in grid for g in candidates(law, grid)]
+    todo = [u for u in units if (u[0], tuple(sorted(u[1].items()))) not in flown]
+    jobs = [(law, tuple(sorted(g.items())), k, tg.vehicle) for law, g in todo for k in range(n)]
+    print(f"studies.tuning: {len(todo)} gain sets to fly ({len(units) - len(todo)} kept from tuning.json) x {n} "
+          f"validation tasks = {len(jobs)} episodes on {workers} worker(s); writes {path} and tuning.md", flush=True)  # fmt: skip
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     rows: list[dict[str, float]] = []
     with ProcessPoolExecutor(max_workers=workers) as pool:
@@ -108,21 +159,21 @@ def tune(workers: int = 2, out: Path = RESULTS, fresh: bool = False) -> dict[str
             rows.append(r)
             if (i + 1) % 40 == 0 or i + 1 == len(jobs):
                 print(f"  {i + 1} / {len(jobs)} episodes", flush=True)
-    per_unit = [rows[i * n : (i + 1) * n] for i in range(len(units))]
-    ref = per_unit[0]
-    result: dict[str, Any] = {"split": SPLIT, "tasks": n, "reference": {"law": REFERENCE[0], "gains": "the paper's"},
+    for i, (law, g) in enumerate(todo):
+        flown[(law, tuple(sorted(g.items())))] = rows[i * n : (i + 1) * n]
+    ref = flown[(tg.reference[0], tuple(sorted(tg.reference[1].items())))]
+    gains_label = "the paper's" if tg.vehicle == "paper" else "the vehicle's preset"
+    result: dict[str, Any] = {"split": SPLIT, "tasks": n, "vehicle": tg.vehicle,
+                              "reference": {"law": tg.reference[0], "gains": gains_label, "label": tg.reference_label},
                               "budget": "force and moment TV within 2x the reference's on each task", "laws": {}}  # fmt: skip
     result["reference"]["episodes"] = ref
-    for law in GRID:
-        if law in keep:
-            result["laws"][law] = old["laws"][law]
-            continue
+    for law in grid:
         entries = []
-        for (lw, g), rs in zip(units[1:], per_unit[1:], strict=True):
-            if lw == law:
-                entries.append({"gains": g, "score": score(rs, ref), "episodes": rs})
+        for g in candidates(law, grid):
+            rs = flown[(law, tuple(sorted(g.items())))]
+            entries.append({"gains": g, "score": score(rs, ref), "episodes": rs})
         result["laws"][law] = {"candidates": entries}
-    return write(choose(result), out)
+    return write(choose(result), out, tg.block if out == tg.out else None)
 
 
 def choose(result: dict[str, Any]) -> dict[str, Any]:
@@ -138,15 +189,16 @@ def choose(result: dict[str, Any]) -> dict[str, Any]:
     return result
 
 
-def write(result: dict[str, Any], out: Path) -> dict[str, Any]:
-    """tuning.json and tuning.md in ``out``, and the table into the pages with a ``tuning`` block."""
+def write(result: dict[str, Any], out: Path, block: str | None) -> dict[str, Any]:
+    """tuning.json and tuning.md in ``out``, and the table into the pages with a ``block`` block (None:
+    none, a run written elsewhere than its target's folder)."""
     from .reporting import write_blocks
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "tuning.json").write_text(json.dumps(result, indent=1, default=float) + "\n")
     (out / "tuning.md").write_text(markdown(result))
-    if out == RESULTS:
-        write_blocks("tuning", markdown(result))
+    if block is not None:
+        write_blocks(block, markdown(result))
     return result
 
 
@@ -159,10 +211,13 @@ def _iqm(values: list[float]) -> float:
 def markdown(result: dict[str, Any]) -> str:
     """Every candidate: its score, its IQM RMS and TVs over the validation tasks, tasks within budget."""
     ref = result["reference"]["episodes"]
+    vehicle = result.get("vehicle", "paper")
+    command = "python -m studies.tuning" + ("" if vehicle == "paper" else f" --vehicle {vehicle}")
+    label = result["reference"].get("label", "the paper-gain bioinspired SMC")
     lines = [
-        f"Tuning on the {result['split']} split ({result['tasks']} tasks, episode seed 0; `python -m studies.tuning`). "
-        "Score: geometric mean over tasks of RMS / the paper-gain bioinspired SMC's, times the excess of force "
-        "and moment TV over 2x its TV on the task (1 = that controller; lower is better).",
+        f"Tuning on the {'' if vehicle == 'paper' else vehicle + ' '}{result['split']} split ({result['tasks']} tasks, "
+        f"episode seed 0; `{command}`). Score: geometric mean over tasks of RMS / {label}'s, times the excess of "
+        "force and moment TV over 2x its TV on the task (1 = that controller; lower is better).",
         "",
         "| law | gains | score | RMS [m], IQM | force TV [N/s], IQM | moment TV [N m/s], IQM | tasks within budget | chosen |",
         "|---|---|---|---|---|---|---|---|",
@@ -192,16 +247,20 @@ def main(argv: list[str] | None = None) -> int:
         "budget; writes docs/results/benchmark/tuning.json and tuning.md (about 5 minutes on two cores).",
     )
     ap.add_argument("--workers", type=int, default=2, help="episodes at a time (one core each)")
-    ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--vehicle", choices=list(TARGETS), default="paper", help="whose validation split: the "
+                    "benchmark's (paper) or the BlueROV2 Heavy's, with its own grid and reference")  # fmt: skip
+    ap.add_argument("--out", type=Path, default=None, help="default: the vehicle's results folder")
     ap.add_argument("--fresh", action="store_true", help="fly every law again (default: only laws whose grid "
                     "tuning.json does not hold)")  # fmt: skip
     ap.add_argument("--report", action="store_true", help="choose and write the tables again from tuning.json "
                     "without rolling anything out")  # fmt: skip
     args = ap.parse_args(argv)
+    tg = TARGETS[args.vehicle]
+    out = tg.out if args.out is None else args.out
     if args.report:
-        result = write(choose(json.loads((args.out / "tuning.json").read_text())), args.out)
+        result = write(choose(json.loads((out / "tuning.json").read_text())), out, tg.block if out == tg.out else None)
     else:
-        result = tune(args.workers, args.out, args.fresh)
+        result = tune(args.workers, out, args.fresh, args.vehicle)
     sys.stdout.write(markdown(result))
     for law, entry in result["laws"].items():
         print(f"chosen {law}: {entry['chosen']} (score {entry['score']:.3f})")

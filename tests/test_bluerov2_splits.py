@@ -23,7 +23,8 @@ def _rows():
 @pytest.mark.parametrize(
     "job",
     [("bioinspired_observer_0_16", "test", 5), ("smc_observer", "test_extrapolation", 0),
-     ("residual_thrusters/seed_0", "test", 3)],
+     ("residual_thrusters/seed_0", "test", 3), ("smc_observer_tuned_bluerov2", "test", 7),
+     ("bioinspired_observer_tuned_bluerov2", "test_extrapolation", 2), ("scratch_thrusters/seed_0", "test", 1)],
 )  # fmt: skip
 def test_a_shipped_cell_reproduces(job):
     want = next(r for r in _rows() if (r["policy"], r["split"], r["task"]) == job)
@@ -41,9 +42,12 @@ def test_the_docs_table_is_the_commands_output():
     begin = page.index("<!-- bluerov2_splits: begin")
     block = page[page.index("-->", begin) + 3 : page.index("<!-- bluerov2_splits: end -->")].strip("\n")
     assert block == text.strip("\n")
-    learned = [f"{study.LEARNED}/seed_{s}" for s in study.seeds()]
+    learned = [f"{name}/seed_{s}" for name in study.LEARNED_ROWS for s in study.seeds(name)]
     assert {r["policy"] for r in _rows()} == {*study.POLICIES, *learned}
-    assert len(_rows()) == (len(study.POLICIES) + len(learned)) * 18 and len(learned) >= 5
+    assert len(_rows()) == (len(study.POLICIES) + len(learned)) * 18
+    assert all(len(study.seeds(name)) >= 5 for name in study.LEARNED_ROWS)
+    for name in study.LEARNED_ROWS:  # every learned row is labelled with its kind (a hybrid as one)
+        assert f"`{name}` ({study.LEARNED_ROWS[name]}, shipped " in text
 
 
 def test_the_shipped_hybrid_is_the_median_seed_on_validation_and_loads_on_a_test_task():
@@ -53,7 +57,9 @@ def test_the_shipped_hybrid_is_the_median_seed_on_validation_and_loads_on_a_test
     sel = json.loads((study.CHECKPOINTS / "selected.json").read_text())
     scores = sel["validation_scores"]
     order = sorted(scores, key=lambda k: (scores[k], int(k[5:])))
-    assert sel["seed_folder"] == order[(len(order) - 1) // 2] == _data()["shipped"]
+    assert sel["seed_folder"] == order[(len(order) - 1) // 2] == _data()["shipped"]["residual_thrusters"]
+    own = json.loads((study.ROOT / "baselines/checkpoints/scratch_thrusters/selected.json").read_text())
+    assert _data()["shipped"]["scratch_thrusters"] == own["seed_folder"]  # its own selection's, on the presets
     sc = task_split("test", 1, vehicle="bluerov2_heavy")[0].replace(duration=0.2)
     pol = load_policy("residual_thrusters", policy_env("residual_thrusters", sc))
     assert pol.prior.form["level"] and pol.residual_scale == 0.01  # the 0.16 observer form, 1.3 N per DOF

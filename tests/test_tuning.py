@@ -43,6 +43,42 @@ def test_the_tuning_score_of_a_candidate_reproduces():
         assert got[key] == pytest.approx(entry["episodes"][2][key], rel=1e-9)
 
 
+def test_the_bluerov2_tuned_gains_are_the_tuning_commands_choice_and_the_rows_fly_them():
+    """agents.smc.TUNED_BLUEROV2 is what ``python -m studies.tuning --vehicle bluerov2_heavy`` chose on the
+    BlueROV2 validation split (chosen again from its stored metrics), within the budget's score of the
+    reference on the vehicle's preset gains, and the named rows fly exactly those gains in their forms."""
+    from agents import make_policy
+    from agents.smc import TUNED_BLUEROV2
+
+    target = tuning.TARGETS["bluerov2_heavy"]
+    result = json.loads((target.out / "tuning.json").read_text())
+    assert result["split"] == "validation" and result["vehicle"] == "bluerov2_heavy"
+    assert result["reference"]["law"] == "bioinspired_observer_0_16"
+    again = tuning.choose(json.loads((target.out / "tuning.json").read_text()))
+    assert set(result["laws"]) == set(TUNED_BLUEROV2) == set(tuning.BLUEROV2_GRID)
+    for law, gains in TUNED_BLUEROV2.items():
+        assert result["laws"][law]["chosen"] == gains == again["laws"][law]["chosen"]
+        assert [c["gains"] for c in result["laws"][law]["candidates"]] == tuning.candidates(law, tuning.BLUEROV2_GRID)
+        assert result["laws"][law]["score"] < 1.0  # better than the reference under the budget
+    env = parallel_env(task_split("validation", 1, vehicle="bluerov2_heavy")[0])
+    conv = make_policy("smc_observer_tuned_bluerov2", env)
+    assert conv.gains == TUNED_BLUEROV2["conventional_observer"] and conv.observer is not None
+    bio = make_policy("bioinspired_observer_tuned_bluerov2", env)
+    assert {k: bio.gains[k] for k in ("k1", "beta0")} == TUNED_BLUEROV2["bioinspired_observer_0_16"]
+    assert (bio.gains["A"], bio.gains["B"], bio.gains["D"]) == (4.0, 2.0, 2.0)  # the vehicle's own
+    assert bio.form["level"] and bio.form == make_policy("bioinspired_observer_0_16", env).form  # 0.16's form
+
+
+def test_a_bluerov2_tuning_candidate_reproduces():
+    """Golden: the chosen conventional gains' validation episode on BlueROV2 task 5, flown again."""
+    result = json.loads((tuning.TARGETS["bluerov2_heavy"].out / "tuning.json").read_text())
+    law = result["laws"]["conventional_observer"]
+    entry = next(c for c in law["candidates"] if c["gains"] == law["chosen"])
+    got = tuning._episode(("conventional_observer", tuple(sorted(law["chosen"].items())), 5, "bluerov2_heavy"))
+    for key in ("rms", "tv", "moment_tv"):
+        assert got[key] == pytest.approx(entry["episodes"][5][key], rel=1e-9)
+
+
 def test_the_residual_hybrid_flies_on_the_tuned_bioinspired_controller():
     try:
         import tomllib
