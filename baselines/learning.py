@@ -59,6 +59,47 @@ def fast_activations(module: torch.nn.Module) -> int:
     return n
 
 
+class _Scaled(torch.nn.Module):
+    """The parametrization ``W -> k W`` (after spectral normalisation: a layer of spectral norm ``k``)."""
+
+    def __init__(self, k: float) -> None:
+        super().__init__()
+        self.k = float(k)
+
+    def forward(self, weight: torch.Tensor) -> torch.Tensor:
+        return self.k * weight
+
+
+def check_lipschitz(table: Any) -> float:
+    """The ``[lipschitz]`` table's ``bound``: a finite number > 0 (the actor's Lipschitz constant)."""
+    if not isinstance(table, dict) or set(table) != {"bound"}:
+        raise ValueError(
+            f"[lipschitz] takes one key, bound (a number > 0), got {sorted(table) if isinstance(table, dict) else table!r}"
+        )
+    bound = table["bound"]
+    if isinstance(bound, bool) or not isinstance(bound, (int, float)) or not 0 < bound < float("inf"):
+        raise ValueError(f"[lipschitz] bound must be a finite number > 0, got {bound!r}")
+    return float(bound)
+
+
+def lipschitz_actor(model: Any, bound: float) -> int:
+    """Spectral normalisation on every layer of a PPO actor (its MLP and its action head), the head scaled
+    to ``bound``: tanh is 1-Lipschitz, so the mean action is then at most ``bound``-Lipschitz in the body
+    features, whatever the weights learn (Miyato et al., 2018, applied to the actor as in the smooth-policy
+    literature; LipsNet, Song et al., learns the bound instead). The critic is left free. The parameters
+    stay the same objects (the optimizer keeps them); the exported actor holds the normalised weights.
+    Returns the number of layers constrained."""
+    from torch.nn.utils import parametrize
+    from torch.nn.utils.parametrizations import spectral_norm
+
+    pol = model.policy
+    layers = [m for m in pol.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)] + [pol.action_net]
+    for lin in layers:
+        spectral_norm(lin)
+    parametrize.register_parametrization(pol.action_net, "weight", _Scaled(bound))
+    return len(layers)
+
+
 def actor_parameters(model: Any) -> list[Any]:
     """The parameters of an SB3 PPO actor (policy branch, action head, log std)."""
     pol = model.policy
@@ -78,6 +119,10 @@ def _make_model(
         if unknown:
             raise ValueError(f"[caps]: unknown key(s) {unknown}; known are ['sigma', 'spatial', 'temporal']")
         cls = CapsPPO
+    lipschitz = check_lipschitz(cfg["lipschitz"]) if "lipschitz" in cfg else None
+    if lipschitz is not None and (cfg["algo"] != "ppo" or resume or cfg.get("init_actor") or "critic" in cfg):
+        raise ValueError("[lipschitz] constrains a fresh PPO actor: it takes algo = 'ppo', no --resume, no "
+                         "init_actor and no split critic")  # fmt: skip
     if resume:
         model = cls.load(str(resume), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
         fast_activations(model.policy)
@@ -94,6 +139,9 @@ def _make_model(
     )
     fast_activations(model.policy)
     info: dict[str, Any] = {}
+    if lipschitz is not None:  # before any behaviour cloning, so that it too fits the constrained actor
+        lipschitz_actor(model, lipschitz)
+        info["lipschitz_bound"] = lipschitz
     if cfg.get("init_actor"):  # start from a shipped actor (its weights; the critic starts fresh); "" for none
         marl.load_actor_weights(model, Path(__file__).parent.parent / cfg["init_actor"])
         info["init_actor"] = cfg["init_actor"]

@@ -31,14 +31,27 @@ def _caps(meta: dict[str, Any]) -> str:
     return f"{got.get('temporal', '0')} / {got.get('spatial', '0')}" if got else "off"
 
 
+def _change(meta: dict[str, Any]) -> str:
+    """What a pilot changed on its config: the ``--set`` overrides of its command line other than its name
+    and the CAPS weights (their own column), or "—"."""
+    import re
+
+    # the recorded command joins its arguments with spaces, so an override's value may hold some: split at
+    # each option instead
+    parts = re.split(r" (?=--)", str(meta.get("command", "")))
+    sets = [p[len("--set ") :].strip() for p in parts if p.startswith("--set ")]
+    kept = [s for s in sets if not s.startswith(("name=", "caps."))]
+    return ", ".join(f"`{s}`" for s in kept) if kept else "—"
+
+
 def pilots_table(workers: int = 2, reps: int = 2000, scratch: Path | None = None) -> str:
     """Fly every pilot on the validation split; the markdown table (and each episode's metrics in
     ``pilots.json`` beside it, which a golden test re-flies)."""
     episodes: dict[str, Any] = {}
     lines = [
-        "| pilot | CAPS temporal / spatial | agent-steps | wall [s] | steady RMS [m] | force TV [N/s] | "
+        "| pilot | CAPS temporal / spatial | other change | agent-steps | wall [s] | steady RMS [m] | force TV [N/s] | "
         "moment TV [N m/s] | raw action > 2 Hz | survived |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for folder in sorted(p for p in PILOTS.iterdir() if (p / "actor.json").is_file()):
         meta = json.loads((folder / "meta.json").read_text())
@@ -47,7 +60,7 @@ def pilots_table(workers: int = 2, reps: int = 2000, scratch: Path | None = None
         episodes[folder.name] = json.loads((out / "episodes.json").read_text())["splits"]["validation"]["0"]
         steps = meta.get("agent_steps", 0)
         lines.append(
-            f"| {folder.name} | {_caps(meta)} | {steps / 1e6:.0f} M | {meta.get('wall_s', 0):.0f} | {_ci(r['rms'])} | "
+            f"| {folder.name} | {_caps(meta)} | {_change(meta)} | {steps / 1e6:.0f} M | {meta.get('wall_s', 0):.0f} | {_ci(r['rms'])} | "
             f"{_ci(r['tv'], 1)} | {_ci(r['moment_tv'], 2)} | {_share(r['action_hf'])} | "
             f"{r['survived'][0]} of {r['survived'][1]} |"
         )
@@ -63,7 +76,7 @@ def pilots_table(workers: int = 2, reps: int = 2000, scratch: Path | None = None
         r = summary[row]["validation"]
         steps = f"{bm.METHODS[row].steps / 1e6:.0f} M" if row in bm.METHODS else "—"
         lines.append(
-            f"| {text} | {'off' if row in bm.METHODS else '—'} | {steps} | — | {_ci(r['rms'])} | {_ci(r['tv'], 1)} | "
+            f"| {text} | {'off' if row in bm.METHODS else '—'} | — | {steps} | — | {_ci(r['rms'])} | {_ci(r['tv'], 1)} | "
             f"{_ci(r['moment_tv'], 2)} | {_share(r['action_hf'])} | {r['survived'][0]} of {r['survived'][1]} |"
         )
     return "\n".join(lines) + "\n"

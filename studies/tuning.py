@@ -82,7 +82,7 @@ class Target:
 TARGETS: dict[str, Target] = {
     "paper": Target("paper", GRID, REFERENCE, "the paper-gain bioinspired SMC", RESULTS, "tuning"),
     "bluerov2_heavy": Target("bluerov2_heavy", BLUEROV2_GRID, ("bioinspired_observer_0_16", {}),
-                             "bioinspired_observer_0_16 on the vehicle's preset gains",
+                             "`bioinspired_observer_0_16` on the vehicle's preset gains",
                              ROOT / "docs" / "results" / "bluerov2_splits", "bluerov2_tuning"),
 }  # fmt: skip
 
@@ -216,7 +216,8 @@ def markdown(result: dict[str, Any]) -> str:
     label = result["reference"].get("label", "the paper-gain bioinspired SMC")
     lines = [
         f"Tuning on the {'' if vehicle == 'paper' else vehicle + ' '}{result['split']} split ({result['tasks']} tasks, "
-        f"episode seed 0; `{command}`). Score: geometric mean over tasks of RMS / {label}'s, times the excess of "
+        f"episode seed 0; `{command}`). Score: geometric mean over tasks of RMS / "
+        f"{label + chr(39) + 's' if vehicle == 'paper' else 'that of ' + label}, times the excess of "
         "force and moment TV over 2x its TV on the task (1 = that controller; lower is better).",
         "",
         "| law | gains | score | RMS [m], IQM | force TV [N/s], IQM | moment TV [N m/s], IQM | tasks within budget | chosen |",

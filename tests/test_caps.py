@@ -71,3 +71,34 @@ def test_a_config_caps_table_builds_caps_ppo(tmp_path):
         _make_model({**cfg, "caps": {"weight": 1.0}}, _venv(), 0, tmp_path, None)
     with pytest.raises(ValueError, match="needs algo = 'ppo'"):
         _make_model({**cfg, "algo": "sac"}, _venv(), 0, tmp_path, None)
+
+
+def test_a_lipschitz_actor_keeps_its_bound_through_learning_and_export(tmp_path):
+    """[lipschitz] bound = k: every actor layer spectrally normalised, the head scaled to k. After PPO
+    updates the exported actor's layers still have spectral norms 1, 1 and k (within the power
+    iteration's error), so its mean action is at most about k-Lipschitz in the features; the critic is free."""
+    from baselines.actor import sb3_actor_tensors
+
+    cfg = {"algo": "ppo", "lipschitz": {"bound": 0.5}, "hyperparameters": {"n_steps": 16, "batch_size": 64}}
+    model, info = _make_model(cfg, _venv(), 0, tmp_path, None)
+    assert info["lipschitz_bound"] == 0.5
+    model.learn(16 * 8 * 3)
+    model.policy.set_training_mode(False)
+    tensors, _ = sb3_actor_tensors(model)
+    norms = [np.linalg.norm(tensors[f"layer{k}.weight"], 2) for k in range(3)]
+    np.testing.assert_allclose(norms, [1.0, 1.0, 0.5], rtol=0.02)
+    critic = [m for m in model.policy.mlp_extractor.value_net if isinstance(m, th.nn.Linear)]
+    assert not any(hasattr(m, "parametrizations") for m in critic)
+
+
+@pytest.mark.parametrize(
+    "table, match",
+    [({"bound": 0.0}, "finite number > 0"), ({"bound": True}, "finite number > 0"),
+     ({"bound": 1.0, "k": 2}, "takes one key")],
+)  # fmt: skip
+def test_bad_lipschitz_tables_are_named(tmp_path, table, match):
+    cfg = {"algo": "ppo", "lipschitz": table, "hyperparameters": {"n_steps": 16, "batch_size": 64}}
+    with pytest.raises(ValueError, match=match):
+        _make_model(cfg, _venv(), 0, tmp_path, None)
+    with pytest.raises(ValueError, match="constrains a fresh PPO actor"):
+        _make_model({**cfg, "lipschitz": {"bound": 1.0}, "init_actor": "x"}, _venv(), 0, tmp_path, None)
