@@ -276,11 +276,10 @@ def _rk4(
     xs = np.empty(12)
     kk = np.empty((4, 12))
     k1 = kk[0]
-    ff = np.empty((4, 6))  # the force at the substep's start, middle and end; the thrust's at its end
+    ff = np.empty((3, 6))  # the force at the substep's start, middle and end
     f0 = ff[0]
     fh = ff[1]
     f1 = ff[2]
-    fe = ff[3]
     d0 = np.empty(6)
     dh = np.empty(6)
     d1 = np.empty(6)
@@ -318,7 +317,7 @@ def _rk4(
                     _disturbance(dist[i], ts + 0.5 * h, dh)
                     _disturbance(dist[i], ts + h, d1)
                 if thr is not None:  # the thrust at the stage times 0, h/2, h (exact first-order response)
-                    _stage_thrust(thr, b, i, f0, fh, f1, fe, s)
+                    _stage_thrust(thr, b, i, f0, fh, f1)
                     for k in range(6):
                         f0[k] += d0[k] + d_extra[b, i, k]
                         fh[k] += dh[k] + d_extra[b, i, k]
@@ -367,18 +366,13 @@ def _rk4(
 
 
 @_inline
-def _stage_thrust(thr, b, i, f0, fh, f1, fe, s):  # noqa: ANN001, ANN202
+def _stage_thrust(thr, b, i, f0, fh, f1):  # noqa: ANN001, ANN202
     """The thrusters' force at a substep's start, middle and end (f0, fh, f1 [6]) of vehicle i of fleet
     b, each thrust following its command with the exact first-order lag; advances ``thrust`` to the
-    substep's end and writes the force there to ``achieved`` (the step's, after its last substep).
-
-    A substep's start is the substep before it's end: after the first substep (``s`` > 0) its force is
-    that sum, kept in ``fe``, not summed again. The same products in the same order, so the same bits:
-    it saves a third of the thrust products on every later substep."""
+    substep's end and writes the force there to ``achieved`` (the step's, after its last substep)."""
     alloc, decay, _, command, achieved, thrust = thr
-    first = s == 0
     for k in range(6):
-        f0[k] = 0.0 if first else fe[k]
+        f0[k] = 0.0
         fh[k] = 0.0
         f1[k] = 0.0
     for j in range(alloc.shape[2]):
@@ -387,16 +381,13 @@ def _stage_thrust(thr, b, i, f0, fh, f1, fe, s):  # noqa: ANN001, ANN202
         e = th0 - u
         thh = u + e * decay[i, j, 0]
         th1 = u + e * decay[i, j, 1]
-        if first:
-            for k in range(6):
-                f0[k] += alloc[i, k, j] * th0
         for k in range(6):
             a = alloc[i, k, j]
+            f0[k] += a * th0
             fh[k] += a * thh
             f1[k] += a * th1
         thrust[b, i, j] = th1
     for k in range(6):
-        fe[k] = f1[k]
         achieved[b, i, k] = f1[k]
 
 
