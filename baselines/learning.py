@@ -59,15 +59,18 @@ def fast_activations(module: torch.nn.Module) -> int:
     return n
 
 
-class _Scaled(torch.nn.Module):
-    """The parametrization ``W -> k W`` (after spectral normalisation: a layer of spectral norm ``k``)."""
+class _SpectralCap(torch.nn.Module):
+    """The parametrization ``W -> W min(1, k / ||W||_2)``: a layer's spectral norm capped at ``k`` (the
+    exact norm, an SVD of a small matrix). A cap, not a normalisation: a weight already within it is left
+    as it is, so SB3's small initial action head (gain 0.01) keeps its near-zero start."""
 
     def __init__(self, k: float) -> None:
         super().__init__()
         self.k = float(k)
 
     def forward(self, weight: torch.Tensor) -> torch.Tensor:
-        return self.k * weight
+        norm = torch.linalg.matrix_norm(weight, 2)
+        return weight * torch.clamp(self.k / norm, max=1.0)
 
 
 def check_lipschitz(table: Any) -> float:
@@ -83,21 +86,19 @@ def check_lipschitz(table: Any) -> float:
 
 
 def lipschitz_actor(model: Any, bound: float) -> int:
-    """Spectral normalisation on every layer of a PPO actor (its MLP and its action head), the head scaled
-    to ``bound``: tanh is 1-Lipschitz, so the mean action is then at most ``bound``-Lipschitz in the body
-    features, whatever the weights learn (Miyato et al., 2018, applied to the actor as in the smooth-policy
+    """Cap the spectral norm of every layer of a PPO actor: 1 for each hidden layer, ``bound`` for the
+    action head. tanh is 1-Lipschitz, so the mean action is then at most ``bound``-Lipschitz in the body
+    features whatever the weights learn (spectral constraints on the actor as in the smooth-policy
     literature; LipsNet, Song et al., learns the bound instead). The critic is left free. The parameters
-    stay the same objects (the optimizer keeps them); the exported actor holds the normalised weights.
+    stay the same objects (the optimizer keeps them); the exported actor holds the capped weights.
     Returns the number of layers constrained."""
     from torch.nn.utils import parametrize
-    from torch.nn.utils.parametrizations import spectral_norm
 
     pol = model.policy
-    layers = [m for m in pol.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)] + [pol.action_net]
-    for lin in layers:
-        spectral_norm(lin)
-    parametrize.register_parametrization(pol.action_net, "weight", _Scaled(bound))
-    return len(layers)
+    hidden = [m for m in pol.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+    for lin, k in [*((h, 1.0) for h in hidden), (pol.action_net, bound)]:
+        parametrize.register_parametrization(lin, "weight", _SpectralCap(k))
+    return len(hidden) + 1
 
 
 def actor_parameters(model: Any) -> list[Any]:

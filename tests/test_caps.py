@@ -74,19 +74,24 @@ def test_a_config_caps_table_builds_caps_ppo(tmp_path):
 
 
 def test_a_lipschitz_actor_keeps_its_bound_through_learning_and_export(tmp_path):
-    """[lipschitz] bound = k: every actor layer spectrally normalised, the head scaled to k. After PPO
-    updates the exported actor's layers still have spectral norms 1, 1 and k (within the power
-    iteration's error), so its mean action is at most about k-Lipschitz in the features; the critic is free."""
+    """[lipschitz] bound = k: every actor layer's spectral norm capped (1 for the hidden layers, k for the
+    head). At the start the head keeps SB3's small weights (a cap, not a normalisation); after PPO
+    updates the exported actor's layers are still within 1, 1 and k, so its mean action is at most
+    k-Lipschitz in the features; the critic is free."""
     from baselines.actor import sb3_actor_tensors
 
     cfg = {"algo": "ppo", "lipschitz": {"bound": 0.5}, "hyperparameters": {"n_steps": 16, "batch_size": 64}}
     model, info = _make_model(cfg, _venv(), 0, tmp_path, None)
     assert info["lipschitz_bound"] == 0.5
+    head = np.linalg.norm(sb3_actor_tensors(model)[0]["layer2.weight"], 2)
+    assert head < 0.05  # SB3's 0.01-gain head, untouched by the cap
+    with th.no_grad():  # push every weight past its cap: the cap holds
+        for p in model.policy.parameters():
+            p.mul_(50.0)
     model.learn(16 * 8 * 3)
-    model.policy.set_training_mode(False)
     tensors, _ = sb3_actor_tensors(model)
     norms = [np.linalg.norm(tensors[f"layer{k}.weight"], 2) for k in range(3)]
-    np.testing.assert_allclose(norms, [1.0, 1.0, 0.5], rtol=0.02)
+    np.testing.assert_allclose(norms, [1.0, 1.0, 0.5], rtol=1e-4)
     critic = [m for m in model.policy.mlp_extractor.value_net if isinstance(m, th.nn.Linear)]
     assert not any(hasattr(m, "parametrizations") for m in critic)
 
