@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from agents.policy import CHECKPOINTS as SHIPPED
+from agents.policy import checkpoint_path
 from baselines.helptext import command_parser
 
 from .protocol import episode_row
@@ -45,8 +47,7 @@ POLICIES = ("bioinspired_observer_0_16", "smc_observer_0_16", "bioinspired_obser
 #: tasks per split (the first n of each: task_split is prefix-stable)
 TASKS = {"test": 12, "test_extrapolation": 6}
 OUT = ROOT / "docs" / "results" / "bluerov2_splits"
-#: the learned rows, each trained on the BlueROV2 train split and selected on its validation split, and
-#: what kind of row it is (every table labels a hybrid as one)
+#: the learned rows and what kind of row each is (every table labels a hybrid as one)
 LEARNED_ROWS: dict[str, str] = {
     "residual_thrusters": "hybrid",  # a correction on bioinspired_observer_0_16 (configs/residual_thrusters.toml)
     "scratch_thrusters": "pure RL, trained on the two presets",  # configs/scratch_thrusters.toml: unseen tasks here
@@ -56,11 +57,11 @@ LEARNED_ROWS: dict[str, str] = {
 SELECTED_HERE = ("residual_thrusters",)
 #: the first learned row (the one earlier code and tests name)
 LEARNED = "residual_thrusters"
-CHECKPOINTS = ROOT / "baselines" / "checkpoints" / LEARNED
+CHECKPOINTS = SHIPPED / LEARNED
 
 
 def _folder(name: str) -> Path:
-    return ROOT / "baselines" / "checkpoints" / name
+    return SHIPPED / name
 
 
 def seeds(name: str = LEARNED) -> list[int]:
@@ -84,10 +85,9 @@ def write_selected(name: str = LEARNED) -> str | None:
     return chosen
 
 
-def _selected(name: str) -> str | None:
+def _selected(name: str) -> str:
     """A learned row's shipped seed folder as its own selection wrote it (``selected.json``)."""
-    path = _folder(name) / "selected.json"
-    return json.loads(path.read_text())["seed_folder"] if path.is_file() else None
+    return checkpoint_path(name).name
 
 
 def _learned(policy: str) -> bool:
@@ -106,14 +106,15 @@ def fly(job: tuple[str, str, int]) -> dict[str, Any]:
 
     policy, split, k = job
     sc = task_split(split, TASKS[split], vehicle="bluerov2_heavy")[k]
-    name = str(CHECKPOINTS.parent / policy) if _learned(policy) else policy
+    name = str(_folder(policy)) if _learned(policy) else policy
     options = results_options(policy_env_options(name)) if _learned(policy) else results_options()
     ep = rollout_batch(sc, lambda env: make_policy(name, env), [0], **options)[0]
     row: dict[str, Any] = {"policy": policy, "split": split, "task": k, "name": sc.name, "n_agents": sc.n_agents,
                            "lost": ep.termination_reason}  # fmt: skip
     if ep.termination_reason is None:  # the benchmark's metrics (steady window: the second half), and the thrusters'
         m = episode_metrics(ep, t0=sc.duration / 2)
-        row |= {key: episode_row(ep, sc.duration)[key] for key in ("rms", "moment_tv", "action_hf")}
+        bench = episode_row(ep, sc.duration)
+        row |= {key: bench[key] for key in ("rms", "moment_tv", "action_hf")}
         row |= {"achieved_tv": float(m["achieved_force_tv"]), "thrust_tv": float(m["thrust_tv"]),
                 "saturated": float(m["saturated_share"])}  # fmt: skip
     return row
@@ -124,17 +125,15 @@ def _row_names(rows: list[dict[str, Any]]) -> list[str]:
     return [*(p for p in POLICIES if p in present), *(n for n in LEARNED_ROWS if n in present)]
 
 
-def _shipped_map(shipped: str | dict[str, str | None] | None) -> dict[str, str | None]:
-    """Each learned row's shipped seed folder (an earlier splits.json holds one name: the hybrid's)."""
-    return shipped if isinstance(shipped, dict) else {LEARNED: shipped}
-
-
-def _best_counts(here: list[dict[str, Any]], shipped: str | dict[str, str | None] | None) -> dict[str, int]:
+def _best_counts(here: list[dict[str, Any]], shipped: dict[str, str | None]) -> dict[str, int]:
     """Per row: the tasks of one split on which it (a learned row: its ``shipped`` seed) had the lowest
     steady RMS among every row's episode there (ties count for each)."""
-    ship = _shipped_map(shipped)
-    contenders = [r for r in here if "/" not in r["policy"] or r["policy"] == f"{r['policy'].split('/')[0]}/"
-                  f"{ship.get(r['policy'].split('/')[0])}"]  # fmt: skip
+
+    def contends(policy: str) -> bool:  # a controller, or a learned row's shipped seed
+        name, _, seed = policy.partition("/")
+        return not seed or shipped.get(name) == seed
+
+    contenders = [r for r in here if contends(r["policy"])]
     lowest: dict[int, float] = {}
     for r in contenders:
         lowest[r["task"]] = min(lowest.get(r["task"], np.inf), r.get("rms", np.inf))
@@ -142,10 +141,11 @@ def _best_counts(here: list[dict[str, Any]], shipped: str | dict[str, str | None
     return dict(counts)
 
 
-def markdown(rows: list[dict[str, Any]], shipped: str | dict[str, str | None] | None = None) -> str:
+def markdown(rows: list[dict[str, Any]], shipped: dict[str, str | None] | None = None) -> str:
     """Per split and row: the IQM of the steady RMS over its (seed, task) episodes with a 95 % bootstrap
     interval, the median [range] of each metric over them, the episodes lost, and on how many tasks the
     row (a learned row: its ``shipped`` seed's episode) was the most accurate of the controllers and it."""
+    shipped = shipped or {}
     lines = [
         "| split | row | seeds | steady RMS [m], IQM (95 % CI) | steady RMS [m] | achieved force TV [N/s] | "
         "moment TV [N m/s] | thrust TV [N/s] | raw action > 2 Hz | saturated steps | episodes lost | best RMS on |",
@@ -163,9 +163,8 @@ def markdown(rows: list[dict[str, Any]], shipped: str | dict[str, str | None] | 
                      (("rms", ".3f"), ("achieved_tv", ".1f"), ("moment_tv", ".2f"), ("thrust_tv", ".1f"),
                       ("action_hf", ".2f"), ("saturated", ".2f"))]  # fmt: skip
             n_seeds = len({r["policy"] for r in mine})
-            ship = _shipped_map(shipped)
             label = (
-                f"`{policy}` ({LEARNED_ROWS[policy]}, shipped {ship.get(policy)})"
+                f"`{policy}` ({LEARNED_ROWS[policy]}, shipped {shipped.get(policy)})"
                 if policy in LEARNED_ROWS
                 else f"`{policy}`"
             )

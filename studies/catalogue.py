@@ -29,13 +29,14 @@ _REFERENCE_NOTES = {
     "bioinspired_observer_tuned_bluerov2": "0.16's observer form, tuned on the BlueROV2 validation split",
     "zero": "no action (a floor)",
 }
-_TUNED_OF = {
-    "bioinspired_tuned": "bioinspired",
-    "smc_tuned": "conventional",
-    "bioinspired_scheduled": "bioinspired_scheduled",
-    "smc_scheduled": "conventional_scheduled",
-    "smc_observer_tuned_bluerov2": "bluerov2:conventional_observer",
-    "bioinspired_observer_tuned_bluerov2": "bluerov2:bioinspired_observer_0_16",
+#: the tuned rows' gains (printed beside their note)
+_TUNED_GAINS = {
+    "bioinspired_tuned": TUNED["bioinspired"],
+    "smc_tuned": TUNED["conventional"],
+    "bioinspired_scheduled": TUNED["bioinspired_scheduled"],
+    "smc_scheduled": TUNED["conventional_scheduled"],
+    "smc_observer_tuned_bluerov2": TUNED_BLUEROV2["conventional_observer"],
+    "bioinspired_observer_tuned_bluerov2": TUNED_BLUEROV2["bioinspired_observer_0_16"],
 }
 
 
@@ -70,8 +71,7 @@ def catalogue_rows() -> list[dict[str, str]]:
     """One row per policy name that ``agents.make_policy`` and ``load_policy`` take."""
     rows = []
     for name in sorted(REFERENCE):
-        of = _TUNED_OF.get(name, "")
-        gains = TUNED_BLUEROV2.get(of[9:]) if of.startswith("bluerov2:") else TUNED.get(of)
+        gains = _TUNED_GAINS.get(name)
         note = _REFERENCE_NOTES.get(name, "")
         if gains:
             note += " (" + ", ".join(f"{k} = {v:g}" for k, v in gains.items()) + ")"

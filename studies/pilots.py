@@ -11,6 +11,7 @@ the table chose a recipe; the recipe's five seeds are the leaderboard's row.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -24,24 +25,24 @@ PILOTS = bm.ROOT / "baselines" / "checkpoints" / "pilots"
 OUT = bm.RESULTS / "pilots.md"
 
 
+def _overrides(meta: dict[str, Any]) -> list[str]:
+    """The ``--set`` overrides of a pilot's recorded command line, in order. The command joins its
+    arguments with spaces, so a value may hold some: it is split at each option instead."""
+    parts = re.split(r" (?=--)", str(meta.get("command", "")))
+    return [p[len("--set ") :].strip() for p in parts if p.startswith("--set ")]
+
+
 def _caps(meta: dict[str, Any]) -> str:
     """The CAPS weights a pilot's command line set (temporal / spatial), or 'off'."""
-    cmd = str(meta.get("command", ""))
-    got = {k: cmd.split(f"caps.{k}=")[1].split()[0] for k in ("temporal", "spatial") if f"caps.{k}=" in cmd}
+    got = dict(o[len("caps.") :].split("=", 1) for o in _overrides(meta) if o.startswith("caps."))
     return f"{got.get('temporal', '0')} / {got.get('spatial', '0')}" if got else "off"
 
 
 def _change(meta: dict[str, Any]) -> str:
-    """What a pilot changed on its config: the ``--set`` overrides of its command line other than its name
-    and the CAPS weights (their own column), or "—"."""
-    import re
-
-    # the recorded command joins its arguments with spaces, so an override's value may hold some: split at
-    # each option instead
-    parts = re.split(r" (?=--)", str(meta.get("command", "")))
-    sets = [p[len("--set ") :].strip() for p in parts if p.startswith("--set ")]
-    kept = [s for s in sets if not s.startswith(("name=", "caps."))]
-    return ", ".join(f"`{s}`" for s in kept) if kept else "—"
+    """What a pilot changed on its config: its overrides other than its name and the CAPS weights (their
+    own column), or "—"."""
+    kept = [o for o in _overrides(meta) if not o.startswith(("name=", "caps."))]
+    return ", ".join(f"`{o}`" for o in kept) if kept else "—"
 
 
 def pilots_table(workers: int = 2, reps: int = 2000, scratch: Path | None = None) -> str:

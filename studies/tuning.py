@@ -78,6 +78,10 @@ class Target:
     out: Path
     block: str
 
+    def block_for(self, out: Path) -> str | None:
+        """The docs block a run written to ``out`` fills: the target's, where it writes to its own folder."""
+        return self.block if out == self.out else None
+
 
 TARGETS: dict[str, Target] = {
     "paper": Target("paper", GRID, REFERENCE, "the paper-gain bioinspired SMC", RESULTS, "tuning"),
@@ -99,6 +103,11 @@ def build(law: str, gains: dict[str, float], env: Any) -> Any:
     from agents.smc import controller
 
     return controller(law.split("_")[0], env, gains, observer=BLUEROV2_FORMS.get(law, False))
+
+
+def _key(law: str, gains: dict[str, float]) -> tuple[str, tuple[tuple[str, float], ...]]:
+    """A gain set's identity in tuning.json (its law and its gains, sorted)."""
+    return law, tuple(sorted(gains.items()))
 
 
 def _episode(job: tuple[Any, ...]) -> dict[str, float]:
@@ -141,15 +150,12 @@ def tune(workers: int = 2, out: Path | None = None, fresh: bool = False, target:
     n = SPLIT_SIZES[SPLIT]
     path = out / "tuning.json"
     old = json.loads(path.read_text()) if path.is_file() and not fresh else {"laws": {}}
-    flown = {
-        (law, tuple(sorted(c["gains"].items()))): c["episodes"]
-        for law, entry in old["laws"].items() for c in entry["candidates"]
-    }  # fmt: skip
+    flown = {_key(law, c["gains"]): c["episodes"] for law, entry in old["laws"].items() for c in entry["candidates"]}
     if old.get("reference", {}).get("law") == tg.reference[0] and old.get("vehicle", "paper") == tg.vehicle:
-        flown[(tg.reference[0], tuple(sorted(tg.reference[1].items())))] = old["reference"]["episodes"]
+        flown[_key(*tg.reference)] = old["reference"]["episodes"]
     units = [tg.reference] + [(law, g) for law in grid for g in candidates(law, grid)]
-    todo = [u for u in units if (u[0], tuple(sorted(u[1].items()))) not in flown]
-    jobs = [(law, tuple(sorted(g.items())), k, tg.vehicle) for law, g in todo for k in range(n)]
+    todo = [u for u in units if _key(*u) not in flown]
+    jobs = [(*_key(law, g), k, tg.vehicle) for law, g in todo for k in range(n)]
     print(f"studies.tuning: {len(todo)} gain sets to fly ({len(units) - len(todo)} kept from tuning.json) x {n} "
           f"validation tasks = {len(jobs)} episodes on {workers} worker(s); writes {path} and tuning.md", flush=True)  # fmt: skip
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -159,9 +165,9 @@ def tune(workers: int = 2, out: Path | None = None, fresh: bool = False, target:
             rows.append(r)
             if (i + 1) % 40 == 0 or i + 1 == len(jobs):
                 print(f"  {i + 1} / {len(jobs)} episodes", flush=True)
-    for i, (law, g) in enumerate(todo):
-        flown[(law, tuple(sorted(g.items())))] = rows[i * n : (i + 1) * n]
-    ref = flown[(tg.reference[0], tuple(sorted(tg.reference[1].items())))]
+    for i, unit in enumerate(todo):
+        flown[_key(*unit)] = rows[i * n : (i + 1) * n]
+    ref = flown[_key(*tg.reference)]
     gains_label = "the paper's" if tg.vehicle == "paper" else "the vehicle's preset"
     result: dict[str, Any] = {"split": SPLIT, "tasks": n, "vehicle": tg.vehicle,
                               "reference": {"law": tg.reference[0], "gains": gains_label, "label": tg.reference_label},
@@ -170,10 +176,10 @@ def tune(workers: int = 2, out: Path | None = None, fresh: bool = False, target:
     for law in grid:
         entries = []
         for g in candidates(law, grid):
-            rs = flown[(law, tuple(sorted(g.items())))]
+            rs = flown[_key(law, g)]
             entries.append({"gains": g, "score": score(rs, ref), "episodes": rs})
         result["laws"][law] = {"candidates": entries}
-    return write(choose(result), out, tg.block if out == tg.out else None)
+    return write(choose(result), out, tg.block_for(out))
 
 
 def choose(result: dict[str, Any]) -> dict[str, Any]:
@@ -214,11 +220,11 @@ def markdown(result: dict[str, Any]) -> str:
     vehicle = result.get("vehicle", "paper")
     command = "python -m studies.tuning" + ("" if vehicle == "paper" else f" --vehicle {vehicle}")
     label = result["reference"].get("label", "the paper-gain bioinspired SMC")
+    ratio_to = f"{label}'s" if vehicle == "paper" else f"that of {label}"
     lines = [
         f"Tuning on the {'' if vehicle == 'paper' else vehicle + ' '}{result['split']} split ({result['tasks']} tasks, "
-        f"episode seed 0; `{command}`). Score: geometric mean over tasks of RMS / "
-        f"{label + chr(39) + 's' if vehicle == 'paper' else 'that of ' + label}, times the excess of "
-        "force and moment TV over 2x its TV on the task (1 = that controller; lower is better).",
+        f"episode seed 0; `{command}`). Score: geometric mean over tasks of RMS / {ratio_to}, times the excess "
+        "of force and moment TV over 2x its TV on the task (1 = that controller; lower is better).",
         "",
         "| law | gains | score | RMS [m], IQM | force TV [N/s], IQM | moment TV [N m/s], IQM | tasks within budget | chosen |",
         "|---|---|---|---|---|---|---|---|",
@@ -244,14 +250,15 @@ def markdown(result: dict[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m studies.tuning",
-        description="Tune both reference controllers on the validation split under the benchmark's smoothness "
-        "budget; writes docs/results/benchmark/tuning.json and tuning.md (about 5 minutes on two cores).",
+        description="Tune both reference controllers on a vehicle's validation split under the benchmark's "
+        "smoothness budget; writes that vehicle's tuning.json and tuning.md (docs/results/benchmark/ for the "
+        "paper's, about 5 minutes on two cores; docs/results/bluerov2_splits/ for the BlueROV2's, about 15).",
     )
     ap.add_argument("--workers", type=int, default=2, help="episodes at a time (one core each)")
     ap.add_argument("--vehicle", choices=list(TARGETS), default="paper", help="whose validation split: the "
                     "benchmark's (paper) or the BlueROV2 Heavy's, with its own grid and reference")  # fmt: skip
     ap.add_argument("--out", type=Path, default=None, help="default: the vehicle's results folder")
-    ap.add_argument("--fresh", action="store_true", help="fly every law again (default: only laws whose grid "
+    ap.add_argument("--fresh", action="store_true", help="fly every gain set again (default: only the gain sets "
                     "tuning.json does not hold)")  # fmt: skip
     ap.add_argument("--report", action="store_true", help="choose and write the tables again from tuning.json "
                     "without rolling anything out")  # fmt: skip
@@ -259,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
     tg = TARGETS[args.vehicle]
     out = tg.out if args.out is None else args.out
     if args.report:
-        result = write(choose(json.loads((out / "tuning.json").read_text())), out, tg.block if out == tg.out else None)
+        result = write(choose(json.loads((out / "tuning.json").read_text())), out, tg.block_for(out))
     else:
         result = tune(args.workers, out, args.fresh, args.vehicle)
     sys.stdout.write(markdown(result))
