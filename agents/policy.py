@@ -13,7 +13,7 @@ import numpy as np
 
 from auv_formation_env._fields import check_residual_scale, short
 from auv_formation_env.envs.observation import BODY_VERSION as FEATURE_VERSION
-from auv_formation_env.envs.observation import body_features
+from auv_formation_env.envs.observation import MEMORY_DIM, body_features
 from auv_formation_env.envs.options import INTERFACE_OPTIONS
 
 from .actor import ACTOR_JSON, CheckpointError, NumpyActor, read_actor, read_json_object
@@ -66,8 +66,10 @@ class LearnedPolicy:
         # a residual's controller prior acts on the raw observation, so it needs a raw env
         self._body_env = getattr(getattr(base, "task", None), "observation_type", "raw") == "body"
         task = getattr(base, "task", None)
-        # with observe_action the env hands each agent its last command after the observation (the actor's input)
-        self._command_dim = task.action_dim if getattr(task, "observe_action", False) else 0
+        # with observe_action the env hands each agent its last command after the observation, with
+        # error_memory its error memory's features after that: the actor's inputs as they come
+        self._own_dim = task.action_dim if getattr(task, "observe_action", False) else 0
+        self._own_dim += MEMORY_DIM if getattr(task, "error_memory", 0.0) else 0
         self._action_dim = int(getattr(task, "action_dim", 6))  # 6, or one value per thruster
         if self._body_env and prior is not None:
             raise ValueError(
@@ -93,8 +95,8 @@ class LearnedPolicy:
         flat = obs.reshape(-1, obs.shape[-1])
         if self._body_env:
             flat = flat.astype(np.float32)
-        elif self._command_dim:  # raw observation, then the agent's last command: the features, then the command
-            k = self._command_dim
+        elif self._own_dim:  # raw observation, then the agent's own columns: the features, then those
+            k = self._own_dim
             flat = np.concatenate([body_features(flat[:, :-k]), flat[:, -k:].astype(np.float32)], axis=1)
         else:
             flat = body_features(flat)
@@ -302,10 +304,13 @@ def _checked_options(name: Any, required: Any) -> dict[str, Any]:
             ok = isinstance(value, list) and len(value) == 6 and all(_is_real(v) and v > 0 for v in value)
         elif key == "observe_action":
             ok = isinstance(value, bool)
+        elif key == "error_memory":
+            ok = _is_real(value) and 0 <= value <= 1e4
         else:  # action_type, action_mode
             ok = isinstance(value, str) and len(value) < 40
         if not ok:
             what = {"accel_max": "a list of 6 positive numbers", "observe_action": "true or false",
+                    "error_memory": "a number of seconds from 0 to 10000",
                     "substeps": "an integer from 1 to 10000", "action_type": "a string",
                     "action_mode": "a string", "env_version": f"one of {list(ENV_VERSIONS)}",
                     }.get(key, "a positive number")  # fmt: skip
@@ -356,13 +361,16 @@ def env_mismatches(meta: dict[str, Any], task: Any, name: Any = "policy") -> lis
     required = _checked_options(name, required)
     have = task.interface_options()
     for key in _INTERFACE:
+        if key == "error_memory":  # (a checkpoint from before 0.20 observes no error memory)
+            required = {**required, key: required.get(key, 0.0)}
         if key not in required or (key == "accel_max" and required.get("action_type") != "acceleration"):
             continue  # (the acceleration scale matters at the acceleration level only)
         want, got = required[key], have[key]
         mode = {"action_rate": "rate", "action_tau": "filter"}.get(key)
         if mode and have["action_mode"] != mode and required.get("action_mode") != mode:
             continue  # (the rate matters in rate mode only, the time constant in filter mode only)
-        same = bool(np.allclose(want, got)) if key in ("dt", "accel_max", "action_rate", "action_tau") else want == got
+        real = ("dt", "accel_max", "action_rate", "action_tau", "error_memory")
+        same = bool(np.allclose(want, got)) if key in real else want == got
         if not same:
             out.append(f"{key} = {short(want)} (this env: {short(got)})")
     return out

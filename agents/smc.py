@@ -229,6 +229,11 @@ class _ConsensusSMCBase:
                 f"{type(self).__name__} commands the force itself from the raw observation; this env has "
                 f"action_mode={task.action_mode!r}, observe_action={task.observe_action!r} (build it with the defaults)"
             )
+        if getattr(task, "error_memory", 0.0):
+            raise ValueError(
+                f"{type(self).__name__} acts on the raw observation alone (its observer is its own memory); this env "
+                f"has error_memory={task.error_memory!r} (build it with error_memory=0)"
+            )
         self.accel_max = np.asarray(getattr(task, "accel_max", np.ones(6)), dtype=float)
         self._index = {a: i for i, a in enumerate(self.agents)}
         nominal = scenario.nominal

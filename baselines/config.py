@@ -25,7 +25,8 @@ from .mixed import MixedVecEnv
 #: decision period and the physics substeps come from a rung or the evaluation scenario), and the env
 #: version (each config pins the one its checkpoints were trained on).
 INTERFACE_KEYS = (
-    "action_type", "accel_max", "action_mode", "action_rate", "action_tau", "observe_action", "env_version",
+    "action_type", "accel_max", "action_mode", "action_rate", "action_tau", "observe_action", "error_memory",
+    "env_version",
 )  # fmt: skip
 
 

@@ -107,6 +107,19 @@ def actor_parameters(model: Any) -> list[Any]:
     return list(pol.mlp_extractor.policy_net.parameters()) + list(pol.action_net.parameters()) + [pol.log_std]
 
 
+def _new_memory_inputs(cfg: dict[str, Any], folder: Path) -> int:
+    """The error-memory columns a run's observation has beyond its ``init_actor``'s: MEMORY_DIM where the
+    run's env observes an error memory and the actor's did not (its first layer is widened with zeros)."""
+    from auv_formation_env.envs.observation import MEMORY_DIM
+
+    from .actor import read_json_object
+
+    mine = float(cfg.get("env", {}).get("error_memory", 0.0) or 0.0)
+    meta = read_json_object(folder / "meta.json") if (folder / "meta.json").exists() else {}
+    theirs = float((meta.get("env_options") or {}).get("error_memory", 0.0) or 0.0)
+    return MEMORY_DIM if mine and not theirs else 0
+
+
 def _make_model(
     cfg: dict[str, Any], venv: Any, seed: int, out: Path, resume: Path | None
 ) -> tuple[Any, dict[str, Any]]:
@@ -144,8 +157,12 @@ def _make_model(
         lipschitz_actor(model, lipschitz)
         info["lipschitz_bound"] = lipschitz
     if cfg.get("init_actor"):  # start from a shipped actor (its weights; the critic starts fresh); "" for none
-        marl.load_actor_weights(model, Path(__file__).parent.parent / cfg["init_actor"])
+        folder = Path(__file__).parent.parent / cfg["init_actor"]
+        new = _new_memory_inputs(cfg, folder)
+        marl.load_actor_weights(model, folder, new_inputs=new)
         info["init_actor"] = cfg["init_actor"]
+        if new:
+            info["init_actor_new_inputs"] = new
     if cfg.get("bc", {}).get("enabled"):
         info |= behaviour_cloning(model, cfg, seed)
     return model, info

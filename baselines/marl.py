@@ -111,8 +111,12 @@ def observation_space(n_agents: int) -> spaces.Box:
     return spaces.Box(-10.0, 10.0, (FEATURE_DIM + critic_dim(n_agents),), np.float32)
 
 
-def load_actor_weights(model: Any, folder: Any) -> None:
-    """Copy a shipped actor (``actor.safetensors``) into ``model``'s actor: its policy MLP and action head."""
+def load_actor_weights(model: Any, folder: Any, new_inputs: int = 0) -> None:
+    """Copy a shipped actor (``actor.safetensors``) into ``model``'s actor: its policy MLP and action head.
+
+    ``new_inputs``: the model's observation has that many columns after the actor's (an error memory the
+    actor was not trained with); their first-layer weights start at zero, so the model acts as the actor
+    did until training gives them weight."""
     from pathlib import Path
 
     from .actor import read_actor
@@ -123,8 +127,13 @@ def load_actor_weights(model: Any, folder: Any) -> None:
     if len(linears) != len(actor.layers):
         raise ValueError(f"{folder}: actor has {len(actor.layers)} layers, the model's actor {len(linears)}")
     with th.no_grad():
-        for lin, (w, b) in zip(linears, actor.layers, strict=True):
-            if tuple(lin.weight.shape) != w.shape:
-                raise ValueError(f"{folder}: layer {tuple(w.shape)} does not fit the model's {tuple(lin.weight.shape)}")
-            lin.weight.copy_(th.as_tensor(w))
+        for k, (lin, (w, b)) in enumerate(zip(linears, actor.layers, strict=True)):
+            want = (w.shape[0], w.shape[1] + (new_inputs if k == 0 else 0))
+            if tuple(lin.weight.shape) != want:
+                extra = f" and {new_inputs} new input(s)" if k == 0 and new_inputs else ""
+                raise ValueError(
+                    f"{folder}: layer {tuple(w.shape)}{extra} does not fit the model's {tuple(lin.weight.shape)}"
+                )
+            lin.weight.zero_()
+            lin.weight[:, : w.shape[1]] = th.as_tensor(w)
             lin.bias.copy_(th.as_tensor(b))

@@ -16,7 +16,7 @@ from gymnasium import spaces
 
 from .._fields import short
 from .kernel import OBS_BOUND
-from .observation import BODY_CLIP, BODY_DIM
+from .observation import BODY_CLIP, BODY_DIM, MEMORY_DIM
 from .options import StepResult
 from .task import FormationTask
 
@@ -52,7 +52,8 @@ def raw_observation_bounds(task: FormationTask) -> tuple[np.ndarray, np.ndarray]
 
 def agent_observation_space(task: FormationTask) -> spaces.Box:
     """One agent's observation (``observation_type``): raw, with the bounds of :func:`raw_observation_bounds`,
-    or the body features in [-10, 10]; with ``observe_action`` the agent's last command in [-1, 1] follows."""
+    or the body features in [-10, 10]; with ``observe_action`` the agent's last command in [-1, 1] follows,
+    with ``error_memory`` its error memory's features in [-10, 10]."""
     if task.observation_type == "body":
         low, high = np.full(BODY_DIM, -BODY_CLIP, np.float32), np.full(BODY_DIM, BODY_CLIP, np.float32)
     else:
@@ -60,6 +61,9 @@ def agent_observation_space(task: FormationTask) -> spaces.Box:
     if task.observe_action:  # the agent's own last command, in [-1, 1]
         low = np.concatenate([low, np.full(task.action_dim, -1.0, np.float32)])
         high = np.concatenate([high, np.full(task.action_dim, 1.0, np.float32)])
+    if task.error_memory:  # the error memory's features, in [-10, 10]
+        low = np.concatenate([low, np.full(MEMORY_DIM, -BODY_CLIP, np.float32)])
+        high = np.concatenate([high, np.full(MEMORY_DIM, BODY_CLIP, np.float32)])
     return spaces.Box(low, high, dtype=np.float32)
 
 

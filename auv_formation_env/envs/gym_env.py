@@ -124,7 +124,9 @@ class AUVFormationEnv(gym.Env):
         obs = self.task.reset(seeds=[seed], start=reset_start(options))
         self._running = True
         self._view.restart()
-        return self.task.present(obs[0], self.task.command[0]).reshape(-1), joint_info(self.task.reset_result, 0)
+        return self.task.present(obs[0], self.task.command[0], self.task.memory[0]).reshape(-1), joint_info(
+            self.task.reset_result, 0
+        )
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._running:
@@ -135,7 +137,7 @@ class AUVFormationEnv(gym.Env):
         self._running = not (term or trunc)
         self._view.after_step()
         return (
-            self.task.present(r.obs[0], self.task.command[0]).reshape(-1),
+            self.task.present(r.obs[0], self.task.command[0], self.task.memory[0]).reshape(-1),
             float(r.reward[0].mean()),
             term,
             trunc,
@@ -220,7 +222,7 @@ class AUVFormationVectorEnv(VectorEnv):
         self._needs_reset[:] = False
         self._started = True
         self._view.restart()
-        return self.task.present(obs, self.task.command).reshape(self.num_envs, -1), vector_infos(
+        return self.task.present(obs, self.task.command, self.task.memory).reshape(self.num_envs, -1), vector_infos(
             self.task.reset_result
         )
 
@@ -235,7 +237,9 @@ class AUVFormationVectorEnv(VectorEnv):
         term, trunc = r.terminated, r.truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP and r.final_ids is not None:
             final = np.zeros((B, self.n_agents * self.task.agent_obs_dim), dtype=np.float32)
-            final[r.final_ids] = self.task.present(r.final_obs, r.final_command).reshape(len(r.final_ids), -1)
+            final[r.final_ids] = self.task.present(r.final_obs, r.final_command, r.final_memory).reshape(
+                len(r.final_ids), -1
+            )
             mask = np.zeros(B, dtype=bool)
             mask[r.final_ids] = True
             infos["final_obs"], infos["_final_obs"] = final, mask
@@ -254,7 +258,7 @@ class AUVFormationVectorEnv(VectorEnv):
         if self._needs_reset[0] and self.autoreset_mode == AutoresetMode.SAME_STEP:
             self._view.restart()
         self._view.after_step()
-        return self.task.present(obs, self.task.command).reshape(B, -1), reward, term, trunc, infos
+        return self.task.present(obs, self.task.command, self.task.memory).reshape(B, -1), reward, term, trunc, infos
 
     def render(self) -> np.ndarray | None:
         """A frame of the first sub-environment (``render_mode`` of the constructor)."""

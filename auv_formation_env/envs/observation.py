@@ -18,7 +18,12 @@
 | 24:27, 27:30 | sin, cos of (phi, theta, psi) |
 | 30:33 | R^T ref_acc[:3] / 5: the reference acceleration, body frame |
 
-``symlog(x, s) = sign(x) log(1 + |x| / s)``. :data:`BODY_VERSION` is bumped whenever the features
+``symlog(x, s) = sign(x) log(1 + |x| / s)``.
+
+With ``error_memory = T`` (seconds; 0, the default, is off) every front end appends, after the
+observation and the command, 6 features of each agent's leaky integral of its own neighbourhood error,
+m <- exp(-dt / T) m + dt z, zero at reset (:func:`memory_features`): what an integral term or a
+disturbance observer remembers, as an observation of the agent's own past. :data:`BODY_VERSION` is bumped whenever the features
 change: a trained checkpoint records the version it was trained on.
 """
 
@@ -71,6 +76,29 @@ def _symlog(x: float, scale: float) -> float:
     return np.sign(x) * np.log1p(abs(x) / scale)
 
 
+@_jit
+def _neighbourhood(o, k_slots, w, z):  # noqa: ANN001, ANN202
+    """z = (sum_j a_ij + b_i) e1_i - sum_j a_ij e1_j of one raw observation row ``o`` into ``z`` [6]
+    (``w`` [k_slots] scratch: each slot's weight a_ij x mask), summed over the slots in order."""
+    wsum = 0.0
+    for s in range(k_slots):
+        w[s] = float(o[OWN_DIM + SLOT_DIM * s + S_WEIGHT]) * float(o[OWN_DIM + SLOT_DIM * s + S_MASK])
+        wsum += w[s]
+    for k in range(6):
+        acc = 0.0
+        for s in range(k_slots):
+            acc += w[s] * float(o[OWN_DIM + SLOT_DIM * s + S_E1 + k])
+        z[k] = (wsum + float(o[O_PINNING])) * float(o[O_E1 + k]) - acc
+
+
+@numba.njit(cache=True, nogil=True)
+def _neighbourhood_rows(obs, k_slots, out):  # noqa: ANN001, ANN202
+    """:func:`_neighbourhood` of each row of ``obs`` [M, D] into ``out`` [M, 6]."""
+    w = np.empty(k_slots)
+    for m in range(obs.shape[0]):
+        _neighbourhood(obs[m], k_slots, w, out[m])
+
+
 @numba.njit(cache=True, nogil=True)
 def _body_rows(obs, cs, k_slots, out):  # noqa: ANN001, ANN202
     """The features of each row of ``obs`` [M, D] into ``out`` [M, 33] (float32), given the cos and sin
@@ -84,15 +112,7 @@ def _body_rows(obs, cs, k_slots, out):  # noqa: ANN001, ANN202
         r00, r01, r02 = cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth
         r10, r11, r12 = sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph
         r20, r21, r22 = -sth, cth * sph, cth * cph
-        wsum = 0.0
-        for s in range(k_slots):
-            w[s] = float(o[OWN_DIM + SLOT_DIM * s + S_WEIGHT]) * float(o[OWN_DIM + SLOT_DIM * s + S_MASK])
-            wsum += w[s]
-        for k in range(6):
-            acc = 0.0
-            for s in range(k_slots):
-                acc += w[s] * float(o[OWN_DIM + SLOT_DIM * s + S_E1 + k])
-            z[k] = (wsum + float(o[O_PINNING])) * float(o[O_E1 + k]) - acc
+        _neighbourhood(o, k_slots, w, z)
         f = out[m]
         for blk in range(3):  # e1, e1_dot, z: position in the body frame and attitude, on symlog scales
             if blk == 2:
@@ -138,6 +158,46 @@ def body_features(obs: np.ndarray) -> np.ndarray:
     out = np.empty((rows.shape[0], BODY_DIM), np.float32)
     _body_rows(rows, cs, k_slots, out)
     return out.reshape(x.shape[:-1] + (BODY_DIM,))
+
+
+def neighbourhood_errors(obs: np.ndarray) -> np.ndarray:
+    """[..., D] raw observations -> [..., 6] neighbourhood errors z = (sum_j a_ij + b_i) e1_i - sum_j a_ij e1_j
+    (Earth frame; float64): the error the controllers' sliding surface is built on, from the agent's own
+    observation alone (its own e1 and each neighbour's, as received)."""
+    x = np.asarray(obs, dtype=float)
+    d = x.shape[-1]
+    rows = np.ascontiguousarray(x.reshape(-1, d))
+    out = np.empty((rows.shape[0], 6))
+    _neighbourhood_rows(rows, observation_slots(d), out)
+    return out.reshape(x.shape[:-1] + (6,))
+
+
+#: Width of the error-memory features (``error_memory``): one per degree of freedom.
+MEMORY_DIM = 6
+
+
+def memory_features(raw: np.ndarray, memory: np.ndarray) -> np.ndarray:
+    """The error memory as the agent observes it: [..., D] raw observations and their [..., 6] memories
+    (the leaky integral of z, Earth frame, m s and rad s) -> [..., 6] float32:
+    symlog(R^T m[:3], 0.05) (body frame, as the body features' errors) and symlog(m[3:], 0.005),
+    clipped to +-10. R is the attitude the same observation reports (docs/usage.md, "Error memory")."""
+    x = np.asarray(raw, dtype=float)
+    m = np.asarray(memory, dtype=float)
+    ang = x[..., O_ETA + 3 : O_ETA + 6]
+    c, s = np.cos(ang), np.sin(ang)
+    cph, cth, cps, sph, sth, sps = c[..., 0], c[..., 1], c[..., 2], s[..., 0], s[..., 1], s[..., 2]
+    r = np.stack(
+        [
+            np.stack([cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth], -1),
+            np.stack([sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph], -1),
+            np.stack([-sth, cth * sph, cth * cph], -1),
+        ],
+        -2,
+    )  # [..., 3, 3], rows i, columns j: R_ij
+    body = np.einsum("...ij,...i->...j", r, m[..., :3])  # R^T m
+    with np.errstate(invalid="ignore"):
+        out = np.concatenate([symlog(body, 0.05), symlog(m[..., 3:], 0.005)], axis=-1)
+    return np.clip(out, -BODY_CLIP, BODY_CLIP).astype(np.float32)
 
 
 def check_observation_type(value: object) -> str:

@@ -277,6 +277,17 @@ def finite_report(x: np.ndarray) -> np.ndarray:
     return np.clip(np.nan_to_num(x, nan=0.0, posinf=OBS_BOUND, neginf=-OBS_BOUND), -OBS_BOUND, OBS_BOUND)
 
 
+#: The longest ``error_memory`` time constant [s]: beyond it the integral forgets nothing an episode holds.
+MAX_ERROR_MEMORY = 1e4
+
+
+def check_error_memory(value: Any) -> float:
+    """``error_memory``: the time constant [s] of each agent's leaky integral of its neighbourhood error,
+    observed after the observation (and the command); 0 (the default) observes none."""
+    t = check_real(value, "error_memory (the error integral's time constant, s; 0: none)", 0.0, MAX_ERROR_MEMORY)
+    return float(t)
+
+
 #: The options every front end takes besides the scenario and its fields (one list, one place).
 TASK_OPTIONS = (
     "reward_weights",
@@ -293,6 +304,7 @@ TASK_OPTIONS = (
     "action_rate",
     "action_tau",
     "observe_action",
+    "error_memory",
 )
 
 #: The default roll limit [rad] of vehicles with restoring forces: 90 degrees, on its side. A bottom-heavy
@@ -308,6 +320,7 @@ ACTION_MODES = ("absolute", "rate", "filter")
 #: The env options that define a policy's interface (:meth:`FormationTask.interface_options`, in this order).
 INTERFACE_OPTIONS = (
     "dt", "substeps", "action_type", "accel_max", "action_mode", "action_rate", "action_tau", "observe_action",
+    "error_memory",
 )  # fmt: skip
 
 
@@ -333,5 +346,6 @@ class StepResult:
     final_ids: np.ndarray | None = None
     final_obs: np.ndarray | None = None
     final_command: np.ndarray | None = None
+    final_memory: np.ndarray | None = None  # [len(final_ids), N, 6] their error memories (``error_memory``)
     #: the global state (:meth:`FormationTask.states`) of ``final_ids`` when they ended, before the reset
     final_state: np.ndarray | None = None

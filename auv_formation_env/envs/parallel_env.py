@@ -233,7 +233,7 @@ class AUVFormationParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._started = True
         self._view.restart()
-        o = self.task.present(obs[0], self.task.command[0])
+        o = self.task.present(obs[0], self.task.command[0], self.task.memory[0])
         return {a: o[i] for i, a in enumerate(self.agents)}, agent_infos(self.task.reset_result, 0, self.agents)
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -243,7 +243,7 @@ class AUVFormationParallelEnv(ParallelEnv):
             raise RuntimeError("step() called on an ended episode (no live agents); call reset() first")
         r = self.task._step(agent_actions(actions, agents := self.agents, self.task.action_dim)[None])
         term, trunc = bool(r.terminated[0]), bool(r.truncated[0])
-        o = self.task.present(r.obs[0], self.task.command[0])
+        o = self.task.present(r.obs[0], self.task.command[0], self.task.memory[0])
         obs = {ag: o[i] for i, ag in enumerate(agents)}
         rewards = dict(zip(agents, r.reward[0].tolist(), strict=True))
         infos = agent_infos(r, 0, agents)

@@ -145,7 +145,7 @@ def rollout_batch(
     for k in range(limit):
         # float32 actions, as the ParallelEnv's action space hands them to the task
         # (with observe_action each agent's last command follows its observation, as the ParallelEnv gives it)
-        seen = task.present(obs, task.command) if task.observe_action else obs
+        seen = task.present(obs, task.command, task.memory) if task.observe_action or task.error_memory else obs
         action = np.asarray(policy.act(seen), dtype=np.float32)
         r = task.step(action)
         rec["action"].append(action.copy())

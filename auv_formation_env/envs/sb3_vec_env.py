@@ -159,17 +159,26 @@ class FormationVecEnv(InProcessVecEnv):
         self._next_seed = check_seed(seed)
 
     # ------------------------------------------------------------------
-    def _out(self, raw: np.ndarray, states: np.ndarray | None = None, command: np.ndarray | None = None) -> np.ndarray:
+    def _out(
+        self,
+        raw: np.ndarray,
+        states: np.ndarray | None = None,
+        command: np.ndarray | None = None,
+        memory: np.ndarray | None = None,
+    ) -> np.ndarray:
         """[fleets, N, D] raw observations -> [fleets * N, F] (one row per agent sub-environment);
-        with ``observe_action``, the agents' commands (default: the current ones) follow; with
-        ``state_transform``, the critic's columns of ``states`` (default: the current ones)."""
+        with ``observe_action``, the agents' commands follow, with ``error_memory`` their memories'
+        features (default: the current ones); with ``state_transform``, the critic's columns of ``states``
+        (default: the current ones)."""
         command = self.task.command if command is None else command
+        memory = self.task.memory if memory is None else memory
         if self.obs_transform is None:
-            x = self.task.present(raw, command)
-        else:
+            x = self.task.present(raw, command, memory)
+        else:  # the features of the raw observation, then what the task appends to it
             x = np.asarray(self.obs_transform(raw), dtype=np.float32)
-            if self.task.observe_action:
-                x = np.concatenate([x, command.astype(np.float32)], axis=-1)
+            own = self.task.own_columns(raw, command, memory)
+            if own:
+                x = np.concatenate([x, *own], axis=-1)
         x = np.asarray(x, dtype=np.float32)
         if self.state_transform is not None:
             extra = self.state_transform(self.task.states() if states is None else states)
@@ -213,7 +222,9 @@ class FormationVecEnv(InProcessVecEnv):
         dones = np.repeat(done_fleet, n)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if r.final_ids is not None:
-            final = self._out(r.final_obs, r.final_state, r.final_command).reshape(len(r.final_ids), n, -1)
+            final = self._out(r.final_obs, r.final_state, r.final_command, r.final_memory).reshape(
+                len(r.final_ids), n, -1
+            )
             for k, b in enumerate(r.final_ids):
                 trunc = bool(r.truncated[b])
                 for i in range(n):

@@ -34,10 +34,13 @@ from .kernel import (
 )
 from .observation import (
     BODY_DIM,
+    MEMORY_DIM,
     V3_VELOCITY_LIMIT,
     WRAPPED_VERSION,
     body_features,
     check_observation_type,
+    memory_features,
+    neighbourhood_errors,
     raw_observation_high,
 )
 from .options import (
@@ -49,6 +52,7 @@ from .options import (
     StartDistribution,
     StepResult,
     check_env_version,
+    check_error_memory,
     check_smoothness,
     finite_report,
     resolve_reward_weights,
@@ -91,6 +95,10 @@ class FormationTask:
         observation_type: what the front ends hand the agents, ``"raw"`` or ``"body"``
             (:mod:`auv_formation_env.envs.observation`). The task itself always computes and returns the
             raw observation (controllers and priors act on it); :meth:`present` turns it into the type.
+        error_memory: the time constant T [s] of each agent's error memory, the leaky integral
+            m <- exp(-dt / T) m + dt z of its own neighbourhood error z after each decision (zero at reset),
+            observed after the observation and the command (:func:`~.observation.memory_features`);
+            0 (default): none.
     """
 
     def __init__(
@@ -113,8 +121,10 @@ class FormationTask:
         action_rate: float = 10.0,
         action_tau: float = 0.2,
         observe_action: bool | None = None,
+        error_memory: float = 0.0,
     ) -> None:
         self.observation_type = check_observation_type(observation_type)
+        self.error_memory = check_error_memory(error_memory)
         self.action_mode, self.action_rate, self.action_tau, self.observe_action = check_smoothness(
             action_mode, action_rate, action_tau, observe_action
         )
@@ -227,6 +237,10 @@ class FormationTask:
                 f"action_rate = {short(self.action_rate)} full scales/s moves the command by "
                 f"{short(self._rate_step)} per decision of {short(scenario.dt)} s: too little to act (>= 1e-12)"
             )
+        #: each agent's error memory (``error_memory``): the leaky integral of its neighbourhood error z,
+        #: Earth frame [B, N, 6] (m s, rad s), zero at reset; decays by exp(-dt / error_memory) per decision
+        self.memory = np.zeros((B, N, MEMORY_DIM))
+        self._memory_decay = float(np.exp(-scenario.dt / self.error_memory)) if self.error_memory else 0.0
         # the filter's gain per decision (filter mode): 1 - exp(-dt / tau), the exact first-order lag
         self._filter_gain = -np.expm1(-scenario.dt / self.action_tau) if self.action_mode == "filter" else 0.0
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(B)]
@@ -364,6 +378,7 @@ class FormationTask:
         self.steps[ids] = 0
         self.prev_action[ids] = 0.0
         self.command[ids] = 0.0
+        self.memory[ids] = 0.0
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[ids] = True
         res = self._evaluate(self.prev_action, mask, in_place=_in_place)
@@ -375,23 +390,39 @@ class FormationTask:
         self.reset_result = res
         return res.obs
 
-    def present(self, raw: np.ndarray, command: np.ndarray | None = None) -> np.ndarray:
+    def present(
+        self, raw: np.ndarray, command: np.ndarray | None = None, memory: np.ndarray | None = None
+    ) -> np.ndarray:
         """Raw observations [..., N, D] as the agents receive them (``observation_type``); with
         ``observe_action``, each agent's own last command (``command`` [..., N, action_dim], the rows of
-        :attr:`command` that go with ``raw``) follows."""
+        :attr:`command` that go with ``raw``) follows; with ``error_memory``, the features of each agent's
+        error memory (``memory`` [..., N, 6], the rows of :attr:`memory` that go with ``raw``)."""
         x = raw if self.observation_type == "raw" else body_features(raw)
-        if not self.observe_action:
+        if not self.observe_action and not self.error_memory:
             return x
-        if command is None or command.shape != x.shape[:-1] + (self.action_dim,):
-            raise ValueError(f"present: observe_action needs the commands of these observations {x.shape[:-1]}")
-        return np.concatenate([x, command.astype(np.float32)], axis=-1)
+        return np.concatenate([x, *self.own_columns(raw, command, memory)], axis=-1)
+
+    def own_columns(self, raw: np.ndarray, command: np.ndarray | None, memory: np.ndarray | None) -> list[np.ndarray]:
+        """What :meth:`present` appends to the observations ``raw`` [..., N, D] (float32): the commands with
+        ``observe_action``, the error memory's features with ``error_memory`` (empty with neither)."""
+        rows = raw.shape[:-1]
+        parts = []
+        if self.observe_action:
+            if command is None or command.shape != rows + (self.action_dim,):
+                raise ValueError(f"present: observe_action needs the commands of these observations {rows}")
+            parts.append(command.astype(np.float32))
+        if self.error_memory:
+            if memory is None or memory.shape != rows + (MEMORY_DIM,):
+                raise ValueError(f"present: error_memory needs the memories of these observations {rows}")
+            parts.append(memory_features(raw, memory))
+        return parts
 
     @property
     def agent_obs_dim(self) -> int:
         """Width of one agent's observation as the front ends hand it out (``observation_type``, then the
-        last command with ``observe_action``)."""
+        last command with ``observe_action``, then the error memory's features with ``error_memory``)."""
         width = self.obs_dim if self.observation_type == "raw" else BODY_DIM
-        return width + (self.action_dim if self.observe_action else 0)
+        return width + (self.action_dim if self.observe_action else 0) + (MEMORY_DIM if self.error_memory else 0)
 
     def observe(self) -> np.ndarray:
         """Observations of the current state of every env [B, N, D], without stepping (for analysis:
@@ -568,13 +599,15 @@ class FormationTask:
         res.truncated = self.steps >= self.max_steps
         if self._ended_count:  # (terminated beats truncated)
             res.truncated &= ~res.terminated
+        if self.error_memory:  # the memory takes in the observation this step returns
+            self.memory = self._memory_decay * self.memory + self.scenario.dt * neighbourhood_errors(res.obs)
         if self.autoreset:
             done = np.flatnonzero(res.terminated | res.truncated)
             if len(done):
                 res.final_ids = done
                 res.final_obs = res.obs[done]  # a copy (fancy indexing)
                 res.final_command = self.command[done]
-                res.final_command = self.command[done]
+                res.final_memory = self.memory[done]
                 res.final_state = self.states(done)  # (a centralised critic bootstraps from it)
                 self.reset(env_ids=done, _in_place=True)
                 res.obs = self.obs
@@ -663,6 +696,7 @@ class FormationTask:
             "action_rate": float(self.action_rate),
             "action_tau": float(self.action_tau),
             "observe_action": bool(self.observe_action),
+            "error_memory": float(self.error_memory),
         }
 
     def states(self, ids: np.ndarray | None = None) -> np.ndarray:
