@@ -29,6 +29,7 @@ import numpy as np
 
 from auv_formation_env._fields import check_residual_scale, read_at_most, short, stat_regular_file
 from auv_formation_env.envs.observation import BODY_DIM as FEATURE_DIM
+from auv_formation_env.envs.observation import MEMORY_DIM
 
 ACTOR_FORMAT = 1
 ACTOR_JSON = "actor.json"
@@ -322,10 +323,17 @@ def read_actor(folder: Path) -> tuple[NumpyActor, dict[str, Any]]:
             f"command_inputs must be 0 or act_dim = {short(desc['act_dim'])} (the last command's values), "
             f"got {short(commands)}",
         )
-    width_in = FEATURE_DIM * stack + len(inputs) + commands
+    # a policy that observes its error memory (error_memory): the memory's features follow the command
+    memory = desc.get("memory_inputs", 0)
+    if isinstance(memory, bool) or not isinstance(memory, int) or memory not in (0, MEMORY_DIM):
+        raise _fail(
+            jpath, f"memory_inputs must be 0 or {MEMORY_DIM} (the error memory's features), got {short(memory)}"
+        )
+    width_in = FEATURE_DIM * stack + len(inputs) + commands + memory
     if desc["obs_dim"] != width_in:
         extra = f" and {len(inputs)} inputs" if inputs else ""
         extra += f" and {commands} command values" if commands else ""
+        extra += f" and {memory} memory features" if memory else ""
         raise _fail(
             jpath, f"obs_dim {desc['obs_dim']}, but {stack} stacked rows of the policy features{extra} have {width_in}"
         )

@@ -233,13 +233,16 @@ def load_policy(name: str, env: Any, device: str = "cpu", trusted: bool = False)
                 )
     task = getattr(getattr(env, "unwrapped", env), "task", None)
     _check_env_options(name, meta, task)
-    commands = desc.get("command_inputs", 0)
-    if task is not None and bool(commands) != bool(task.observe_action):
-        raise ValueError(
-            f"policy {short(name)} {'observes' if commands else 'does not observe'} its last command "
-            f"(actor.json command_inputs = {short(commands)}); this env has observe_action = "
-            f"{bool(task.observe_action)}: build its env with agents.policy_env({short(name)}, scenario)"
-        )
+    # the columns after the features: the last command (observe_action), the error memory (error_memory)
+    for field, what, option in (("command_inputs", "its last command", "observe_action"),
+                                ("memory_inputs", "an error memory", "error_memory")):  # fmt: skip
+        inputs = desc.get(field, 0)
+        if task is not None and bool(inputs) != bool(getattr(task, option)):
+            raise ValueError(
+                f"policy {short(name)} {'observes' if inputs else 'does not observe'} {what} (actor.json {field} = "
+                f"{short(inputs)}); this env has {option} = {getattr(task, option)!r}: build its env with "
+                f"agents.policy_env({short(name)}, scenario)"
+            )
     act_dim = desc.get("act_dim", 6)
     if task is not None and act_dim != task.action_dim:
         raise ValueError(

@@ -29,6 +29,7 @@ from agents.actor import (  # noqa: F401  (re-exported)
     read_regular_file,
 )
 from auv_formation_env._fields import check_residual_scale
+from auv_formation_env.envs.observation import MEMORY_DIM
 
 
 def sb3_actor_tensors(model: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -70,6 +71,12 @@ def numpy_actor(model: Any) -> NumpyActor:
     return NumpyActor(layers, desc["activation"], desc["squash"])
 
 
+def _memory_time(meta: dict[str, Any]) -> float:
+    """The error memory's time constant a run's meta.json records (0: none, or none recorded)."""
+    options = meta.get("env_options")
+    return float(options.get("error_memory", 0.0) or 0.0) if isinstance(options, dict) else 0.0
+
+
 def export_actor(model: Any, folder: Path, meta: dict[str, Any]) -> None:
     """Write ``actor.safetensors`` and ``actor.json`` for ``model`` into ``folder`` (the meta's interface)."""
     from safetensors.numpy import save_file
@@ -85,6 +92,8 @@ def export_actor(model: Any, folder: Path, meta: dict[str, Any]) -> None:
         # one number, or one per channel (a tuple, which JSON writes as a list)
         "residual_scale": check_residual_scale(meta.get("residual_scale", 0.0), "residual_scale", None, 1e6),
         "command_inputs": int(meta.get("command_inputs", 0)),
+        # the error memory's features after the command (error_memory; a run's meta.json records it)
+        "memory_inputs": int(meta.get("memory_inputs", MEMORY_DIM if _memory_time(meta) else 0)),
         # a residual's controller and its gains, which load_policy rebuilds (None: not a residual)
         "prior": meta.get("prior"),
     }

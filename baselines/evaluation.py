@@ -15,6 +15,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from agents.policy import LearnedPolicy
 from agents.smc import REFERENCE
 from auv_formation_env import parallel_env
+from auv_formation_env.envs.observation import MEMORY_DIM
 from auv_formation_env.envs.rollout import rollout
 from auv_formation_env.metrics import episode_metrics
 
@@ -223,6 +224,7 @@ def save_best(model: Any, cfg: dict[str, Any], out: Path, zip_name: str | None =
         "residual_scale": residual_scale(cfg),
         "prior": prior_spec(cfg),
         "command_inputs": int(model.action_space.shape[0]) if observes_command(cfg) else 0,  # 6, or per thruster
+        "memory_inputs": MEMORY_DIM if env_options(cfg).get("error_memory") else 0,
     }
     export_actor(model, out, interface)
 

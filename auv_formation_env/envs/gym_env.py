@@ -81,6 +81,8 @@ class AUVFormationEnv(gym.Env):
     ``action_mode``, ``action_rate``, ``action_tau``, ``observe_action``, ``threads``, scenario fields).
 
     ## Version History
+    * v3, package 0.20.0 (default behaviour unchanged): ``error_memory`` (each agent's integral of its
+      own neighbourhood error follows its observation and command).
     * v3, package 0.11.0 (the default from 0.17.0): angles wrapped into (-pi, pi] and the declared
       bounds the episode's limits guarantee; reward and dynamics as v2 (docs/usage.md).
     * v2, package 0.9.0 (default behaviour unchanged): the smoothness options ``action_mode``

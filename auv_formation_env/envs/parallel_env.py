@@ -92,7 +92,9 @@ class AUVFormationParallelEnv(ParallelEnv):
     vehicle's body frame on a symmetric-log scale, the body velocity, sin/cos of the attitude and the
     reference acceleration (table in :mod:`auv_formation_env.envs.observation`). The learned baselines
     train on these; the reference controllers need ``"raw"``. With ``observe_action`` (the default
-    in the rate and filter action modes) the agent's own command, in [-1, 1], follows either.
+    in the rate and filter action modes) the agent's own command, in [-1, 1], follows either; with
+    ``error_memory = T`` [s] six features of the agent's leaky integral of its own neighbourhood error
+    follow that, in [-10, 10] (docs/usage.md, "Error memory").
     Under imperfect sensing or communication (``scenario.conditions``: noise,
     delay, packet loss) the own fields are the vehicle's measurement, the
     consensus errors are computed from it and from what it received, and the
@@ -147,6 +149,8 @@ class AUVFormationParallelEnv(ParallelEnv):
     ``init_pos_noise``, ``conditions`` ...).
 
     ## Version History
+    * v3, package 0.20.0 (no change to the default behaviour): ``error_memory``, an observed leaky
+      integral of each agent's own neighbourhood error.
     * v3, the default from package 0.17.0 (``parallel_env``, ``AUVFormation-v3``, ``auv_formation_v3``, the
       ladder's rungs; registered since 0.11.0): the raw observation wraps roll, yaw and every attitude error and difference
       into (-pi, pi] and declares the bounds the episode's limits guarantee (positions from
