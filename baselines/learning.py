@@ -14,6 +14,55 @@ from .cloning import behaviour_cloning
 from .evaluation import EvalCallback
 
 ALGOS = {"ppo": PPO, "sac": SAC}
+#: ``precision``: the PPO update's matrix products in float32 (SB3's) or bfloat16 (:class:`Bf16Update`)
+PRECISIONS = ("float32", "bfloat16")
+
+
+def _float32_head(self: torch.nn.Linear, x: torch.Tensor) -> torch.Tensor:
+    """A linear layer outside autocast, in float32: the action mean and the value, whose rounding the
+    log-probability ratio and the value loss would feel."""
+    with torch.autocast("cpu", enabled=False):
+        return torch.nn.functional.linear(x.float(), self.weight, self.bias)
+
+
+class Bf16Update:
+    """PPO whose update (:meth:`train`) runs the hidden layers' matrix products in bfloat16 under torch's
+    CPU autocast, about 1.6-1.8 times faster on a core with AVX-512 BF16 (``python
+    benchmarks/train_speed.py --floor``). The parameters, the optimizer, the rollout (actions, their
+    log-probabilities, the values) and the two heads stay float32, so the probability ratio is a float32
+    mean's against the rollout's; a saved model is an ordinary SB3 one. Mixed in before the PPO class."""
+
+    precision = "bfloat16"
+
+    def _setup_model(self) -> None:
+        super()._setup_model()  # type: ignore[misc]
+        for head in (self.policy.action_net, self.policy.value_net):  # type: ignore[attr-defined]
+            head.forward = _float32_head.__get__(head)
+
+    def train(self) -> None:
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            super().train()  # type: ignore[misc]
+
+
+class Bf16PPO(Bf16Update, PPO):
+    """SB3's PPO with :class:`Bf16Update`."""
+
+
+class Bf16CapsPPO(Bf16Update, CapsPPO):
+    """:class:`~baselines.caps.CapsPPO` with :class:`Bf16Update`."""
+
+
+def check_precision(cfg: dict[str, Any]) -> str:
+    """The config's ``precision`` (default float32); bfloat16 needs PPO and a CPU with bfloat16 matrix
+    products (torch's oneDNN build says so)."""
+    value = cfg.get("precision", "float32")
+    if not isinstance(value, str) or value not in PRECISIONS:
+        raise ValueError(f"precision must be one of {list(PRECISIONS)}, got {value!r}")
+    if value == "bfloat16" and cfg.get("algo") != "ppo":
+        raise ValueError(f"precision = 'bfloat16' is PPO's update; this config has algo = {cfg.get('algo')!r}")
+    if value == "bfloat16" and not torch.backends.mkldnn.is_available():
+        raise ValueError("precision = 'bfloat16' needs torch's oneDNN CPU backend, which this torch build lacks")
+    return value
 
 
 class _SigmoidTanhFn(torch.autograd.Function):
@@ -133,6 +182,8 @@ def _make_model(
         if unknown:
             raise ValueError(f"[caps]: unknown key(s) {unknown}; known are ['sigma', 'spatial', 'temporal']")
         cls = CapsPPO
+    if check_precision(cfg) == "bfloat16":
+        cls = Bf16CapsPPO if caps else Bf16PPO
     lipschitz = check_lipschitz(cfg["lipschitz"]) if "lipschitz" in cfg else None
     if lipschitz is not None and (cfg["algo"] != "ppo" or resume or cfg.get("init_actor") or "critic" in cfg):
         raise ValueError("[lipschitz] constrains a fresh PPO actor: it takes algo = 'ppo', no --resume, no "
@@ -153,6 +204,8 @@ def _make_model(
     )
     fast_activations(model.policy)
     info: dict[str, Any] = {}
+    if check_precision(cfg) != "float32":
+        info["precision"] = check_precision(cfg)
     if lipschitz is not None:  # before any behaviour cloning, so that it too fits the constrained actor
         lipschitz_actor(model, lipschitz)
         info["lipschitz_bound"] = lipschitz

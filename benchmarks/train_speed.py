@@ -159,8 +159,9 @@ def breakdown(threads: int, steps: int) -> dict[str, float]:
     return {"rate": steps / r["wall"], **r}
 
 
-def recipe(rung: str, steps: int) -> dict[str, float]:
-    """The from-scratch recipe of ``rung`` (its config, as baselines.train builds it): agent-steps/s end to end."""
+def recipe(rung: str, steps: int, learner: str = "sb3") -> dict[str, float]:
+    """The from-scratch recipe of ``rung`` (its config, as baselines.train builds it): agent-steps/s end to end.
+    ``learner``: ``sb3`` (SB3's PPO as the config has it) or ``bf16`` (the same with ``precision = "bfloat16"``)."""
     import tempfile
     from pathlib import Path
 
@@ -171,6 +172,7 @@ def recipe(rung: str, steps: int) -> dict[str, float]:
     from baselines.learning import _make_model
 
     cfg = tomllib.loads((Path(__file__).parent.parent / "baselines/configs/scratch" / f"{rung}.toml").read_text())
+    cfg |= {"precision": LEARNERS[learner]}
     torch.set_num_threads(cfg.get("torch_threads", 1))
     venv = VecMonitor(make_vec_env(cfg, 0))
     with tempfile.TemporaryDirectory() as tmp:
@@ -180,6 +182,10 @@ def recipe(rung: str, steps: int) -> dict[str, float]:
         r = timed_learn(model, venv.venv, steps, EvalCallback(cfg, Path(tmp), cfg.get("eval_freq", 100_000)))
     n = model.num_timesteps - rollout
     return {"rate": n / r["wall"], "steps": n, **r}
+
+
+#: ``--learner``: each learner's ``precision`` (the same SB3 PPO; bf16's update in bfloat16)
+LEARNERS = {"sb3": "float32", "bf16": "bfloat16"}
 
 
 def _median_time(fn, repeats: int = 5) -> float:  # noqa: ANN001
@@ -201,7 +207,7 @@ def floor(rung: str) -> dict[str, float]:
     import tomllib
 
     from baselines.config import make_vec_env
-    from baselines.learning import FastTanh, _make_model
+    from baselines.learning import FastTanh, _float32_head, _make_model
 
     cfg = tomllib.loads((Path(__file__).parent.parent / "baselines/configs/scratch" / f"{rung}.toml").read_text())
     torch.set_num_threads(cfg.get("torch_threads", 1))
@@ -231,9 +237,10 @@ def floor(rung: str) -> dict[str, float]:
     adv, old_lp, ret = torch.randn(batch), torch.randn(batch), torch.randn(batch)
     clip = hp.get("clip_range", 0.2)
 
-    def update(pol) -> None:  # noqa: ANN001
+    def update(pol, bf16: bool = False) -> None:  # noqa: ANN001
         for _ in range(hp.get("n_epochs", 10) * (size // batch)):
-            values, log_prob, _ = pol.evaluate_actions(x, a)
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+                values, log_prob, _ = pol.evaluate_actions(x, a)
             ratio = torch.exp(log_prob - old_lp)
             loss = -torch.min(adv * ratio, adv * torch.clamp(ratio, 1 - clip, 1 + clip)).mean()
             loss = loss + 0.5 * ((ret - values.flatten()) ** 2).mean()
@@ -248,18 +255,23 @@ def floor(rung: str) -> dict[str, float]:
         for name, child in list(m.named_children()):
             if isinstance(child, FastTanh):
                 setattr(m, name, torch.nn.Tanh())
-    variants = {"update": pol, "update_tanh": plain}
-    for p in variants.values():
-        update(p)  # (untimed: the first update's allocations)
+    # and in bfloat16 (precision = "bfloat16": the hidden layers under autocast, the heads in float32)
+    half = copy.deepcopy(pol)
+    for head in (half.action_net, half.value_net):
+        head.forward = _float32_head.__get__(head)
+    variants = {"update": pol, "update_tanh": plain, "update_bf16": half}
+    for key, p in variants.items():
+        update(p, key == "update_bf16")  # (untimed: the first update's allocations)
     rounds: dict[str, list[float]] = {k: [] for k in variants}
     for _ in range(5):
         for key, p in variants.items():
             t = time.perf_counter()
-            update(p)
+            update(p, key == "update_bf16")
             rounds[key].append(time.perf_counter() - t)
     r = {"env": _median_time(env), "forward": _median_time(forward), "size": size}
     r |= {k: float(np.median(v)) for k, v in rounds.items()}
     r["rate"] = size / (r["env"] + r["forward"] + r["update"])
+    r["rate_bf16"] = size / (r["env"] + r["forward"] + r["update_bf16"])
     # the update's matrix products: per sample and linear layer, in x out multiply-adds forward and about
     # twice that backward (the gradients of the weights and of the layer's input), 2 flops each
     macs = sum(m.in_features * m.out_features for m in pol.modules() if isinstance(m, torch.nn.Linear))
@@ -302,17 +314,23 @@ def main() -> None:
     ap.add_argument("--recipe", nargs="*", metavar="RUNG", help="time the from-scratch recipe of these rungs")
     ap.add_argument("--ops", action="store_true", help="torch's elementwise throughput on a PPO minibatch")
     ap.add_argument("--floor", nargs="?", const="paper", metavar="RUNG", help="the recipe's bare arithmetic")
+    ap.add_argument(
+        "--learner", default="sb3", choices=[*LEARNERS, "all"],
+        help="with --recipe: sb3, bf16 (its update in bfloat16) or all, alternated (--rounds each)",
+    )  # fmt: skip
+    ap.add_argument("--rounds", type=int, default=2, help="with --learner all: runs of each learner, alternated")
     args = ap.parse_args()
     if args.floor:
         r = floor(args.floor)
         print(f"the {args.floor} recipe's bare arithmetic, one rollout of {r['size']:,} agent-steps, one thread")
         rows = (
             ("env", "VecEnv steps"), ("forward", "rollout forward passes"), ("update", "PPO update (FastTanh)"),
-            ("update_tanh", "  the same with nn.Tanh"),
+            ("update_tanh", "  the same with nn.Tanh"), ("update_bf16", "  the same in bfloat16"),
         )  # fmt: skip
         for k, label in rows:
             print(f"  {label:28s} {r[k]:7.3f} s")
         print(f"  -> at most {r['rate']:,.0f} agent-steps/s for a torch learner of this recipe on this core")
+        print(f"  -> at most {r['rate_bf16']:,.0f} agent-steps/s with the update in bfloat16")
         print(
             f"  the update's matrix products: {r['gflop_update']:.1f} GFLOP per rollout, "
             f"{r['gflop_update'] / r['update']:.0f} GFLOP/s here; 100 k agent-steps/s needs "
@@ -327,9 +345,19 @@ def main() -> None:
         print(
             f"{'rung':12s} {'agent-steps':>12s} {'wall [s]':>9s} {'agent-steps/s':>14s} {'env':>12s} {'PPO update':>12s} {'rest':>12s}"
         )
+        learners = list(LEARNERS) if args.learner == "all" else [args.learner]
         for rung in args.recipe or ["single_line", "paper"]:
-            r = recipe(rung, args.steps)
-            print(f"{rung:12s} {r['steps']:12,.0f} {r['wall']:9.1f} {r['rate']:14,.0f} {shares(r)}")
+            rates: dict[str, list[float]] = {k: [] for k in learners}
+            for _ in range(args.rounds if len(learners) > 1 else 1):
+                for learner in learners:
+                    r = recipe(rung, args.steps, learner)
+                    rates[learner].append(r["rate"])
+                    label = rung if learner == "sb3" else f"{rung}/{learner}"
+                    print(f"{label:12s} {r['steps']:12,.0f} {r['wall']:9.1f} {r['rate']:14,.0f} {shares(r)}")
+            if len(learners) > 1:
+                med = {k: float(np.median(v)) for k, v in rates.items()}
+                print(f"  {rung}: median agent-steps/s " + ", ".join(f"{k} {v:,.0f}" for k, v in med.items())
+                      + "; " + ", ".join(f"{k}/sb3 {v / med['sb3']:.2f}" for k, v in med.items() if k != "sb3"))  # fmt: skip
         return
     if args.threads:
         print(f"{'threads':>7s} {'agent-steps/s':>14s} {'wall [s]':>9s} {'env':>12s} {'PPO update':>12s} {'rest':>12s}")
