@@ -209,3 +209,23 @@ def test_an_actor_widened_for_the_memory_acts_as_before():
     x = np.random.default_rng(0).uniform(-3, 3, (64, venv.observation_space.shape[0])).astype(np.float32)
     got = model.predict(x, deterministic=True)[0]
     np.testing.assert_allclose(got, np.clip(actor(x[:, :-6]), -1, 1), atol=1e-5)
+
+
+def test_pilot_curves_reads_what_training_wrote_and_draws_it(tmp_path):
+    """studies.pilot_curves: one line per pilot folder, the critic warm-up's repeated start left out, a lost
+    evaluation kept as inf (drawn as an x), and a folder with no curve named."""
+    from studies.pilot_curves import main, read_curves
+
+    head = "agent_steps,wall_s,phase,formation_pos_rms,formation_pos_final,force_tv,return,steps_survived,score\n"
+    (tmp_path / "A").mkdir()
+    (tmp_path / "A" / "learning_curve.csv").write_text(
+        head + "0,1,start,2.0,3,10,0,1200,1\n255,2,critic_warmup,2.0,3,10,0,1200,1\n1000,3,rl,inf,inf,inf,0,0,inf\n"
+    )
+    (tmp_path / "B").mkdir()
+    (tmp_path / "B" / "learning_curve.csv").write_text(head + "0,1,start,5.0,3,20,0,1200,1\n")
+    curves = read_curves(tmp_path)
+    assert list(curves) == ["A", "B"] and curves["A"]["steps"] == [0.0, 0.001]
+    assert curves["A"]["rms"][0] == 2.0 and curves["A"]["rms"][1] == float("inf")
+    assert main([str(tmp_path)]) == 0 and (tmp_path / "curves.png").stat().st_size > 10_000
+    with pytest.raises(SystemExit, match="no subfolder holds a learning_curve.csv"):
+        main([str(tmp_path / "A")])
