@@ -33,13 +33,10 @@ from .kernel import (
     thrusters_level,
 )
 from .observation import (
-    BODY_DIM,
     MEMORY_DIM,
     V3_VELOCITY_LIMIT,
     WRAPPED_VERSION,
-    body_features,
     check_observation_type,
-    memory_features,
     neighbourhood_errors,
     raw_observation_high,
 )
@@ -59,9 +56,10 @@ from .options import (
     resolve_start,
     task_bytes,
 )
+from .presentation import Presentation
 
 
-class FormationTask:
+class FormationTask(Presentation):
     """Batched formation-tracking task: ``B`` environments of ``N`` agents.
 
     Args:
@@ -389,40 +387,6 @@ class FormationTask:
             res.thrust, res.tau_achieved = self.sim.thrust.copy(), self.sim.tau_achieved.copy()
         self.reset_result = res
         return res.obs
-
-    def present(
-        self, raw: np.ndarray, command: np.ndarray | None = None, memory: np.ndarray | None = None
-    ) -> np.ndarray:
-        """Raw observations [..., N, D] as the agents receive them (``observation_type``); with
-        ``observe_action``, each agent's own last command (``command`` [..., N, action_dim], the rows of
-        :attr:`command` that go with ``raw``) follows; with ``error_memory``, the features of each agent's
-        error memory (``memory`` [..., N, 6], the rows of :attr:`memory` that go with ``raw``)."""
-        x = raw if self.observation_type == "raw" else body_features(raw)
-        if not self.observe_action and not self.error_memory:
-            return x
-        return np.concatenate([x, *self.own_columns(raw, command, memory)], axis=-1)
-
-    def own_columns(self, raw: np.ndarray, command: np.ndarray | None, memory: np.ndarray | None) -> list[np.ndarray]:
-        """What :meth:`present` appends to the observations ``raw`` [..., N, D] (float32): the commands with
-        ``observe_action``, the error memory's features with ``error_memory`` (empty with neither)."""
-        rows = raw.shape[:-1]
-        parts = []
-        if self.observe_action:
-            if command is None or command.shape != rows + (self.action_dim,):
-                raise ValueError(f"present: observe_action needs the commands of these observations {rows}")
-            parts.append(command.astype(np.float32))
-        if self.error_memory:
-            if memory is None or memory.shape != rows + (MEMORY_DIM,):
-                raise ValueError(f"present: error_memory needs the memories of these observations {rows}")
-            parts.append(memory_features(raw, memory))
-        return parts
-
-    @property
-    def agent_obs_dim(self) -> int:
-        """Width of one agent's observation as the front ends hand it out (``observation_type``, then the
-        last command with ``observe_action``, then the error memory's features with ``error_memory``)."""
-        width = self.obs_dim if self.observation_type == "raw" else BODY_DIM
-        return width + (self.action_dim if self.observe_action else 0) + (MEMORY_DIM if self.error_memory else 0)
 
     def observe(self) -> np.ndarray:
         """Observations of the current state of every env [B, N, D], without stepping (for analysis:
