@@ -71,7 +71,7 @@ def numpy_actor(model: Any) -> NumpyActor:
     return NumpyActor(layers, desc["activation"], desc["squash"])
 
 
-def _memory_time(meta: dict[str, Any]) -> float:
+def memory_time(meta: dict[str, Any]) -> float:
     """The error memory's time constant a run's meta.json records (0: none, or none recorded)."""
     options = meta.get("env_options")
     return float(options.get("error_memory", 0.0) or 0.0) if isinstance(options, dict) else 0.0
@@ -93,7 +93,7 @@ def export_actor(model: Any, folder: Path, meta: dict[str, Any]) -> None:
         "residual_scale": check_residual_scale(meta.get("residual_scale", 0.0), "residual_scale", None, 1e6),
         "command_inputs": int(meta.get("command_inputs", 0)),
         # the error memory's features after the command (error_memory; a run's meta.json records it)
-        "memory_inputs": int(meta.get("memory_inputs", MEMORY_DIM if _memory_time(meta) else 0)),
+        "memory_inputs": int(meta.get("memory_inputs", MEMORY_DIM if memory_time(meta) else 0)),
         # a residual's controller and its gains, which load_policy rebuilds (None: not a residual)
         "prior": meta.get("prior"),
     }

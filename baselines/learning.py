@@ -161,12 +161,11 @@ def _new_memory_inputs(cfg: dict[str, Any], folder: Path) -> int:
     run's env observes an error memory and the actor's did not (its first layer is widened with zeros)."""
     from auv_formation_env.envs.observation import MEMORY_DIM
 
-    from .actor import read_json_object
+    from .actor import memory_time, read_json_object
 
     mine = float(cfg.get("env", {}).get("error_memory", 0.0) or 0.0)
     meta = read_json_object(folder / "meta.json") if (folder / "meta.json").exists() else {}
-    theirs = float((meta.get("env_options") or {}).get("error_memory", 0.0) or 0.0)
-    return MEMORY_DIM if mine and not theirs else 0
+    return MEMORY_DIM if mine and not memory_time(meta) else 0
 
 
 def _make_model(
@@ -182,7 +181,8 @@ def _make_model(
         if unknown:
             raise ValueError(f"[caps]: unknown key(s) {unknown}; known are ['sigma', 'spatial', 'temporal']")
         cls = CapsPPO
-    if check_precision(cfg) == "bfloat16":
+    precision = check_precision(cfg)
+    if precision == "bfloat16":
         cls = Bf16CapsPPO if caps else Bf16PPO
     lipschitz = check_lipschitz(cfg["lipschitz"]) if "lipschitz" in cfg else None
     if lipschitz is not None and (cfg["algo"] != "ppo" or resume or cfg.get("init_actor") or "critic" in cfg):
@@ -204,8 +204,8 @@ def _make_model(
     )
     fast_activations(model.policy)
     info: dict[str, Any] = {}
-    if check_precision(cfg) != "float32":
-        info["precision"] = check_precision(cfg)
+    if precision != "float32":
+        info["precision"] = precision
     if lipschitz is not None:  # before any behaviour cloning, so that it too fits the constrained actor
         lipschitz_actor(model, lipschitz)
         info["lipschitz_bound"] = lipschitz

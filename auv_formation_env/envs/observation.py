@@ -36,6 +36,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .._fields import short
+from ..physics.dynamics import rotation_matrix
 from .kernel import (
     O_E1,
     O_E1_DOT,
@@ -183,17 +184,7 @@ def memory_features(raw: np.ndarray, memory: np.ndarray) -> np.ndarray:
     clipped to +-10. R is the attitude the same observation reports (docs/usage.md, "Error memory")."""
     x = np.asarray(raw, dtype=float)
     m = np.asarray(memory, dtype=float)
-    ang = x[..., O_ETA + 3 : O_ETA + 6]
-    c, s = np.cos(ang), np.sin(ang)
-    cph, cth, cps, sph, sth, sps = c[..., 0], c[..., 1], c[..., 2], s[..., 0], s[..., 1], s[..., 2]
-    r = np.stack(
-        [
-            np.stack([cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth], -1),
-            np.stack([sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph], -1),
-            np.stack([-sth, cth * sph, cth * cph], -1),
-        ],
-        -2,
-    )  # [..., 3, 3], rows i, columns j: R_ij
+    r = rotation_matrix(x[..., O_ETA + 3 : O_ETA + 6])  # [..., 3, 3], rows i, columns j: R_ij
     body = np.einsum("...ij,...i->...j", r, m[..., :3])  # R^T m
     with np.errstate(invalid="ignore"):
         out = np.concatenate([symlog(body, 0.05), symlog(m[..., 3:], 0.005)], axis=-1)
