@@ -27,7 +27,7 @@ def _float32_head(self: torch.nn.Linear, x: torch.Tensor) -> torch.Tensor:
 
 class Bf16Update:
     """PPO whose update (:meth:`train`) runs the hidden layers' matrix products in bfloat16 under torch's
-    CPU autocast, about 1.6-1.8 times faster on a core with AVX-512 BF16 (``python
+    CPU autocast, about 1.3 times faster on a core with AVX-512 BF16 (``python
     benchmarks/train_speed.py --floor``). The parameters, the optimizer, the rollout (actions, their
     log-probabilities, the values) and the two heads stay float32, so the probability ratio is a float32
     mean's against the rollout's; a saved model is an ordinary SB3 one. Mixed in before the PPO class."""
