@@ -71,10 +71,29 @@ def numpy_actor(model: Any) -> NumpyActor:
     return NumpyActor(layers, desc["activation"], desc["squash"])
 
 
+def _commands(meta: dict[str, Any], tensors: dict[str, np.ndarray]) -> int:
+    """The command columns of a run whose meta.json records only its env options (one per action)."""
+    options = meta.get("env_options")
+    observed = command_in_options(options) if isinstance(options, dict) else False
+    return int(tensors[f"layer{len(tensors) // 2 - 1}.weight"].shape[0]) if observed else 0
+
+
 def memory_time(meta: dict[str, Any]) -> float:
     """The error memory's time constant a run's meta.json records (0: none, or none recorded)."""
     options = meta.get("env_options")
     return float(options.get("error_memory", 0.0) or 0.0) if isinstance(options, dict) else 0.0
+
+
+def command_in_options(options: dict[str, Any]) -> bool:
+    """Whether env options hand each agent its last command (``observe_action``; rate and filter modes'
+    default): the one reading of it for training's checkpoints and for exports of older runs."""
+    from auv_formation_env.envs.options import check_smoothness
+
+    mode, _, _, observe = check_smoothness(
+        options.get("action_mode", "absolute"), options.get("action_rate", 10.0), options.get("action_tau", 0.2),
+        options.get("observe_action"),
+    )  # fmt: skip
+    return observe
 
 
 def export_actor(model: Any, folder: Path, meta: dict[str, Any]) -> None:
@@ -91,7 +110,8 @@ def export_actor(model: Any, folder: Path, meta: dict[str, Any]) -> None:
         "residual": bool(meta.get("residual", False)),
         # one number, or one per channel (a tuple, which JSON writes as a list)
         "residual_scale": check_residual_scale(meta.get("residual_scale", 0.0), "residual_scale", None, 1e6),
-        "command_inputs": int(meta.get("command_inputs", 0)),
+        # the command's columns: training passes them; an older run's meta.json has only its env options
+        "command_inputs": int(meta["command_inputs"]) if "command_inputs" in meta else _commands(meta, tensors),
         # the error memory's features after the command (error_memory; a run's meta.json records it)
         "memory_inputs": int(meta.get("memory_inputs", MEMORY_DIM if memory_time(meta) else 0)),
         # a residual's controller and its gains, which load_policy rebuilds (None: not a residual)

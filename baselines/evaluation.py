@@ -19,7 +19,7 @@ from auv_formation_env.envs.observation import MEMORY_DIM
 from auv_formation_env.envs.rollout import rollout
 from auv_formation_env.metrics import episode_metrics
 
-from .actor import export_actor, numpy_actor
+from .actor import command_in_options, export_actor, numpy_actor
 from .config import (
     INTERFACE_KEYS,
     env_options,
@@ -231,11 +231,4 @@ def save_best(model: Any, cfg: dict[str, Any], out: Path, zip_name: str | None =
 
 def observes_command(cfg: dict[str, Any]) -> bool:
     """Whether the config's env hands each agent its last command (``observe_action``; rate mode's default)."""
-    from auv_formation_env.envs.options import check_smoothness
-
-    opts = env_options(cfg)
-    mode, _, _, observe = check_smoothness(
-        opts.get("action_mode", "absolute"), opts.get("action_rate", 10.0), opts.get("action_tau", 0.2),
-        opts.get("observe_action"),
-    )  # fmt: skip
-    return observe
+    return command_in_options(env_options(cfg))

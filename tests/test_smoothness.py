@@ -1,7 +1,9 @@
 """The env's smoothness options: rate actions (the action changes a bounded command), the agent's own last
 command in its observation; every front end, bad input named, controllers refusing what they cannot drive."""
 
+import json
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -195,3 +197,39 @@ def test_an_exported_actor_knows_whether_it_reads_the_command(env, observed):
     from baselines.evaluation import observes_command
 
     assert observes_command({"env": env}) is observed
+
+
+@pytest.mark.parametrize(("options", "columns"), [({"action_mode": "filter"}, True), ({}, False), (None, False)])
+def test_an_export_of_an_older_run_reads_the_command_from_its_env_options(tmp_path, options, columns):
+    """``python -m baselines.export`` of a run whose meta.json predates ``command_inputs`` (only its env
+    options) gives the actor its command's columns, so that ``load_policy`` builds the features it trained on."""
+    from stable_baselines3 import PPO
+
+    from baselines.actor import export_actor
+
+    env = gym.make("AUVFormation-v2", observation_type="body", duration=0.5)
+    model = PPO("MlpPolicy", env.unwrapped, n_steps=8, batch_size=8, policy_kwargs={"net_arch": [8]})
+    meta = {"name": "old", "action_type": "force"} | ({} if options is None else {"env_options": options})
+    export_actor(model, tmp_path, meta)
+    desc = json.loads((tmp_path / "actor.json").read_text())
+    assert desc["command_inputs"] == (desc["act_dim"] if columns else 0)  # one column per action
+    export_actor(model, tmp_path, meta | {"command_inputs": 3})  # what training records wins
+    assert json.loads((tmp_path / "actor.json").read_text())["command_inputs"] == 3
+
+
+def test_every_committed_actor_reads_the_command_its_run_observed():
+    """Each actor.json in the repository agrees with its run's env options on the command's columns (a
+    pilot exported before the fix above could not be loaded)."""
+    from baselines.actor import command_in_options
+
+    root = Path(__file__).resolve().parents[1]
+    checked = 0
+    for actor in [*root.glob("baselines/checkpoints/**/actor.json"), *root.glob("docs/results/**/actor.json")]:
+        meta = next((p / "meta.json" for p in (actor.parent, actor.parent.parent) if (p / "meta.json").exists()), None)
+        if meta is None:
+            continue
+        desc, options = json.loads(actor.read_text()), json.loads(meta.read_text()).get("env_options")
+        want = desc["act_dim"] if isinstance(options, dict) and command_in_options(options) else 0
+        assert desc.get("command_inputs", 0) == want, actor.relative_to(root)
+        checked += 1
+    assert checked > 50
