@@ -34,13 +34,15 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from auv_formation_env.envs.options import INTERFACE_OPTIONS
+
 from . import leaderboard as lb
 from . import protocol as bm
 from .study_runs import results_options
 
-#: the interface options a submission may declare (the others are the task's own)
-OPTION_KEYS = ("dt", "substeps", "action_type", "accel_max", "action_mode", "action_rate", "action_tau",
-               "observe_action", "env_version")  # fmt: skip
+#: the interface options a submission may declare (the others are the task's own): the env's own list,
+#: so that an option added there (``error_memory`` in 0.20) is accepted here too
+OPTION_KEYS = (*INTERFACE_OPTIONS, "env_version")
 
 
 def _factory(spec: str) -> Any:

@@ -221,3 +221,15 @@ def test_a_pilot_episode_reproduces():
     got = score._episode((folder, opts, False, "validation", 2))[-1]
     for metric in (*benchmark.METRICS, "survived"):
         assert got[metric] == pytest.approx(want[metric], rel=1e-9, abs=1e-12), metric
+
+
+def test_score_flies_a_checkpoint_with_every_interface_option_its_run_recorded(tmp_path):
+    """A run of 0.20 on records ``error_memory`` among its env options; ``studies.score`` takes every
+    interface option the env declares (it refused that one) and still refuses what is not one."""
+    from studies import score
+
+    folder = "docs/results/benchmark/scratch_thrusters_pilots/J"  # trained with an error memory of 5 s
+    opts = score.env_options(folder, None)
+    assert opts["error_memory"] == 5.0 and opts["action_type"] == "thrusters"
+    with pytest.raises(ValueError, match="not interface options"):
+        score.env_options(str(tmp_path / "model.zip"), {"error_memory": 5.0, "duration": 3.0})
