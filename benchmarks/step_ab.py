@@ -5,7 +5,9 @@
 so one process steps both, round by round: the machine's load falls on both alike (timings of
 separate processes here swing by a third within minutes; interleaved in one process, a tree against
 itself agrees within 3 %, the second copy of each round a little faster). For each case, the median ms per step of each tree, their ratio,
-and whether the two trees' observations and rewards over 30 steps of random actions are the same bits.
+whether the two trees' observations and rewards over 30 steps of random actions are the same bits and,
+where not, the largest relative difference of an entry (the step path may reorder the reward's arithmetic
+within 1e-12 relative).
 
 Cases: one env of the paper task (the fused step, 200 steps a round), the batched paper task at B =
 1024 and 4096 (env versions 1 and 2), at the acceleration level and in a current, and the BlueROV2
@@ -78,6 +80,19 @@ def _cases(pkg: str) -> dict[str, tuple]:
     return out
 
 
+def _relative(new: np.ndarray, old: np.ndarray) -> float:
+    """The largest |new - old| / |old| of one step's entries (0 where both are equal, inf where they differ
+    and old is 0 or only one is finite)."""
+    a, b = np.asarray(new, float).ravel(), np.asarray(old, float).ravel()
+    equal = (a == b) | (np.isnan(a) & np.isnan(b))
+    if equal.all():
+        return 0.0
+    a, b = a[~equal], b[~equal]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.abs(a - b) / np.abs(b)
+    return float(np.max(np.where(np.isfinite(r), r, np.inf)))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("old", type=Path, help="a checkout of the older tree (its root folder)")
@@ -92,22 +107,29 @@ def main() -> None:
     trees = {tag: _cases(f"afe_{tag}") for tag in ("old", "new")}
     runs: dict[tuple[str, str], list[float]] = {}
     same: dict[str, bool] = {}
+    rel: dict[str, tuple[float, float]] = {}
     acts: dict[str, np.ndarray] = {}
     for name in trees["old"]:
         task, amp, _ = trees["old"][name]
         acts[name] = np.random.default_rng(0).uniform(-amp, amp, (4, task.num_envs, task.n_agents, 6))
-        digests = []
+        digests, steps = [], []
         for tag in trees:
             task = trees[tag][name][0]
             task.reset(seeds=list(range(task.num_envs)))
             h = hashlib.sha256()
+            kept = []
             for k in range(30):
                 r = task.step(acts[name][k % 4])
                 h.update(r.obs.tobytes())
                 h.update(r.reward.tobytes())
+                kept.append((r.obs.copy(), r.reward.copy()))
             digests.append(h.hexdigest())
+            steps.append(kept)
             runs[(tag, name)] = []
         same[name] = digests[0] == digests[1]
+        rel[name] = tuple(  # the largest relative difference of an observation and of a reward
+            max(_relative(new[j], old[j]) for old, new in zip(*steps, strict=True)) for j in (0, 1)
+        )
     for k in range(args.rounds):
         for name in trees["old"]:
             for tag in trees:
@@ -118,10 +140,12 @@ def main() -> None:
                     task.step(a)
                 runs[(tag, name)].append((time.perf_counter() - t) / steps)
     print(f"one process, {args.rounds} interleaved rounds; median ms per step")
-    print(f"{'case':32s} {'old':>8s} {'new':>8s} {'new/old':>8s}  same bits")
+    print(f"{'case':32s} {'old':>8s} {'new':>8s} {'new/old':>8s}  same bits  obs rel. diff  reward rel. diff")
     for name in trees["old"]:
         o, n = (1e3 * statistics.median(runs[(tag, name)]) for tag in ("old", "new"))
-        print(f"{name:32s} {o:8.3f} {n:8.3f} {n / o:8.3f}  {same[name]}")
+        print(
+            f"{name:32s} {o:8.3f} {n:8.3f} {n / o:8.3f}  {str(same[name]):9s}  {rel[name][0]:13.1e}  {rel[name][1]:16.1e}"
+        )
 
 
 if __name__ == "__main__":

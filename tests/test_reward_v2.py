@@ -122,3 +122,32 @@ def test_rung_training_starts_are_a_valid_mix():
         env.reset(seed=seed)
         kinds.add(round(float(env.task.sim.t[0]), 6) > 0)
     assert kinds == {True, False}  # scenario starts at t = 0 and near/offset starts at a random time
+
+
+@pytest.mark.parametrize("table", ["TRACK_POS_SCALES", "TRACK_ATT_SCALES", "TRACK_VEL_SCALES"])
+def test_a_tracking_kernel_is_the_mean_of_its_exps_to_1e_12(table):
+    """The reward's kernel mean takes one exp per kernel and integer powers of it (the step's evaluation
+    at v1's cost); it must stay the plain mean of exp(-x / sigma) over the table: within 1e-12 relative
+    from x = 0 to 1e5 (where the mean is above 1e-280), 1 at 0, 0 at infinity, NaN for NaN."""
+    import numba
+
+    from auv_formation_env.envs import kernel
+
+    scales = getattr(kernel, table)
+    base, chains = kernel._shared_base(kernel._decade_chains(scales))
+    assert sum(n for _, n in chains) == len(scales)  # every scale once
+
+    @numba.njit
+    def means(xs, out):  # noqa: ANN001, ANN202
+        for i in range(xs.shape[0]):
+            out[i] = kernel._kernel_mean(xs[i], base, chains, len(scales))
+
+    xs = np.concatenate([[0.0], np.logspace(-10, 5, 100_001), [np.inf, np.nan]])
+    got = np.empty_like(xs)
+    means(xs, got)
+    with np.errstate(over="ignore"):
+        want = np.mean([np.exp(-xs / s) for s in scales], axis=0)
+    above = want > 1e-280
+    assert np.max(np.abs(got[above] - want[above]) / want[above]) < 1e-12
+    assert np.all(np.abs(got[~above & np.isfinite(want)]) < 1e-279)
+    assert got[0] == 1.0 and got[-2] == 0.0 and np.isnan(got[-1])
