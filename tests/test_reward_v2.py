@@ -126,21 +126,21 @@ def test_rung_training_starts_are_a_valid_mix():
 
 @pytest.mark.parametrize("table", ["TRACK_POS_SCALES", "TRACK_ATT_SCALES", "TRACK_VEL_SCALES"])
 def test_a_tracking_kernel_is_the_mean_of_its_exps_to_1e_12(table):
-    """The reward's kernel mean takes one exp per kernel and integer powers of it (the step's evaluation
-    at v1's cost); it must stay the plain mean of exp(-x / sigma) over the table: within 1e-12 relative
-    from x = 0 to 1e5 (where the mean is above 1e-280), 1 at 0, 0 at infinity, NaN for NaN."""
+    """The reward's kernel mean takes one exp per chain of factors of 10 and tenth powers of it; it must
+    stay the plain mean of exp(-x / sigma) over the table: within 1e-12 relative from x = 0 to 1e5 (where
+    the mean is above 1e-280), 1 at 0, 0 at infinity, NaN for NaN."""
     import numba
 
     from auv_formation_env.envs import kernel
 
     scales = getattr(kernel, table)
-    base, chains = kernel._shared_base(kernel._decade_chains(scales))
+    chains = kernel._decade_chains(scales)
     assert sum(n for _, n in chains) == len(scales)  # every scale once
 
     @numba.njit
     def means(xs, out):  # noqa: ANN001, ANN202
         for i in range(xs.shape[0]):
-            out[i] = kernel._kernel_mean(xs[i], base, chains, len(scales))
+            out[i] = kernel._kernel_mean(xs[i], chains, len(scales))
 
     xs = np.concatenate([[0.0], np.logspace(-10, 5, 100_001), [np.inf, np.nan]])
     got = np.empty_like(xs)

@@ -280,8 +280,8 @@ def _observe_agent(o, b, i, state, errors, refs, graph, seen, use_recv, limits, 
 
 def _decade_chains(scales: tuple[float, ...]) -> tuple[tuple[float, int], ...]:
     """``scales`` as chains of factors of 10, each (largest sigma, length): exp(-x / (sigma / 10)) is
-    exp(-x / sigma) ** 10, so a chain costs a few multiplications after its first term (the reward
-    kernels ran at every step for every agent, and their exps were half the batched step's evaluation)."""
+    exp(-x / sigma) ** 10, so a chain costs one exp and a few multiplications (the reward kernels ran at
+    every step for every agent, and their exps were half the batched step's evaluation)."""
     left, chains = sorted(scales, reverse=True), []
     while left:
         top, n = left.pop(0), 1
@@ -292,57 +292,28 @@ def _decade_chains(scales: tuple[float, ...]) -> tuple[tuple[float, int], ...]:
     return tuple(chains)
 
 
-def _shared_base(chains: tuple[tuple[float, int], ...]) -> tuple[float, tuple[tuple[int, int], ...]]:
-    """One exp for all the chains of a kernel: a base scale s0 and, for each chain, the integer p with
-    sigma = s0 / p (exp(-x / sigma) = exp(-x / s0) ** p) and its length. The half-decade tables (100 and
-    30, ...) share s0 = 3 x the largest sigma, with p = 3 and 10."""
-    top = max(t for t, _ in chains)
-    for k in range(1, 11):
-        powers = [top * k / t for t, _ in chains]
-        if all(abs(p - round(p)) < 1e-9 and round(p) <= 16 for p in powers):
-            return top * k, tuple((round(p), n) for p, (_, n) in zip(powers, chains, strict=True))
-    raise ValueError(f"the kernel scales {chains} share no base within a power of 16")
-
-
-_POS_CHAINS = _shared_base(_decade_chains(TRACK_POS_SCALES))
-_ATT_CHAINS = _shared_base(_decade_chains(TRACK_ATT_SCALES))
-_VEL_CHAINS = _shared_base(_decade_chains(TRACK_VEL_SCALES))
+_POS_CHAINS = _decade_chains(TRACK_POS_SCALES)
+_ATT_CHAINS = _decade_chains(TRACK_ATT_SCALES)
+_VEL_CHAINS = _decade_chains(TRACK_VEL_SCALES)
 #: the tracking kernels in the reward's order (position, attitude, velocity, consensus): weight slot,
-#: (base scale, chains) and number of scales
+#: chains and number of scales
 _TRACK_WEIGHTS = (W_TRACK_POS, W_TRACK_ATT, W_TRACK_VEL, W_TRACK_CONS)
-_TRACK_BASES = (_POS_CHAINS[0], _ATT_CHAINS[0], _VEL_CHAINS[0], _POS_CHAINS[0])
-_TRACK_CHAINS = (_POS_CHAINS[1], _ATT_CHAINS[1], _VEL_CHAINS[1], _POS_CHAINS[1])
+_TRACK_CHAINS = (_POS_CHAINS, _ATT_CHAINS, _VEL_CHAINS, _POS_CHAINS)
 _TRACK_COUNTS = (len(TRACK_POS_SCALES), len(TRACK_ATT_SCALES), len(TRACK_VEL_SCALES), len(TRACK_POS_SCALES))
-#: a term below this ends its chain (the next would be below 1e-300, where products turn subnormal and slow)
-_KERNEL_FLOOR = 1e-30
-#: below this a factor's square is subnormal (q ** p < 1e-300 is taken as 0)
-_POWER_FLOOR = 1e-150
 
 
 @_inline
-def _kernel_mean(x: float, base: float, chains: tuple[tuple[int, int], ...], count: int) -> float:
-    """Mean over the ``count`` scales of ``chains`` (:func:`_shared_base`) of exp(-x / sigma): 1 at
-    x = 0, smoothly to 0 far beyond the largest scale. One exp, q = exp(-x / base); each chain starts at
-    q ** p and goes on by tenth powers (exact identities; within 1e-12 relative of the exps one by one,
-    ``tests/test_reward_v2.py``); a term below 1e-30 ends its chain."""
-    q = np.exp(-x / base)
+def _kernel_mean(x: float, chains: tuple[tuple[float, int], ...], count: int) -> float:
+    """Mean over the ``count`` scales of ``chains`` (:func:`_decade_chains`) of exp(-x / sigma): 1 at
+    x = 0, smoothly to 0 far beyond the largest scale. Each chain: one exp, then its tenth powers (an
+    exact identity; rounding of a few ulps); a term below 1e-30 ends its chain (the next would be below
+    1e-300, and products in the subnormal range are slow)."""
     acc = 0.0
-    for p, n in chains:
-        e = 1.0
-        f = q
-        k = p
-        while k > 0:  # q ** p by squaring (p <= 16: at most 8 products)
-            if k & 1:
-                e *= f
-            k >>= 1
-            if k > 0:
-                if f < _POWER_FLOOR:  # its square would be subnormal: q ** p is below 1e-300
-                    e = 0.0
-                    break
-                f *= f
+    for top, n in chains:
+        e = np.exp(-x / top)
         acc += e
         for _ in range(n - 1):
-            if e < _KERNEL_FLOOR:
+            if e < 1e-30:
                 break
             e2 = e * e
             e4 = e2 * e2
@@ -402,7 +373,7 @@ def _agent_reward(b, i, errors, eta_dot, ref_vel, action, prev_action, weights, 
             w = weights[_TRACK_WEIGHTS[q]]
             if w > 0:
                 sq = fp if q == 0 else (fa if q == 1 else (ev_track if q == 2 else ep))
-                track += w * _kernel_mean(np.sqrt(sq), _TRACK_BASES[q], _TRACK_CHAINS[q], _TRACK_COUNTS[q])
+                track += w * _kernel_mean(np.sqrt(sq), _TRACK_CHAINS[q], _TRACK_COUNTS[q])
         r += track + weights[W_ALIVE]
     if not np.isfinite(r):
         r = 0.0  # the episode ends (non-finite or exploded): only the termination penalty counts
