@@ -6,7 +6,9 @@ the reference trajectory, the observation/reward evaluation (kernel and
 wrapper), and the whole step, and prints each as ms per step and share; then the
 RK4 kernels by vehicle on one state (the paper's; BlueROV2 Heavy with restoring
 forces; with restoring forces and its 8 thrusters) and the thrust allocation,
-interleaved.
+interleaved; then the BlueROV2 thrusters step of ``bench.py`` (random actions of +-0.05) in parts: how
+many fleets end per step, what resetting that many costs (a per-fleet Python loop), the allocation of
+the step's commands and the physics, against the whole step.
 """
 
 from __future__ import annotations
@@ -66,6 +68,52 @@ def main() -> None:
         print(f"  {name:40s} {ms:7.2f} ms  {100 * ms / whole:5.1f} %")
     print(f"  -> {B * task.n_agents / whole * 1e3:,.0f} agent-steps/s")
     kernels_by_vehicle(B, args.repeats)
+    thrusters_step(B, args.repeats)
+
+
+def thrusters_step(B: int, repeats: int, amplitude: float = 0.05) -> None:
+    """The BlueROV2 thrusters step (``bench.py``'s case: the paper's task, BlueROV2 Heavy, tau_max 130 N,
+    random actions of +-``amplitude``) in parts, each timed on its own: the whole step with autoreset;
+    the per-fleet reset of as many fleets as end in a step on average; the allocation of one step's
+    commands; the RK4 kernel with restoring forces and thrusters; the observations and rewards. The step
+    runs the last three fused in one compiled call (``kernel.step_ideal_thrusters``)."""
+    from auv_formation_env import make_scenario
+    from auv_formation_env.physics.dynamics import rk4_step_thrusters
+
+    rov = make_scenario("paper", vehicles="bluerov2_heavy", tau_max=130.0, disturbance="none")
+    task = FormationTask(rov, num_envs=B, autoreset=True)
+    task.reset(seeds=list(range(B)))
+    acts = np.random.default_rng(0).uniform(-amplitude, amplitude, (4, B, task.n_agents, 6))
+    ended = []
+    for k in range(100):  # how often fleets end (and are reset) under these actions
+        r = task.step(acts[k % 4])
+        ended.append(int(np.count_nonzero(r.terminated | r.truncated)))
+    per_step = float(np.mean(ended))
+    k_reset = max(1, round(per_step))
+    sim = task.sim
+    tau = acts[0] * task.tau_max
+    eta, nu, eta_dot, t = sim.eta.copy(), sim.nu.copy(), sim.eta_dot.copy(), sim.t.copy()
+    cmd = sim.allocate(tau).copy()
+
+    def physics(_: int) -> None:
+        thr = (sim.alloc, sim.thrust_decay, np.zeros((B, task.n_agents, 8)), cmd,
+               np.empty((B, task.n_agents, 6)), np.empty((B, task.n_agents, 8)))  # fmt: skip
+        rk4_step_thrusters(eta, nu, eta_dot, t, thr, sim.params, sim.dist, sim.d_extra, sim.current, sim.dt,
+                           sim.substeps)  # fmt: skip
+
+    parts = {
+        "whole step (task.step, autoreset on)": lambda k: task.step(acts[k % 4]),
+        f"reset of {k_reset} fleet(s) (task.reset)": lambda k: task.reset(env_ids=np.arange(k, k + k_reset) % B),
+        "allocation of the step's commands": lambda _: sim.allocate(tau),
+        "RK4 with g and thrusters": physics,
+        "observations + rewards (_evaluate)": lambda _: task._evaluate(acts[0], task._all),
+    }
+    res = {name: median_ms(fn, repeats) for name, fn in parts.items()}
+    whole = res["whole step (task.step, autoreset on)"]
+    print(f"BlueROV2 thrusters, B = {B} fleets x {task.n_agents} agents, actions +-{amplitude:g}, median of {repeats}")
+    print(f"  fleets ended per step: {per_step:.1f} (of {B}; 100 steps)")
+    for name, ms in res.items():
+        print(f"  {name:40s} {ms:7.2f} ms  {100 * ms / whole:5.1f} %")
 
 
 def kernels_by_vehicle(B: int, repeats: int) -> None:

@@ -39,8 +39,11 @@ def plot(curves: dict[str, dict[str, list[float]]], out: Path, title: str) -> No
     import matplotlib.pyplot as plt
 
     fig, (ax_rms, ax_tv) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
-    for name, c in curves.items():
-        (line,) = ax_rms.plot(c["steps"], c["rms"], marker=".", label=name)
+    colours = plt.get_cmap("tab20").colors  # (the default cycle repeats after 10 pilots)
+    for k, (name, c) in enumerate(curves.items()):
+        (line,) = ax_rms.plot(
+            c["steps"], c["rms"], marker=".", label=name, color=colours[(2 * k) % 20 + (2 * k) // 20 % 2]
+        )
         ax_tv.plot(c["steps"], c["tv"], marker=".", color=line.get_color(), label=name)
         lost = [x for x, y in zip(c["steps"], c["rms"], strict=True) if not math.isfinite(y)]
         for ax in (ax_rms, ax_tv):  # an evaluation that lost a vehicle has no RMS: an x along the top
