@@ -23,6 +23,10 @@ position or attitude error, ``u`` the applied force/moment 6-vector):
 * vehicles with thrusters: ``achieved_force_tv`` (``tv`` of the force the thrust gave), ``thrust_tv``
   (sum_k |f_{k+1} - f_k| per thruster per second [N/s], mean over thrusters and agents: what wears a
   motor and draws its current)
+* T200 thrusters (:func:`thruster_energy`, given the episode's vehicles): ``energy_wh``, the electrical
+  energy per vehicle over the whole episode [Wh], and ``power_w``, the mean electrical power per vehicle
+  over the steady window [W], from Blue Robotics' published power against thrust at the supply voltage
+  each vehicle's thruster limits imply (:mod:`auv_formation_env.physics.t200`)
 * ``roll_rms``, ``pitch_rms``, ``attitude_rms`` (both), ``roll_max``, ``pitch_max``: wrapped roll and pitch
   over the steady window [rad]
 """
@@ -133,6 +137,36 @@ def episode_metrics(
     out["return"] = ep.episode_return
     out["t0"] = t0
     return out
+
+
+def thruster_energy(ep: Any, vehicles: Any, t0: float | None = None) -> dict[str, float]:
+    """``energy_wh`` (per vehicle, the whole episode) and ``power_w`` (per vehicle, mean over the steady
+    window from ``t0``, default half the episode) of an episode flown by vehicles with T200 thrusters.
+
+    ``vehicles``: the episode's :class:`~auv_formation_env.physics.vehicle.VehicleParams`, one per agent
+    (``scenario.vehicles``). Each thruster's power is the published power at the thrust it gave (the
+    episode's ``thrust`` at each decision) and at the supply voltage its forward limit implies
+    (:func:`~auv_formation_env.physics.t200.t200_voltage`), held over the decision's ``dt``: a thrust cycle
+    faster than the decisions is seen only where they sample it."""
+    from .physics.t200 import t200_power, t200_voltage
+
+    thrust = getattr(ep, "thrust", None)
+    if thrust is None:
+        raise ValueError("thruster_energy: the episode has no thrust (a vehicle without thrusters)")
+    thrust = np.asarray(thrust, dtype=float)
+    if len(vehicles) != thrust.shape[1]:
+        raise ValueError(f"thruster_energy: {len(vehicles)} vehicles for an episode of {thrust.shape[1]} agents")
+    power = np.empty(thrust.shape[:2])  # [T, N]: each vehicle's electrical power at each decision
+    for i, vehicle in enumerate(vehicles):
+        if len(vehicle.thrusters) != thrust.shape[2]:
+            raise ValueError(
+                f"thruster_energy: vehicle {i} has {len(vehicle.thrusters)} thrusters, the episode {thrust.shape[2]}"
+            )
+        volts = t200_voltage([th.max_forward for th in vehicle.thrusters])
+        power[:, i] = sum(t200_power(thrust[:, i, k], float(v)) for k, v in enumerate(volts))
+    t = np.asarray(ep.t)
+    m = _window(t, float(t[-1] / 2) if t0 is None else float(t0))
+    return {"energy_wh": float(power.sum(axis=0).mean() * ep.dt / 3600.0), "power_w": float(power[m].mean())}
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:

@@ -10,8 +10,10 @@ bluerov2_heavy``), and the tuned bioinspired gains with no observer (``bioinspir
 law without memory, as a feed-forward policy over one observation is), on the first tasks of the test
 and extrapolation splits, episode seed 0, each at the
 force level allocated to the thrusters, and reports per task: the steady formation RMS (second half of
-the 60 s), the achieved force TV, the thrust TV, the share of steps with a saturated thruster, and
-whether a vehicle was lost. It sets the controllers' bar for policies learned on these splits, and
+the 60 s), the achieved force TV, the thrust TV, the share of steps with a saturated thruster, the
+electrical energy each vehicle's eight T200s drew over the episode (Blue Robotics' published power against
+thrust, :func:`auv_formation_env.metrics.thruster_energy`), and whether a vehicle was lost. It sets the
+controllers' bar for policies learned on these splits, and
 scores the learned rows (:data:`LEARNED_ROWS`) beside them: every trained seed of each on the same
 tasks. ``residual_thrusters`` was trained on the BlueROV2 train split, and its shipped seed
 (``selected.json``, written here) is the median of the seeds' validation scores there; no test task is
@@ -121,7 +123,7 @@ def fly(job: tuple[str, str, int]) -> dict[str, Any]:
     from agents.registry import policy_env_options
     from auv_formation_env import task_split
     from auv_formation_env.envs.rollout import rollout_batch
-    from auv_formation_env.metrics import episode_metrics
+    from auv_formation_env.metrics import episode_metrics, thruster_energy
 
     policy, split, k = job
     sc = task_split(split, TASKS[split], vehicle="bluerov2_heavy")[k]
@@ -135,7 +137,9 @@ def fly(job: tuple[str, str, int]) -> dict[str, Any]:
         bench = episode_row(ep, sc.duration)
         row |= {key: bench[key] for key in ("rms", "moment_tv", "action_hf")}
         row |= {"achieved_tv": float(m["achieved_force_tv"]), "thrust_tv": float(m["thrust_tv"]),
-                "saturated": float(m["saturated_share"])}  # fmt: skip
+                "saturated": float(m["saturated_share"]),
+                # the T200s' electrical energy per vehicle over the 60 s (Blue Robotics' published power)
+                "energy_wh": thruster_energy(ep, sc.vehicles)["energy_wh"]}  # fmt: skip
     return row
 
 
@@ -167,8 +171,9 @@ def markdown(rows: list[dict[str, Any]], shipped: dict[str, str | None] | None =
     shipped = shipped or {}
     lines = [
         "| split | row | seeds | steady RMS [m], IQM (95 % CI) | steady RMS [m] | achieved force TV [N/s] | "
-        "moment TV [N m/s] | thrust TV [N/s] | raw action > 2 Hz | saturated steps | episodes lost | best RMS on |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "moment TV [N m/s] | thrust TV [N/s] | raw action > 2 Hz | saturated steps | energy per vehicle [Wh] | "
+        "episodes lost | best RMS on |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for split, n_tasks in TASKS.items():
         here = [r for r in rows if r["split"] == split]
@@ -180,7 +185,7 @@ def markdown(rows: list[dict[str, Any]], shipped: dict[str, str | None] | None =
             mean, lo, hi = iqm_ci(np.array(rms), 2000) if np.all(np.isfinite(rms)) else (np.inf,) * 3
             cells = [median_range([r[key] for r in ok], f) for key, f in
                      (("rms", ".3f"), ("achieved_tv", ".1f"), ("moment_tv", ".2f"), ("thrust_tv", ".1f"),
-                      ("action_hf", ".2f"), ("saturated", ".2f"))]  # fmt: skip
+                      ("action_hf", ".2f"), ("saturated", ".2f"), ("energy_wh", ".2f"))]  # fmt: skip
             n_seeds = len({r["policy"] for r in mine})
             label = (
                 f"`{policy}` ({LEARNED_ROWS[policy]}, shipped {shipped.get(policy)})"
@@ -201,7 +206,12 @@ def run(workers: int = 2, out: Path = OUT, reuse: bool = False) -> list[dict[str
     old = json.loads((out / "splits.json").read_text())["rows"] if reuse and (out / "splits.json").is_file() else []
     ids = {p: _identity(p) for p in learned}
     # an episode is kept only if its row was flown with the same checkpoint (a learned seed's digest)
-    kept = {(r["policy"], r["split"], r["task"]): r for r in old if r.get("actor") == ids.get(r["policy"])}
+    # (and holds every metric this version reports: an episode from before the energy column is flown again)
+    kept = {
+        (r["policy"], r["split"], r["task"]): r
+        for r in old
+        if r.get("actor") == ids.get(r["policy"]) and (r["lost"] is not None or "energy_wh" in r)
+    }
     jobs = [(p, split, k) for split, n in TASKS.items() for k in range(n) for p in (*POLICIES, *learned)]
     todo = [j for j in jobs if j not in kept]
     print(f"studies.bluerov2_splits: {len(todo)} episodes on {workers} worker(s) ({len(jobs) - len(todo)} kept); "

@@ -31,7 +31,7 @@ def test_a_shipped_cell_reproduces(job):
     want = next(r for r in _rows() if (r["policy"], r["split"], r["task"]) == job)
     got = study.fly(job)
     assert got["lost"] == want["lost"] and got["name"] == want["name"]
-    for key in ("rms", "moment_tv", "action_hf", "achieved_tv", "thrust_tv", "saturated"):
+    for key in ("rms", "moment_tv", "action_hf", "achieved_tv", "thrust_tv", "saturated", "energy_wh"):
         if key in want:
             assert got[key] == pytest.approx(want[key], rel=1e-9, abs=1e-12), key
 

@@ -127,6 +127,68 @@ def test_the_t200_curve_reads_blue_robotics_published_points():
             t200_thrust(0.5, bad)
 
 
+def test_the_t200_power_reads_blue_robotics_published_points():
+    """The power table's own points read back through the thrust that each command gives (Blue Robotics'
+    16 V sheet: 381.28 W at full forward, 5.245 kgf; 73.28 W at PWM 1700; 388.77 W at full reverse); none
+    in the dead band; more power for more thrust on each side, and for the same thrust in reverse (the
+    propeller is less efficient backwards); bad input named."""
+    from auv_formation_env.physics.t200 import KGF, t200_power, t200_thrust
+
+    np.testing.assert_allclose(t200_power([0.0, 1.823 * KGF, -4.0694762 * KGF], 16.0), [0.0, 73.28, 388.77], rtol=2e-3)
+    c = np.linspace(-1.0, 1.0, 201)
+    for v in (10.0, 14.8, 16.0, 20.0):
+        f = t200_thrust(c, v)
+        p = t200_power(f, v)
+        assert p[100] == 0.0 and np.all(p >= 0.0) and np.all(np.isfinite(p))
+        for side in (f > 0, f < 0):  # more thrust, more power, on each side (the curve in c wobbles a little)
+            order = np.argsort(np.abs(f[side]))
+            assert np.all(np.diff(p[side][order]) >= 0.0)
+    for f in (5.0, 10.0, 20.0, 30.0):
+        assert t200_power(-f, 16.0) > t200_power(f, 16.0)
+    assert t200_power(60.0, 16.0) == pytest.approx(t200_power(5.25 * KGF, 16.0))  # beyond the limit: full command
+    with pytest.raises(ValueError, match="T200 thrust"):
+        t200_power(float("nan"), 16.0)
+    with pytest.raises(ValueError, match="supply voltage"):
+        t200_power(5.0, 25.0)
+
+
+def test_a_t200_limit_names_its_supply_voltage():
+    from auv_formation_env.physics.t200 import t200_limits, t200_voltage
+
+    volts = np.array([10.0, 12.5, 14.8, 15.32, 16.0, 19.3, 20.0])
+    np.testing.assert_allclose(t200_voltage([t200_limits(v)[0] for v in volts]), volts, rtol=1e-12)
+    preset = VehicleParams.preset("bluerov2_heavy")
+    # the 16 V figures (the preset's 5.25 kgf at g = 9.81)
+    assert t200_voltage([t.max_forward for t in preset.thrusters]) == pytest.approx(16.0, abs=0.01)
+    with pytest.raises(ValueError, match="not a T200"):
+        t200_voltage(70.0)
+
+
+def test_an_episodes_energy_is_its_thrusters_published_power_over_time():
+    """Two vehicles at 16 V and 14.8 V holding 10 N on every thruster for 60 s draw 8 x P(10 N) x 60 s
+    each; the steady window's mean power is the same; a thrust array of the wrong shape is named."""
+    from types import SimpleNamespace
+
+    from auv_formation_env.metrics import thruster_energy
+    from auv_formation_env.physics.t200 import t200_power, t200_voltage
+
+    vehicles = (
+        VehicleParams.preset("bluerov2_heavy"),
+        VehicleParams.from_dict({"preset": "bluerov2_heavy", "voltage": 14.8}),
+    )
+    t = np.arange(1, 3001) * 0.02
+    ep = SimpleNamespace(t=t, dt=0.02, thrust=np.full((3000, 2, 8), 10.0))
+    got = thruster_energy(ep, vehicles)
+    volts = [float(t200_voltage(v.thrusters[0].max_forward)) for v in vehicles]  # about 16 and 14.8 V
+    per_vehicle = [8 * float(t200_power(10.0, v)) for v in volts]
+    assert got["energy_wh"] == pytest.approx(np.mean(per_vehicle) * 60.0 / 3600.0, rel=1e-12)
+    assert got["power_w"] == pytest.approx(np.mean(per_vehicle), rel=1e-12)
+    with pytest.raises(ValueError, match="2 vehicles for an episode of 3 agents"):
+        thruster_energy(SimpleNamespace(t=t, dt=0.02, thrust=np.zeros((3000, 3, 8))), vehicles)
+    with pytest.raises(ValueError, match="no thrust"):
+        thruster_energy(SimpleNamespace(t=t, dt=0.02, thrust=None), vehicles)
+
+
 def test_the_preset_at_the_nominal_voltage_has_less_thrust_and_a_lower_top_speed():
     """``voltage = 14.8``: every T200 gets the curve's ends at 14.8 V (47.2 N / 36.7 N, 0.92 of the 16 V
     figures); pure surge falls to 118.6 N and the top speed to 0.87 m/s. Refused without a T200 preset."""
