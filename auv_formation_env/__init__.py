@@ -24,7 +24,7 @@ from .scenarios.scenario import PRESETS, Scenario, make_scenario
 from .scenarios.splits import SPLIT_NAMES, task_split
 from .scenarios.trajectory import Circle, Helix, Lawnmower, PaperTrajectory, StraightLine, Trajectory, WaypointPath
 
-__version__ = "0.20.0"
+__version__ = "0.21.0"
 
 __all__ = [
     "ACTION_TYPES",
