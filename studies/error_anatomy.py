@@ -107,7 +107,7 @@ def table(specs: list[str], split: str, tasks: int, vehicle: str) -> str:
 
 
 def _speed(trajectory: Any) -> float:
-    """The reference's horizontal speed at t = 30 s (every built-in kind here is at constant speed by then)."""
+    """The reference's speed at t = 30 s (every built-in kind here is at constant speed by then)."""
     _, vel, _ = trajectory(np.array([30.0]))
     return float(np.linalg.norm(np.asarray(vel)[0, :3]))
 
