@@ -71,11 +71,10 @@ def numpy_actor(model: Any) -> NumpyActor:
     return NumpyActor(layers, desc["activation"], desc["squash"])
 
 
-def _commands(meta: dict[str, Any], tensors: dict[str, np.ndarray]) -> int:
+def _commands(meta: dict[str, Any], act_dim: int) -> int:
     """The command columns of a run whose meta.json records only its env options (one per action)."""
     options = meta.get("env_options")
-    observed = command_in_options(options) if isinstance(options, dict) else False
-    return int(tensors[f"layer{len(tensors) // 2 - 1}.weight"].shape[0]) if observed else 0
+    return act_dim if isinstance(options, dict) and command_in_options(options) else 0
 
 
 def memory_time(meta: dict[str, Any]) -> float:
@@ -101,9 +100,10 @@ def export_actor(model: Any, folder: Path, meta: dict[str, Any]) -> None:
     from safetensors.numpy import save_file
 
     tensors, desc = sb3_actor_tensors(model)
+    act_dim = int(tensors[f"{desc['layers'][-1]}.weight"].shape[0])
     desc |= {
         "obs_dim": int(tensors["layer0.weight"].shape[1]),
-        "act_dim": int(tensors[f"{desc['layers'][-1]}.weight"].shape[0]),
+        "act_dim": act_dim,
         "name": meta.get("name"),
         "action_type": meta.get("action_type", "force"),
         "feature_version": meta.get("feature_version", 1),
@@ -111,7 +111,7 @@ def export_actor(model: Any, folder: Path, meta: dict[str, Any]) -> None:
         # one number, or one per channel (a tuple, which JSON writes as a list)
         "residual_scale": check_residual_scale(meta.get("residual_scale", 0.0), "residual_scale", None, 1e6),
         # the command's columns: training passes them; an older run's meta.json has only its env options
-        "command_inputs": int(meta["command_inputs"]) if "command_inputs" in meta else _commands(meta, tensors),
+        "command_inputs": int(meta["command_inputs"]) if "command_inputs" in meta else _commands(meta, act_dim),
         # the error memory's features after the command (error_memory; a run's meta.json records it)
         "memory_inputs": int(meta.get("memory_inputs", MEMORY_DIM if memory_time(meta) else 0)),
         # a residual's controller and its gains, which load_policy rebuilds (None: not a residual)

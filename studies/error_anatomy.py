@@ -62,19 +62,13 @@ def anatomy(ep: Any, trajectory: Any) -> dict[str, float]:
 
 
 def fly(spec: str, scenario: Any) -> Any:
-    """One episode (seed 0) of ``spec`` on ``scenario``: a reference controller in the env's defaults, a
-    checkpoint in the options its meta.json records."""
-    from agents.smc import REFERENCE
-    from auv_formation_env import parallel_env
+    """One episode (seed 0) of ``spec`` on ``scenario``, in the env the policy acts in
+    (:func:`agents.registry.policy_env`: the force level for a controller, a checkpoint's recorded options)."""
+    from agents.registry import make_policy, policy_env
     from auv_formation_env.envs.rollout import rollout
 
-    if spec in REFERENCE:
-        env = parallel_env(scenario)
-        return rollout(env, REFERENCE[spec](env), seed=0)
-    from . import score
-
-    env = parallel_env(scenario, **score.env_options(spec, None))
-    return rollout(env, score.make_policy(spec, env, trust=False), seed=0)
+    env = policy_env(spec, scenario)
+    return rollout(env, make_policy(spec, env), seed=0)
 
 
 def table(specs: list[str], split: str, tasks: int, vehicle: str) -> str:

@@ -63,12 +63,8 @@ def t200_thrust(command: Any, voltage: float = NOMINAL_VOLTAGE) -> np.ndarray:
     c = real_array(command, "T200 command")
     if np.any(np.abs(c) > 1.0):
         raise ValueError(f"T200 command must lie in [-1, 1] (PWM 1100-1900 us), got values up to {np.abs(c).max():g}")
-    v = check_voltage(voltage)
     grid, thrust = _table()
-    k = min(int(np.searchsorted(VOLTAGES, v, side="right")) - 1, len(VOLTAGES) - 2)
-    w = (v - VOLTAGES[k]) / (VOLTAGES[k + 1] - VOLTAGES[k])
-    curve = (1.0 - w) * thrust[k] + w * thrust[k + 1]
-    return np.interp(c, grid, curve)
+    return np.interp(c, grid, _blend(thrust, check_voltage(voltage)))
 
 
 def t200_limits(voltage: float = NOMINAL_VOLTAGE) -> tuple[float, float]:
@@ -123,7 +119,7 @@ def t200_voltage(max_forward: Any) -> np.ndarray:
     """The supply voltage [V] at which a T200's full forward thrust is ``max_forward`` [N] (the inverse of
     :func:`t200_limits`'s first figure over the published 10-20 V): what a vehicle's thruster limits say
     its pack gives. A limit outside the published range is refused."""
-    fwd = np.array([t200_limits(v)[0] for v in VOLTAGES])
+    fwd = _table()[1][:, -1]  # full forward (the grid's last command) at each published voltage
     f = real_array(max_forward, "T200 max_forward")
     if np.any(f < fwd[0] - 1e-9) or np.any(f > fwd[-1] + 1e-9):
         raise ValueError(
